@@ -1,0 +1,17 @@
+"""cpsph: 3-D transient heat conduction with variable coefficients by corrected parallel SPH.
+
+Jiang, Chen, Ren & Li, Acta Physica Sinica 66, 130201 (2017): first-order corrected kernel gradients, a
+two-pass Laplacian, upwind convection for the grad-k term. The public API::
+
+    case = cpsph.load_case("dirichlet-constant", n=21, t_end=0.1)
+    result = cpsph.run(case)
+    result.summary()
+
+Importing cpsph loads no optional dependency (pyvista, meshio, mpi4py).
+"""
+
+from .case import Case, CaseError, builtin_names, load_case
+from .solver import Result, run
+
+__all__ = ["Case", "CaseError", "Result", "builtin_names", "load_case", "run"]
+__version__ = "0.1.0"

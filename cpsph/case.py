@@ -1,0 +1,364 @@
+"""Cases are data: the :class:`Case` dataclass, TOML loading and validation.
+
+A case file is TOML; the built-in cases live beside this module in ``cases/*.toml``. Every table's keys
+are checked against the known ones, every expression is parsed by :mod:`cpsph.expr`, and every problem is
+reported as a :class:`CaseError` whose message starts with the offending field, e.g.
+``particles.n: must be an integer >= 5, got 3``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from . import expr as _expr
+
+METHODS = ("sph", "fo-ssph", "cpsph")
+UPWIND = ("consistent", "literal")
+BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
+CYLINDER_FACES = ("side", "bottom", "top")
+REFERENCES = ("cylinder-series", "fgm-1d")
+BC_TYPES = ("dirichlet", "neumann")
+VOLUMES = ("density", "lattice")
+
+# Known keys per table, each with what it means (the comment is the documentation of the schema).
+KNOWN = {
+    "": ("name", "description", "domain", "particles", "material", "source", "initial", "boundary", "exact", "run"),
+    "domain": ("shape", "lower", "upper", "centre", "radius", "z", "layout"),
+    "particles": (
+        "n",  # box: particles along the longest edge; cylinder: across the diameter
+        "spacing",  # instead of n: the lattice spacing d0
+        "h_factor",  # smoothing length h = h_factor * d0 (default 1.1, the paper's)
+        "volume",  # "density": V_j = 1/pd_j (default, the paper's); "lattice": V_j = d0^3
+        "jitter",  # random displacement of interior particles, as a fraction of d0 (default 0)
+        "seed",  # seed of the jitter (default 0)
+    ),
+    "material": ("rho", "c", "k"),
+    "source": ("f",),
+    "initial": ("T",),
+    "boundary": ("type", "T"),
+    "exact": ("T",),
+    "run": ("method", "upwind", "dt", "t_end", "outputs", "safety"),
+}
+
+
+class CaseError(ValueError):
+    """Bad input: the message names the field and says what would be accepted."""
+
+    def __init__(self, field_name: str, message: str):
+        super().__init__(f"{field_name}: {message}")
+        self.field = field_name
+
+
+@dataclass(frozen=True)
+class Boundary:
+    type: str  # "dirichlet" | "neumann"
+    T: _expr.Expr | None = None  # prescribed value (dirichlet), may use x, y, z, t
+
+
+@dataclass(frozen=True)
+class Domain:
+    shape: str  # "box" | "cylinder"
+    lower: tuple = (0.0, 0.0, 0.0)  # box
+    upper: tuple = (1.0, 1.0, 1.0)
+    centre: tuple = (0.0, 0.0)  # cylinder
+    radius: float = 1.0
+    z: tuple = (0.0, 1.0)
+    layout: str = "rings"  # cylinder: "rings" (concentric, the paper's) | "lattice"
+
+    @property
+    def faces(self) -> tuple:
+        return BOX_FACES if self.shape == "box" else CYLINDER_FACES
+
+    @property
+    def centre_point(self) -> tuple:
+        if self.shape == "box":
+            return tuple(0.5 * (a + b) for a, b in zip(self.lower, self.upper))
+        return (*self.centre, 0.5 * (self.z[0] + self.z[1]))
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    domain: Domain
+    rho: _expr.Expr
+    c: _expr.Expr
+    k: _expr.Expr
+    f: _expr.Expr
+    T0: _expr.Expr
+    boundary: dict  # face -> Boundary, every face present
+    exact: _expr.Expr | str | None = None  # an expression, a reference name, or None
+    n: int | None = 21
+    spacing: float | None = None
+    h_factor: float = 1.1
+    volume: str = "density"
+    jitter: float = 0.0
+    seed: int = 0
+    method: str = "cpsph"
+    upwind: str = "consistent"
+    dt: float | str = "auto"
+    t_end: float = 0.1
+    outputs: tuple = ()
+    safety: float = 0.5  # fraction of the explicit stability limit used by dt = "auto"
+    description: str = ""
+    source: str = ""  # where the case came from (file path or built-in name)
+
+    def replace(self, **changes) -> Case:
+        return validate(dataclasses.replace(self, **changes))
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.name[:-5] for p in resources.files(__package__).joinpath("cases").iterdir() if p.name.endswith(".toml"))
+
+
+def load_case(name_or_path, **overrides) -> Case:
+    """Load a built-in case by name or a TOML file by path, then apply ``overrides``.
+
+    Overrides are Case fields (``n, spacing, method, upwind, dt, t_end, outputs, ...``); ``None`` means
+    "keep the file's value". Raises :class:`CaseError` on bad input.
+    """
+    text, source = _read(name_or_path)
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(source, f"malformed TOML: {exc}") from None
+    case = from_dict(doc, source=source)
+    overrides = {k: v for k, v in overrides.items() if v is not None}
+    if "n" in overrides:
+        overrides.setdefault("spacing", None)
+    elif "spacing" in overrides:
+        overrides["n"] = None
+    unknown = set(overrides) - {f.name for f in dataclasses.fields(Case)}
+    if unknown:
+        raise CaseError(sorted(unknown)[0], f"unknown override; known: {', '.join(f.name for f in dataclasses.fields(Case))}")
+    if "outputs" not in overrides and "t_end" in overrides:
+        # a shorter run keeps the file's outputs that it reaches, and always reports its end
+        kept = tuple(t for t in case.outputs if t < overrides["t_end"])
+        overrides["outputs"] = (*kept, overrides["t_end"])
+    return validate(dataclasses.replace(case, **overrides))
+
+
+def _read(name_or_path):
+    name = str(name_or_path)
+    if name in builtin_names():
+        return resources.files(__package__).joinpath("cases", f"{name}.toml").read_text(), name
+    path = Path(name)
+    if path.suffix == ".toml" or path.exists():
+        try:
+            return path.read_text(), str(path)
+        except (OSError, UnicodeDecodeError) as exc:
+            raise CaseError("case", f"cannot read {name!r}: {exc}") from None
+    raise CaseError("case", f"unknown case {name!r}; built-in cases: {', '.join(builtin_names())}, or a path to a .toml file")
+
+
+def _check_keys(table, where):
+    if not isinstance(table, dict):
+        raise CaseError(where or "case", "must be a table")
+    known = KNOWN[where.split(".")[0] if where else ""]
+    for key in table:
+        if key not in known:
+            field_name = f"{where}.{key}" if where else key
+            raise CaseError(field_name, f"unknown key; known keys of [{where or 'top level'}]: {', '.join(known)}")
+
+
+def _number(value, where, *, positive=False, integer=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
+        raise CaseError(where, f"must be {'an integer' if integer else 'a number'}, got {value!r}")
+    if not math.isfinite(value):
+        raise CaseError(where, f"must be finite, got {value!r}")
+    if positive and value <= 0:
+        raise CaseError(where, f"must be > 0, got {value!r}")
+    return value
+
+
+def _vector(value, where, length):
+    if not isinstance(value, list) or len(value) != length:
+        raise CaseError(where, f"must be a list of {length} numbers, got {value!r}")
+    return tuple(float(_number(v, where)) for v in value)
+
+
+def _choice(value, where, allowed):
+    if value not in allowed:
+        raise CaseError(where, f"must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+    return value
+
+
+def _expression(value, where, variables):
+    try:
+        return _expr.parse(value, variables)
+    except _expr.ExprError as exc:
+        raise CaseError(where, str(exc)) from None
+
+
+def from_dict(doc: dict, source: str = "<dict>") -> Case:
+    """Build a :class:`Case` from a parsed TOML document (the schema in the README)."""
+    _check_keys(doc, "")
+    for table in ("domain", "particles", "material", "source", "initial", "exact", "run"):
+        _check_keys(doc.get(table, {}), table)
+    space, space_time = ("x", "y", "z"), ("x", "y", "z", "t")
+
+    name = doc.get("name", Path(source).stem)
+    if not isinstance(name, str) or not name:
+        raise CaseError("name", f"must be a non-empty string, got {name!r}")
+
+    dom = doc.get("domain", {})
+    shape = _choice(dom.get("shape", "box"), "domain.shape", ("box", "cylinder"))
+    if shape == "box":
+        extra = set(dom) & {"centre", "radius", "z", "layout"}
+        if extra:
+            raise CaseError(f"domain.{sorted(extra)[0]}", "only for shape = \"cylinder\"; a box takes lower, upper")
+        domain = Domain(
+            "box", _vector(dom.get("lower", [0.0, 0.0, 0.0]), "domain.lower", 3), _vector(dom.get("upper", [1.0, 1.0, 1.0]), "domain.upper", 3)
+        )
+    else:
+        extra = set(dom) & {"lower", "upper"}
+        if extra:
+            raise CaseError(f"domain.{sorted(extra)[0]}", "only for shape = \"box\"; a cylinder takes centre, radius, z, layout")
+        domain = Domain(
+            "cylinder",
+            centre=_vector(dom.get("centre", [0.0, 0.0]), "domain.centre", 2),
+            radius=float(_number(dom.get("radius", 1.0), "domain.radius", positive=True)),
+            z=_vector(dom.get("z", [0.0, 1.0]), "domain.z", 2),
+            layout=_choice(dom.get("layout", "rings"), "domain.layout", ("rings", "lattice")),
+        )
+
+    part = doc.get("particles", {})
+    if "n" in part and "spacing" in part:
+        raise CaseError("particles", "give either n or spacing, not both")
+    mat, src, ini, ex, run = (doc.get(t, {}) for t in ("material", "source", "initial", "exact", "run"))
+
+    boundary_doc = doc.get("boundary", {})
+    if not isinstance(boundary_doc, dict):
+        raise CaseError("boundary", "must be a table of faces")
+    faces = domain.faces
+    for face, table in boundary_doc.items():
+        if face != "default" and face not in faces:
+            raise CaseError(f"boundary.{face}", f"unknown face; known faces of a {shape}: default, {', '.join(faces)}")
+        _check_keys(table, f"boundary.{face}")
+    boundary = {}
+    for face in faces:
+        table = boundary_doc.get(face, boundary_doc.get("default"))
+        where = f"boundary.{face if face in boundary_doc else 'default'}"
+        if table is None:
+            raise CaseError("boundary", f"face {face!r} has no condition; give [boundary.{face}] or [boundary.default]")
+        kind = _choice(table.get("type", "dirichlet"), f"{where}.type", BC_TYPES)
+        if kind == "dirichlet":
+            if "T" not in table:
+                raise CaseError(f"{where}.T", "a dirichlet face needs T (an expression in x, y, z, t)")
+            boundary[face] = Boundary("dirichlet", _expression(table["T"], f"{where}.T", space_time))
+        else:
+            if "T" in table:
+                raise CaseError(f"{where}.T", "a neumann face (zero normal flux) takes no T")
+            boundary[face] = Boundary("neumann")
+
+    exact = ex.get("T")
+    if exact is not None:
+        exact = exact if exact in REFERENCES else _expression(exact, "exact.T", space_time)
+
+    outputs = run.get("outputs")
+    if outputs is not None and not isinstance(outputs, list):
+        raise CaseError("run.outputs", f"must be a list of times, got {outputs!r}")
+    case = Case(
+        name=name,
+        description=str(doc.get("description", "")),
+        domain=domain,
+        rho=_expression(mat.get("rho", "1"), "material.rho", space),
+        c=_expression(mat.get("c", "1"), "material.c", space),
+        k=_expression(mat.get("k", "1"), "material.k", space),
+        f=_expression(src.get("f", "0"), "source.f", space_time),
+        T0=_expression(ini.get("T", "0"), "initial.T", space),
+        boundary=boundary,
+        exact=exact,
+        n=part.get("n", None if "spacing" in part else 21),
+        spacing=part.get("spacing"),
+        h_factor=part.get("h_factor", 1.1),
+        volume=part.get("volume", "density"),
+        jitter=part.get("jitter", 0.0),
+        seed=part.get("seed", 0),
+        method=run.get("method", "cpsph"),
+        upwind=run.get("upwind", "consistent"),
+        dt=run.get("dt", "auto"),
+        t_end=run.get("t_end", 0.1),
+        outputs=tuple(outputs) if outputs is not None else (),
+        safety=run.get("safety", 0.5),
+        source=source,
+    )
+    return validate(case)
+
+
+def validate(case: Case) -> Case:
+    """Check the scalar fields of ``case`` and normalise them; returns the checked case."""
+    changes = {}
+    if case.spacing is None:
+        if isinstance(case.n, bool) or not isinstance(case.n, int) or case.n < 5:
+            raise CaseError("particles.n", f"must be an integer >= 5, got {case.n!r}")
+    else:
+        changes["spacing"] = float(_number(case.spacing, "particles.spacing", positive=True))
+    changes["h_factor"] = float(_number(case.h_factor, "particles.h_factor", positive=True))
+    if not 0.5 <= changes["h_factor"] <= 3.0:
+        raise CaseError("particles.h_factor", f"must be between 0.5 and 3, got {case.h_factor!r}")
+    _choice(case.volume, "particles.volume", VOLUMES)
+    jitter = float(_number(case.jitter, "particles.jitter"))
+    if not 0.0 <= jitter < 0.5:
+        raise CaseError("particles.jitter", f"must be in [0, 0.5) (a fraction of the spacing), got {case.jitter!r}")
+    changes["jitter"] = jitter
+    _number(case.seed, "particles.seed", integer=True)
+    _choice(case.method, "run.method", METHODS)
+    _choice(case.upwind, "run.upwind", UPWIND)
+    if case.dt != "auto":
+        if isinstance(case.dt, str):
+            try:
+                dt = float(case.dt)
+            except ValueError:
+                raise CaseError("run.dt", f"must be a number > 0 or \"auto\", got {case.dt!r}") from None
+        else:
+            dt = case.dt
+        changes["dt"] = float(_number(dt, "run.dt", positive=True))
+    t_end = float(_number(case.t_end, "run.t_end", positive=True))
+    changes["t_end"] = t_end
+    safety = float(_number(case.safety, "run.safety", positive=True))
+    if safety > 1.0:
+        raise CaseError("run.safety", f"must be in (0, 1] (a fraction of the explicit stability limit), got {case.safety!r}")
+    changes["safety"] = safety
+    outputs = []
+    for value in case.outputs or (t_end,):
+        t = float(_number(value, "run.outputs", positive=True))
+        if t > t_end * (1 + 1e-12):
+            raise CaseError("run.outputs", f"output time {t} is past t_end = {t_end}; give times in (0, t_end]")
+        outputs.append(t)
+    outputs = sorted(set(outputs))
+    if abs(outputs[-1] - t_end) > 1e-12 * t_end:
+        outputs.append(t_end)
+    changes["outputs"] = tuple(outputs)
+    d = case.domain
+    if d.shape == "box":
+        for axis, (a, b) in zip("xyz", zip(d.lower, d.upper)):
+            if not b > a:
+                raise CaseError("domain.upper", f"must exceed domain.lower along {axis}, got {a} .. {b}")
+    elif not d.z[1] > d.z[0]:
+        raise CaseError("domain.z", f"must be [z_bottom, z_top] with z_top > z_bottom, got {list(d.z)}")
+    if case.exact == "cylinder-series" and d.shape != "cylinder":
+        raise CaseError("exact.T", "the reference \"cylinder-series\" needs domain.shape = \"cylinder\"")
+    if case.exact == "fgm-1d" and d.shape != "box":
+        raise CaseError("exact.T", "the reference \"fgm-1d\" needs domain.shape = \"box\"")
+    return dataclasses.replace(case, **changes)
+
+
+def dump_summary(case: Case) -> dict:
+    """The case's own description as plain data (for summaries and cache keys)."""
+    out = {}
+    for f in dataclasses.fields(case):
+        value = getattr(case, f.name)
+        if f.name == "boundary":
+            value = {face: [b.type, str(b.T) if b.T is not None else None] for face, b in value.items()}
+        elif isinstance(value, _expr.Expr):
+            value = str(value)
+        elif isinstance(value, Domain):
+            value = dataclasses.asdict(value)
+        out[f.name] = value
+    return out
+

@@ -1,0 +1,147 @@
+"""The ``cpsph`` command: argument parsing and wiring only.
+
+Exit codes: 0 ok, 2 bad input (one line on stderr, ``cpsph: error: <field>: <what is accepted>``),
+3 unstable (the summary is still printed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSTABLE = 0, 2, 3
+
+
+class BadInput(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, never the usage block
+        raise BadInput(message)
+
+
+def _positive_int(text):
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+
+
+def _dt(text):
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0 or 'auto', got {text!r}") from None
+
+
+def _number(text):
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+
+
+def _times(text):
+    try:
+        return tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be comma-separated numbers, got {text!r}") from None
+
+
+def parser() -> argparse.ArgumentParser:
+    from .case import METHODS, UPWIND
+
+    p = _Parser(prog="cpsph", description="3-D transient heat conduction by corrected parallel SPH (CPSPH-3D).")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("run", help="run a case (a built-in name or a TOML file)")
+    r.add_argument("case", help="built-in case name (see `cpsph cases`) or path to a .toml file")
+    r.add_argument("--n", type=_positive_int, help="particles along the longest edge (cylinder: across the diameter)")
+    r.add_argument("--spacing", type=_number, help="particle spacing d0 instead of --n")
+    r.add_argument("--method", choices=METHODS, help="scheme (default: the case's, else cpsph)")
+    r.add_argument("--upwind", choices=UPWIND, help="upwind variant for cpsph (default consistent)")
+    r.add_argument("--dt", type=_dt, help="time step, or 'auto' (from the operator's spectral radius)")
+    r.add_argument("--t-end", type=_number, help="final time")
+    r.add_argument("--outputs", type=_times, help="comma-separated output times t1,t2,... (<= t_end)")
+    r.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line of stdout)")
+    r.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    sub.add_parser("cases", help="list the built-in cases")
+    s = sub.add_parser("show", help="print a built-in case's TOML (a starting point for your own)")
+    s.add_argument("case")
+    return p
+
+
+def _metavar_error(message: str) -> str:
+    """argparse says 'argument --n: ...'; name the field the way case errors do."""
+    return message.replace("argument ", "", 1)
+
+
+def main(argv=None) -> int:
+    try:
+        args = parser().parse_args(argv)
+        return _dispatch(args)
+    except BadInput as exc:
+        print(f"cpsph: error: {_metavar_error(str(exc))}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("cpsph: interrupted", file=sys.stderr)
+        return 130
+
+
+def _dispatch(args) -> int:
+    from .case import CaseError, builtin_names, load_case
+
+    try:
+        if args.command == "cases":
+            for name in builtin_names():
+                print(f"{name:20s} {load_case(name).description}")
+            return EXIT_OK
+        if args.command == "show":
+            from importlib import resources
+
+            if args.case not in builtin_names():
+                raise CaseError("case", f"unknown built-in case {args.case!r}; built-in cases: {', '.join(builtin_names())}")
+            print(resources.files("cpsph").joinpath("cases", f"{args.case}.toml").read_text(), end="")
+            return EXIT_OK
+        if args.n is not None and args.spacing is not None:
+            raise CaseError("--n", "give either --n or --spacing, not both")
+        case = load_case(
+            args.case,
+            n=args.n,
+            spacing=args.spacing,
+            method=args.method,
+            upwind=args.upwind,
+            dt=args.dt,
+            t_end=args.t_end,
+            outputs=args.outputs,
+        )
+        from .solver import run
+
+        result = run(case, quiet=args.quiet)
+    except CaseError as exc:
+        print(f"cpsph: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    summary = result.summary()
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_table(summary)
+    return EXIT_UNSTABLE if result.status == "unstable" else EXIT_OK
+
+
+def _print_table(s: dict):
+    print(f"{s['case']} ({s['method']}{', ' + s['upwind'] + ' upwind' if s['method'] == 'cpsph' else ''}): "
+          f"{s['particles']} particles, spacing {s['spacing']:.4g}, dt {s['dt']:.4g}, {s['steps']} steps, "
+          f"set-up {s['setup_s']:.2f} s, {s['wall_s']:.2f} s stepping, status {s['status']}"
+          + (f" at t = {s['unstable_at']:.4g}" if s["unstable_at"] is not None else ""))
+    print(f"{'t':>10} {'E2':>12} {'max |error|':>12} {'centre error':>12}")
+    fmt = lambda v: f"{v:12.4e}" if v is not None else f"{'-':>12}"  # noqa: E731
+    for o in s["outputs"]:
+        print(f"{o['t']:10.4g} {fmt(o['e2'])} {fmt(o['max_abs_error'])} {fmt(o['centre_error'])}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

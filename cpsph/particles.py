@@ -1,0 +1,148 @@
+"""Particle layouts: box lattices and the cylinder's concentric rings, with boundary tags and normals.
+
+Particles are fixed (paper section 3.1): a uniform lattice of spacing d0 with particles ON the boundary
+faces. The cylinder of the paper's section 4.2 (example 2) uses a non-uniform layout of concentric rings;
+``layout = "lattice"`` gives a box lattice clipped to the cylinder plus a ring of particles on its side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .case import Case, CaseError
+
+_TOL = 1e-9  # relative tolerance (in spacings) for "on a face"
+
+
+@dataclass(frozen=True)
+class Particles:
+    """Positions ``x`` (N, 3), spacing ``d0``, and for each face a boolean mask of the particles on it."""
+
+    x: np.ndarray
+    d0: float
+    faces: dict  # face name -> (N,) bool
+    n: int  # box: particles along the longest edge; cylinder: across the diameter
+    lattice_shape: tuple | None = None  # (nx, ny, nz) for an unperturbed box lattice, x fastest
+    axis: tuple = (0.0, 0.0)  # cylinder: (x, y) of its axis
+
+    @property
+    def N(self) -> int:
+        return len(self.x)
+
+    def outward_normal(self, face: str) -> np.ndarray:
+        """Unit outward normals (N, 3) of ``face`` at every particle (meaningful where the mask is set)."""
+        n = np.zeros_like(self.x)
+        axis = {"x": 0, "y": 1, "z": 2}
+        if face in ("side",):
+            r = self.x[:, :2] - np.asarray(self.axis)
+            norm = np.linalg.norm(r, axis=1)
+            n[:, :2] = r / np.where(norm > 0, norm, 1.0)[:, None]
+        elif face in ("bottom", "top"):
+            n[:, 2] = -1.0 if face == "bottom" else 1.0
+        else:
+            n[:, axis[face[0]]] = -1.0 if face.endswith("min") else 1.0
+        return n
+
+
+def make_particles(case: Case) -> Particles:
+    d = case.domain
+    if d.shape == "box":
+        return box_lattice(case)
+    return cylinder(case)
+
+
+def box_lattice(case: Case) -> Particles:
+    """Uniform lattice on the box, x fastest; spacing from ``n`` (along the longest edge) or ``spacing``."""
+    lower, upper = np.array(case.domain.lower), np.array(case.domain.upper)
+    lengths = upper - lower
+    d0 = case.spacing if case.spacing is not None else lengths.max() / (case.n - 1)
+    counts = []
+    for axis, length in zip("xyz", lengths):
+        m = length / d0
+        if abs(m - round(m)) > 1e-6 * max(1.0, m) or round(m) < 1:
+            field = "particles.n" if case.spacing is None else "particles.spacing"
+            raise CaseError(
+                field,
+                f"edge {axis} (length {length:g}) is not a whole number of spacings {d0:g} ({m:.4g} spacings); "
+                "choose n or spacing so that every edge of the box is a multiple of the spacing",
+            )
+        counts.append(int(round(m)) + 1)
+    if min(counts) < 2:
+        raise CaseError("particles.n", "every edge needs at least 2 particles")
+    axes = [np.linspace(lo, hi, m) for lo, hi, m in zip(lower, upper, counts)]
+    Z, Y, X = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
+    x = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
+    tol = _TOL * d0
+    faces = {}
+    for a, name in enumerate("xyz"):
+        faces[f"{name}min"] = np.abs(x[:, a] - lower[a]) < tol
+        faces[f"{name}max"] = np.abs(x[:, a] - upper[a]) < tol
+    n = max(counts)
+    shape = tuple(counts)
+    if case.jitter > 0:
+        x = _jitter(x, faces, d0, case, fixed_axes={f: "xyz".index(f[0]) for f in faces})
+        shape = None
+    return Particles(x, d0, faces, n, shape)
+
+
+def cylinder(case: Case) -> Particles:
+    """Cylinder particles: concentric rings (the paper's layout) or a clipped lattice plus a side ring.
+
+    Rings: spacing d0 = 2R/(n-1); ring radii k*d0 (n odd, with a particle on the axis) or (k+1/2)*d0 (n even),
+    the outermost on r = R; ring of radius r holds round(2 pi r/d0) particles, alternate rings rotated by half
+    their angular step; layers in z at the spacing closest to d0 that divides the height.
+    """
+    d = case.domain
+    R, (z0, z1) = d.radius, d.z
+    if case.spacing is not None:
+        d0 = case.spacing
+        n = int(round(2 * R / d0)) + 1
+    else:
+        n = case.n
+        d0 = 2 * R / (n - 1)
+    nz = max(2, int(round((z1 - z0) / d0)) + 1)
+    zs = np.linspace(z0, z1, nz)
+    if d.layout == "rings":
+        m = (n - 1) / 2
+        radii = [R - k * d0 for k in range(int(np.floor(m)) + 1)]
+        pts = []
+        for k, r in enumerate(radii):
+            if r < 0.25 * d0:
+                pts.append((0.0, 0.0))
+                continue
+            count = max(3, int(round(2 * np.pi * r / d0)))
+            phase = 0.5 * (k % 2) * 2 * np.pi / count
+            th = phase + 2 * np.pi * np.arange(count) / count
+            pts.extend(zip(r * np.cos(th), r * np.sin(th)))
+        xy = np.array(pts)
+    else:
+        g = np.arange(-np.floor(R / d0), np.floor(R / d0) + 1) * d0
+        X, Y = np.meshgrid(g, g, indexing="xy")
+        xy = np.column_stack([X.ravel(), Y.ravel()])
+        xy = xy[np.hypot(xy[:, 0], xy[:, 1]) < R - 0.5 * d0]
+        count = int(round(2 * np.pi * R / d0))
+        th = 2 * np.pi * np.arange(count) / count
+        xy = np.vstack([xy, np.column_stack([R * np.cos(th), R * np.sin(th)])])
+    xy = xy + np.array(d.centre)
+    x = np.column_stack([np.tile(xy, (nz, 1)), np.repeat(zs, len(xy))])
+    tol = _TOL * d0
+    r = np.hypot(x[:, 0] - d.centre[0], x[:, 1] - d.centre[1])
+    faces = {"side": np.abs(r - R) < 1e-6 * d0, "bottom": np.abs(x[:, 2] - z0) < tol, "top": np.abs(x[:, 2] - z1) < tol}
+    if case.jitter > 0:
+        x = _jitter(x, faces, d0, case, fixed_axes={"bottom": 2, "top": 2, "side": None})
+    return Particles(x, d0, faces, n, axis=tuple(d.centre))
+
+
+def _jitter(x, faces, d0, case, fixed_axes):
+    """Displace particles by up to ``jitter * d0`` per coordinate, keeping boundary particles on their faces."""
+    rng = np.random.default_rng(case.seed)
+    dx = rng.uniform(-1.0, 1.0, x.shape) * case.jitter * d0
+    for face, mask in faces.items():
+        axis = fixed_axes[face]
+        if axis is None:  # a curved face: keep its particles where they are
+            dx[mask] = 0.0
+        else:
+            dx[mask, axis] = 0.0
+    return x + dx

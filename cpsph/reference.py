@@ -1,0 +1,249 @@
+"""Reference solutions used to judge the SPH heat-conduction results.
+
+Two references are provided:
+
+* :func:`cylinder_series` -- the Fourier-Bessel series for an infinite
+  cylinder whose wall is held at a fixed temperature;
+* :func:`heat_1d` -- a refined method-of-lines solution of the 1-D
+  variable-coefficient heat equation
+  ``rho_c(z) T_t = (k(z) T_z)_z + f(z, t)``.
+"""
+
+from functools import lru_cache
+
+import numpy as np
+from scipy import sparse
+from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicSpline
+from scipy.special import j0, j1, jn_zeros
+
+__all__ = ["cylinder_series", "heat_1d"]
+
+_MAX_TERMS = 20000
+_MAX_NODES = 20001
+
+
+@lru_cache(maxsize=1)
+def _bessel_terms():
+    """Zeros ``l_n`` of J0 and the coefficients ``2 / (l_n J1(l_n))``."""
+    lam = jn_zeros(0, _MAX_TERMS)
+    return lam, 2.0 / (lam * j1(lam))
+
+
+def cylinder_series(r, t, *, radius, kappa, T_wall, T0=0.0, tol=1e-14):
+    r"""Temperature in an infinite cylinder with a fixed wall temperature.
+
+    Solves ``T_t = kappa Lap T`` on ``r <= R`` with ``T(R, t) = T_wall`` and
+    ``T(r, 0) = T0`` (constant).  The separated solution is
+
+    .. math::
+
+        T(r, t) = T_w + (T_0 - T_w)\, 2 \sum_{n \ge 1}
+            \frac{\exp(-\kappa \lambda_n^2 t / R^2)\, J_0(\lambda_n r / R)}
+                 {\lambda_n J_1(\lambda_n)},
+
+    with :math:`\lambda_n` the positive zeros of :math:`J_0`.
+
+    Parameters
+    ----------
+    r, t : array_like
+        Radii (``0 <= r <= radius``) and times (``t >= 0``); broadcast
+        against each other.
+    radius, kappa : float
+        Cylinder radius ``R`` and diffusivity ``kappa = k / (rho c)``.
+    T_wall, T0 : float
+        Wall temperature and uniform initial temperature.
+    tol : float
+        The series is cut at the first ``N`` with
+        ``exp(-kappa l_N^2 t_min / R^2) < tol`` (using
+        ``l_n ~ (n - 1/4) pi``), capped at 20000 terms, where ``t_min`` is the
+        smallest positive time requested.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``T`` with the broadcast shape of ``r`` and ``t``.  At ``t == 0`` it
+        is ``T0`` for ``r < radius`` and ``T_wall`` at ``r == radius``.
+    """
+    r, t = np.broadcast_arrays(np.asarray(r, float), np.asarray(t, float))
+    out = np.where(r >= radius, float(T_wall), float(T0))
+    live = (t > 0) & (r < radius)
+    if not live.any():
+        return out
+    rs, ts = r[live] / radius, t[live] * kappa / radius**2
+    lam_needed = np.sqrt(-np.log(tol) / ts.min())
+    n_terms = min(int(np.ceil(lam_needed / np.pi + 0.25)) + 2, _MAX_TERMS)
+    lam, coef = _bessel_terms()
+    total = np.zeros(rs.shape)
+    for s in range(0, n_terms, 256):  # blocks keep memory bounded
+        lb, cb = lam[s:min(s + 256, n_terms)], coef[s:min(s + 256, n_terms)]
+        total += np.sum(
+            cb * np.exp(-np.outer(ts, lb**2)) * j0(np.outer(rs, lb)), axis=1
+        )
+    out[live] = T_wall + (T0 - T_wall) * total
+    return out
+
+
+def _as_field(value, z):
+    """Broadcast a coefficient function's result to ``z``'s shape."""
+    return np.array(np.broadcast_to(np.asarray(value, float), z.shape))
+
+
+class Heat1DReference:
+    """Callable 1-D reference solution ``ref(z, t)``.
+
+    Attributes
+    ----------
+    times : numpy.ndarray
+        Output times at which the solution is stored.
+    nodes : int
+        Number of grid nodes ``M`` of the (finest) grid used.
+    error_estimate : float
+        Relative Richardson estimate of the error,
+        ``abs_error_estimate / max(1, max|T|)``; below ``tol``.
+    abs_error_estimate : float
+        ``max |T_M - T_{M'}| / 3`` over the common nodes and all output
+        times (``M'`` the previous, coarser grid).
+    grid : numpy.ndarray
+        The ``M`` node positions.
+    values : numpy.ndarray
+        Nodal temperatures, shape ``(len(times), M)``.
+    """
+
+    def __init__(self, grid, times, values, T0_fn, abs_error_estimate):
+        self.grid, self.times, self.values = grid, times, values
+        self.nodes, self.abs_error_estimate = grid.size, abs_error_estimate
+        self.error_estimate = abs_error_estimate / max(1.0, np.abs(values).max())
+        self._T0_fn = T0_fn
+        self._splines = [CubicSpline(grid, v) for v in values]
+
+    def __call__(self, z, t):
+        """Temperature at positions ``z`` and time ``t`` (0 or an output time).
+
+        Values between nodes come from a cubic spline through the nodal
+        solution.
+        """
+        z = np.asarray(z, float)
+        if t == 0:
+            return _as_field(self._T0_fn(z), z)
+        hit = np.flatnonzero(np.isclose(self.times, t, rtol=1e-12, atol=1e-14))
+        if hit.size == 0:
+            raise ValueError(f"t={t!r} is not one of the output times {self.times}")
+        return self._splines[hit[0]](z)
+
+
+def _solve_grid(M, z0, z1, rho_c_fn, k_fn, f_fn, T0_fn, bcs, times):
+    """Method-of-lines solve on ``M`` uniform nodes; returns ``(z, T)``.
+
+    Conservative scheme, ``k`` at half nodes:
+
+    ``rho_c_i dT_i/dt = [k_{i+1/2}(T_{i+1}-T_i) - k_{i-1/2}(T_i-T_{i-1})]/h^2 + f_i``;
+
+    a zero-flux end uses the mirror ghost ``T_{-1} = T_1``, i.e. the
+    half-cell ``rho_c_0 dT_0/dt = 2 k_{1/2} (T_1 - T_0)/h^2 + f_0``;
+    a Dirichlet end node is set to ``g(t)`` and removed from the unknowns.
+    """
+    z = np.linspace(z0, z1, M)
+    h = z[1] - z[0]
+    kh = _as_field(k_fn(0.5 * (z[1:] + z[:-1])), z[1:]) / h**2  # k_{i+1/2}/h^2
+    rc = _as_field(rho_c_fn(z), z)
+    lo, up = kh.copy(), kh.copy()  # L[i, i-1] = lo[i-1], L[i, i+1] = up[i]
+    up[0] *= 2.0  # mirror ghost at z0 (only used if the end is Neumann)
+    lo[-1] *= 2.0  # mirror ghost at z1
+    diag = -np.concatenate(([up[0]], kh[:-1] + kh[1:], [lo[-1]]))
+    L = sparse.diags([lo, diag, up], [-1, 0, 1], format="csr")
+    L = sparse.diags(1.0 / rc) @ L
+    dirichlet = [(0, bcs[0][1]), (M - 1, bcs[1][1])]
+    dirichlet = [(i, g) for (i, g), bc in zip(dirichlet, bcs) if bc[0] == "dirichlet"]
+    unk = np.setdiff1d(np.arange(M), [i for i, _ in dirichlet])
+    A = L[unk][:, unk].tocsc()
+    cols = [(L[unk][:, [i]].toarray().ravel(), g) for i, g in dirichlet]
+    zu, rcu = z[unk], rc[unk]
+
+    def rhs(t, y):
+        b = _as_field(f_fn(zu, t), zu) / rcu
+        for c, g in cols:
+            b = b + c * float(g(t))
+        return A @ y + b
+
+    y0 = _as_field(T0_fn(zu), zu)
+    scale = max(1.0, np.abs(y0).max(initial=0.0),
+                *(abs(float(g(t))) for _, g in dirichlet for t in times))
+    sol = solve_ivp(rhs, (0.0, times[-1]), y0, method="BDF", t_eval=times,
+                    jac=A, rtol=1e-10, atol=1e-12 * scale)
+    if not sol.success:
+        raise RuntimeError(f"solve_ivp failed on {M} nodes: {sol.message}")
+    T = np.empty((times.size, M))
+    T[:, unk] = sol.y.T
+    for i, g in dirichlet:
+        T[:, i] = [float(g(t)) for t in times]
+    return z, T
+
+
+def heat_1d(z0, z1, *, rho_c_fn, k_fn, f_fn, T0_fn, lower, upper, times, tol=1e-6):
+    r"""Grid-refined method-of-lines reference for the 1-D heat equation.
+
+    Solves
+
+    .. math:: \rho c(z)\, T_t = (k(z)\, T_z)_z + f(z, t), \qquad z_0 \le z \le z_1,
+
+    with ``T(z, 0) = T0_fn(z)``, by a conservative second-order finite-volume
+    discretisation on ``M`` uniform nodes (``k`` at half nodes, mirror ghost
+    at zero-flux ends, Dirichlet end values eliminated) integrated with
+    ``solve_ivp`` (BDF, exact sparse Jacobian, ``rtol = 1e-10``).  Starting
+    from ``M = 101`` the intervals are doubled (``M -> 2M - 1``) until the
+    Richardson estimate of the finer grid's error,
+    ``max |T_fine - T_coarse| / 3`` over the common nodes and all output
+    times, is below ``tol * max(1, max|T|)``: the reference is refined until
+    its own estimated error is below ``tol`` (default 1e-6) at every output
+    time.  The finest nodal solution is returned, interpolated in ``z`` by a
+    cubic spline.
+
+    Parameters
+    ----------
+    z0, z1 : float
+        Interval ends.
+    rho_c_fn, k_fn : callable
+        ``rho_c_fn(z)``, ``k_fn(z)``: volumetric heat capacity and
+        conductivity on an array ``z`` (a scalar return is broadcast).
+    f_fn : callable
+        Source ``f_fn(z, t)``.
+    T0_fn : callable
+        Initial temperature ``T0_fn(z)``.
+    lower, upper : tuple
+        Boundary condition at ``z0`` / ``z1``: ``("dirichlet", g)`` with
+        ``g(t)`` a float, or ``("neumann", None)`` for zero flux
+        ``k T_z = 0``.
+    times : sequence of float
+        Output times (> 0, increasing).
+    tol : float
+        Target for the estimated error, relative to ``max(1, max|T|)``.
+
+    Returns
+    -------
+    Heat1DReference
+        ``ref(z, t)`` for ``t`` in ``times`` or ``t == 0``; attributes
+        ``nodes`` (``M``), ``error_estimate`` (relative, ``< tol``) and
+        ``abs_error_estimate``.
+
+    Raises
+    ------
+    RuntimeError
+        If the estimate is still above the target at ``M = 20001``.
+    """
+    times = np.asarray(times, float)
+    bcs = (lower, upper)
+    for bc in bcs:
+        if bc[0] not in ("dirichlet", "neumann"):
+            raise ValueError(f"unknown boundary condition {bc[0]!r}")
+    args = (z0, z1, rho_c_fn, k_fn, f_fn, T0_fn, bcs, times)
+    M = 101
+    _, coarse = _solve_grid(M, *args)
+    while 2 * M - 1 <= _MAX_NODES:
+        M = 2 * M - 1
+        z, fine = _solve_grid(M, *args)
+        est = np.abs(fine[:, ::2] - coarse).max() / 3.0
+        if est < tol * max(1.0, np.abs(fine).max()):
+            return Heat1DReference(z, times, fine, T0_fn, est)
+        coarse = fine
+    raise RuntimeError(f"heat_1d not converged at M={M}: estimate {est:.3g}")

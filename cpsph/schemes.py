@@ -1,0 +1,176 @@
+"""The three schemes as right-hand sides ``F(T, t)`` of ``T_t = F`` (paper eq. 3), built from :mod:`operators`.
+
+.. math::
+
+    T_t = \\underbrace{\\frac{\\nabla k}{\\rho c} \\cdot \\nabla T}_{\\text{convection}}
+        + \\frac{k}{\\rho c} \\nabla^2 T + \\frac{f}{\\rho c}
+
+- ``sph``: traditional SPH, Brookshaw Laplacian and uncorrected kernel gradient, one scalar per pair;
+- ``fo-ssph``: corrected gradient, two-pass Laplacian, central convection;
+- ``cpsph``: fo-ssph with upwind convection (consistent by default, ``upwind = "literal"`` for the paper's text).
+
+Boundary conditions (paper section 3.2): Dirichlet particles are set to the prescribed value at every
+stage. On homogeneous-Neumann particles that are not Dirichlet, after the first pass the components of
+``q = grad T`` along the outward normal of every Neumann face the particle lies on are removed; those
+particles then evolve by the equation. On an edge or corner of orthogonal zero-flux faces this removes
+each face's normal component (the exact solution satisfies all of them), a stronger condition than
+removing only the component along the normalised sum of the normals. A constant ``k`` has no
+convection term, and none is computed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import operators as op
+from .case import Case, CaseError
+from .kernels import SUPPORT
+from .particles import Particles
+
+
+@dataclass
+class System:
+    """The semi-discrete system dT/dt = F(T, t) with its boundary data; holds the precomputed weights."""
+
+    method: str
+    N: int
+    indptr: np.ndarray
+    indices: np.ndarray
+    kc: np.ndarray  # k / (rho c) per particle
+    w: np.ndarray | None = None  # (nnz, 3) corrected-gradient weights (two-pass schemes)
+    c: np.ndarray | None = None  # (nnz,) convection weights, None when k is constant (two-pass schemes)
+    e: np.ndarray | None = None  # (nnz,) sph: kc Lap + convection
+    neumann_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    neumann_P: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
+    source_fn: object = None  # t -> (N,) array f/(rho c), or None
+    dirichlet: list = field(default_factory=list)  # [(idx, values or None, expr, xyz)]
+    free: np.ndarray | None = None  # bool (N,): not Dirichlet
+    neighbours: op.Neighbours | None = None
+    h: float = 0.0  # smoothing length
+    _q: np.ndarray | None = None
+    _s: np.ndarray | None = None
+
+    def rhs(self, T, t, out):
+        """out <- F(T, t); Dirichlet rows are left as computed (the integrator resets those particles)."""
+        if self.method == "sph":
+            op.scalar(self.indptr, self.indices, self.e, T, out)
+        else:
+            if self.c is None:
+                op.gradient(self.indptr, self.indices, self.w, T, self._q)
+            else:
+                op.gradient_and_scalar(self.indptr, self.indices, self.w, self.c, T, self._q, self._s)
+            if len(self.neumann_idx):
+                op.project(self.neumann_idx, self.neumann_P, self._q)
+            op.divergence(self.indptr, self.indices, self.w, self._q, out)
+            out *= self.kc
+            if self.c is not None:
+                out += self._s
+        if self.source_fn is not None:
+            out += self.source_fn(t)
+        return out
+
+    def apply_dirichlet(self, T, t):
+        for idx, values, expr, xyz in self.dirichlet:
+            T[idx] = values if values is not None else expr.fn(*xyz, t)
+        return T
+
+    def homogeneous(self, v, out):
+        """The linear part M v (no source), with Dirichlet particles held at zero: for spectra and dt."""
+        source, self.source_fn = self.source_fn, None
+        try:
+            v = np.where(self.free, v, 0.0)
+            self.rhs(v, 0.0, out)
+            out[~self.free] = 0.0
+        finally:
+            self.source_fn = source
+        return out
+
+
+def coefficient(case: Case, name: str, x) -> np.ndarray:
+    """Evaluate material ``name`` on the particles; must be finite and > 0 everywhere."""
+    values = getattr(case, name).fn(x[:, 0], x[:, 1], x[:, 2])
+    bad = ~(np.isfinite(values) & (values > 0))
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise CaseError(
+            f"material.{name}",
+            f"must be finite and > 0 at every particle; {name} = {values[i]:g} at ({x[i, 0]:g}, {x[i, 1]:g}, {x[i, 2]:g})",
+        )
+    return values
+
+
+def build_system(case: Case, particles: Particles) -> System:
+    """Precompute neighbours, volumes and weights for ``case.method`` on ``particles``."""
+    x, d0 = particles.x, particles.d0
+    h = case.h_factor * d0
+    nb = op.find_neighbours(x, SUPPORT * h)
+    if case.volume == "density":
+        V = 1.0 / op.number_density(nb.indptr, nb.indices, x, h)
+    else:
+        V = np.full(len(x), d0**3)
+    rho, c, k = (coefficient(case, name, x) for name in ("rho", "c", "k"))
+    rho_c = rho * c
+    kc = k / rho_c
+    if case.k.is_constant:
+        a = None
+    else:
+        a = np.column_stack([case.k.diff(axis).fn(x[:, 0], x[:, 1], x[:, 2]) / rho_c for axis in "xyz"])
+        if not np.all(np.isfinite(a)):
+            raise CaseError("material.k", "its gradient is not finite at every particle")
+    system = System(case.method, len(x), nb.indptr, nb.indices, kc, neighbours=nb, h=h)
+    if case.method == "sph":
+        system.e = op.sph_weights(x, nb, V, h, kc, a if a is not None else np.zeros((len(x), 3)))
+    else:
+        try:
+            system.w = op.corrected_gradient_weights(x, nb, V, h)
+        except ValueError as exc:
+            raise CaseError("particles", str(exc)) from None
+        if a is not None:
+            mode = op.CENTRAL if case.method == "fo-ssph" else op.UPWIND_MODES[case.upwind]
+            system.c = op.convection_weights(x, nb, V, h, system.w, a, mode)
+            system._s = np.zeros(len(x))
+        system._q = np.zeros((len(x), 3))
+    _boundaries(system, case, particles)
+    _source(system, case, x, rho_c)
+    return system
+
+
+def _boundaries(system: System, case: Case, particles: Particles):
+    x = particles.x
+    dirichlet = np.zeros(len(x), dtype=bool)
+    for face in case.domain.faces:
+        bc = case.boundary[face]
+        if bc.type != "dirichlet":
+            continue
+        idx = np.flatnonzero(particles.faces[face] & ~dirichlet)  # a particle on two Dirichlet faces: the first
+        dirichlet[idx] = True
+        xyz = (x[idx, 0], x[idx, 1], x[idx, 2])
+        values = bc.T.fn(*xyz, 0.0) if "t" not in bc.T.variables else None
+        system.dirichlet.append((idx, values, bc.T, xyz))
+    system.free = ~dirichlet
+    P = np.zeros((len(x), 3, 3))
+    neumann = np.zeros(len(x), dtype=bool)
+    for face in case.domain.faces:
+        if case.boundary[face].type != "neumann":
+            continue
+        mask = particles.faces[face] & ~dirichlet
+        n = particles.outward_normal(face)[mask]
+        P[mask] += n[:, :, None] * n[:, None, :]
+        neumann |= mask
+    idx = np.flatnonzero(neumann)
+    system.neumann_idx = idx
+    system.neumann_P = np.eye(3)[None] - P[idx]
+
+
+def _source(system: System, case: Case, x, rho_c):
+    f = case.f
+    if f.is_constant and float(f.sym) == 0.0:
+        return
+    if "t" not in f.variables:
+        s = f.fn(x[:, 0], x[:, 1], x[:, 2]) / rho_c
+        system.source_fn = lambda t: s
+    else:
+        cols = (x[:, 0], x[:, 1], x[:, 2])
+        system.source_fn = lambda t: f.fn(*cols, t) / rho_c
