@@ -112,7 +112,9 @@ class Case:
 
 
 def builtin_names() -> list[str]:
-    return sorted(p.name[:-5] for p in resources.files(__package__).joinpath("cases").iterdir() if p.name.endswith(".toml"))
+    return sorted(
+        p.name[:-5] for p in resources.files(__package__).joinpath("cases").iterdir() if p.name.endswith(".toml")
+    )
 
 
 def load_case(name_or_path, **overrides) -> Case:
@@ -134,7 +136,9 @@ def load_case(name_or_path, **overrides) -> Case:
         overrides["n"] = None
     unknown = set(overrides) - {f.name for f in dataclasses.fields(Case)}
     if unknown:
-        raise CaseError(sorted(unknown)[0], f"unknown override; known: {', '.join(f.name for f in dataclasses.fields(Case))}")
+        raise CaseError(
+            sorted(unknown)[0], f"unknown override; known: {', '.join(f.name for f in dataclasses.fields(Case))}"
+        )
     if "outputs" not in overrides and "t_end" in overrides:
         # a shorter run keeps the file's outputs that it reaches, and always reports its end
         kept = tuple(t for t in case.outputs if t < overrides["t_end"])
@@ -152,7 +156,9 @@ def _read(name_or_path):
             return path.read_text(), str(path)
         except (OSError, UnicodeDecodeError) as exc:
             raise CaseError("case", f"cannot read {name!r}: {exc}") from None
-    raise CaseError("case", f"unknown case {name!r}; built-in cases: {', '.join(builtin_names())}, or a path to a .toml file")
+    raise CaseError(
+        "case", f"unknown case {name!r}; built-in cases: {', '.join(builtin_names())}, or a path to a .toml file"
+    )
 
 
 def _check_keys(table, where):
@@ -210,14 +216,18 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
     if shape == "box":
         extra = set(dom) & {"centre", "radius", "z", "layout"}
         if extra:
-            raise CaseError(f"domain.{sorted(extra)[0]}", "only for shape = \"cylinder\"; a box takes lower, upper")
+            raise CaseError(f"domain.{sorted(extra)[0]}", 'only for shape = "cylinder"; a box takes lower, upper')
         domain = Domain(
-            "box", _vector(dom.get("lower", [0.0, 0.0, 0.0]), "domain.lower", 3), _vector(dom.get("upper", [1.0, 1.0, 1.0]), "domain.upper", 3)
+            "box",
+            _vector(dom.get("lower", [0.0, 0.0, 0.0]), "domain.lower", 3),
+            _vector(dom.get("upper", [1.0, 1.0, 1.0]), "domain.upper", 3),
         )
     else:
         extra = set(dom) & {"lower", "upper"}
         if extra:
-            raise CaseError(f"domain.{sorted(extra)[0]}", "only for shape = \"box\"; a cylinder takes centre, radius, z, layout")
+            raise CaseError(
+                f"domain.{sorted(extra)[0]}", 'only for shape = "box"; a cylinder takes centre, radius, z, layout'
+            )
         domain = Domain(
             "cylinder",
             centre=_vector(dom.get("centre", [0.0, 0.0]), "domain.centre", 2),
@@ -314,7 +324,7 @@ def validate(case: Case) -> Case:
             try:
                 dt = float(case.dt)
             except ValueError:
-                raise CaseError("run.dt", f"must be a number > 0 or \"auto\", got {case.dt!r}") from None
+                raise CaseError("run.dt", f'must be a number > 0 or "auto", got {case.dt!r}') from None
         else:
             dt = case.dt
         changes["dt"] = float(_number(dt, "run.dt", positive=True))
@@ -322,7 +332,9 @@ def validate(case: Case) -> Case:
     changes["t_end"] = t_end
     safety = float(_number(case.safety, "run.safety", positive=True))
     if safety > 1.0:
-        raise CaseError("run.safety", f"must be in (0, 1] (a fraction of the explicit stability limit), got {case.safety!r}")
+        raise CaseError(
+            "run.safety", f"must be in (0, 1] (a fraction of the explicit stability limit), got {case.safety!r}"
+        )
     changes["safety"] = safety
     outputs = []
     for value in case.outputs or (t_end,):
@@ -342,9 +354,9 @@ def validate(case: Case) -> Case:
     elif not d.z[1] > d.z[0]:
         raise CaseError("domain.z", f"must be [z_bottom, z_top] with z_top > z_bottom, got {list(d.z)}")
     if case.exact == "cylinder-series" and d.shape != "cylinder":
-        raise CaseError("exact.T", "the reference \"cylinder-series\" needs domain.shape = \"cylinder\"")
+        raise CaseError("exact.T", 'the reference "cylinder-series" needs domain.shape = "cylinder"')
     if case.exact == "fgm-1d" and d.shape != "box":
-        raise CaseError("exact.T", "the reference \"fgm-1d\" needs domain.shape = \"box\"")
+        raise CaseError("exact.T", 'the reference "fgm-1d" needs domain.shape = "box"')
     return dataclasses.replace(case, **changes)
 
 
@@ -361,4 +373,3 @@ def dump_summary(case: Case) -> dict:
             value = dataclasses.asdict(value)
         out[f.name] = value
     return out
-

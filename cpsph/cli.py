@@ -103,7 +103,9 @@ def _dispatch(args) -> int:
             from importlib import resources
 
             if args.case not in builtin_names():
-                raise CaseError("case", f"unknown built-in case {args.case!r}; built-in cases: {', '.join(builtin_names())}")
+                raise CaseError(
+                    "case", f"unknown built-in case {args.case!r}; built-in cases: {', '.join(builtin_names())}"
+                )
             print(resources.files("cpsph").joinpath("cases", f"{args.case}.toml").read_text(), end="")
             return EXIT_OK
         if args.n is not None and args.spacing is not None:
@@ -133,10 +135,12 @@ def _dispatch(args) -> int:
 
 
 def _print_table(s: dict):
-    print(f"{s['case']} ({s['method']}{', ' + s['upwind'] + ' upwind' if s['method'] == 'cpsph' else ''}): "
-          f"{s['particles']} particles, spacing {s['spacing']:.4g}, dt {s['dt']:.4g}, {s['steps']} steps, "
-          f"set-up {s['setup_s']:.2f} s, {s['wall_s']:.2f} s stepping, status {s['status']}"
-          + (f" at t = {s['unstable_at']:.4g}" if s["unstable_at"] is not None else ""))
+    print(
+        f"{s['case']} ({s['method']}{', ' + s['upwind'] + ' upwind' if s['method'] == 'cpsph' else ''}): "
+        f"{s['particles']} particles, spacing {s['spacing']:.4g}, dt {s['dt']:.4g}, {s['steps']} steps, "
+        f"set-up {s['setup_s']:.2f} s, {s['wall_s']:.2f} s stepping, status {s['status']}"
+        + (f" at t = {s['unstable_at']:.4g}" if s["unstable_at"] is not None else "")
+    )
     print(f"{'t':>10} {'E2':>12} {'max |error|':>12} {'centre error':>12}")
     fmt = lambda v: f"{v:12.4e}" if v is not None else f"{'-':>12}"  # noqa: E731
     for o in s["outputs"]:

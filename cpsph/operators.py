@@ -44,7 +44,7 @@ from numba import prange
 from scipy.spatial import cKDTree
 
 from .config import njit
-from .kernels import SUPPORT, quintic_dwdr, quintic_w
+from .kernels import quintic_dwdr, quintic_w
 
 CENTRAL, CONSISTENT, LITERAL = 0, 1, 2
 UPWIND_MODES = {"central": CENTRAL, "consistent": CONSISTENT, "literal": LITERAL}

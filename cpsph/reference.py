@@ -76,10 +76,8 @@ def cylinder_series(r, t, *, radius, kappa, T_wall, T0=0.0, tol=1e-14):
     lam, coef = _bessel_terms()
     total = np.zeros(rs.shape)
     for s in range(0, n_terms, 256):  # blocks keep memory bounded
-        lb, cb = lam[s:min(s + 256, n_terms)], coef[s:min(s + 256, n_terms)]
-        total += np.sum(
-            cb * np.exp(-np.outer(ts, lb**2)) * j0(np.outer(rs, lb)), axis=1
-        )
+        lb, cb = lam[s : min(s + 256, n_terms)], coef[s : min(s + 256, n_terms)]
+        total += np.sum(cb * np.exp(-np.outer(ts, lb**2)) * j0(np.outer(rs, lb)), axis=1)
     out[live] = T_wall + (T0 - T_wall) * total
     return out
 
@@ -167,10 +165,8 @@ def _solve_grid(M, z0, z1, rho_c_fn, k_fn, f_fn, T0_fn, bcs, times):
         return A @ y + b
 
     y0 = _as_field(T0_fn(zu), zu)
-    scale = max(1.0, np.abs(y0).max(initial=0.0),
-                *(abs(float(g(t))) for _, g in dirichlet for t in times))
-    sol = solve_ivp(rhs, (0.0, times[-1]), y0, method="BDF", t_eval=times,
-                    jac=A, rtol=1e-10, atol=1e-12 * scale)
+    scale = max(1.0, np.abs(y0).max(initial=0.0), *(abs(float(g(t))) for _, g in dirichlet for t in times))
+    sol = solve_ivp(rhs, (0.0, times[-1]), y0, method="BDF", t_eval=times, jac=A, rtol=1e-10, atol=1e-12 * scale)
     if not sol.success:
         raise RuntimeError(f"solve_ivp failed on {M} nodes: {sol.message}")
     T = np.empty((times.size, M))

@@ -120,7 +120,9 @@ def _cylinder_reference(case: Case, x):
     T0 = _constant(case.T0, "initial.T", "cylinder-series")
     for cap in ("bottom", "top"):
         if case.boundary[cap].type != "neumann":
-            raise CaseError(f"boundary.{cap}", "the reference cylinder-series needs zero-flux caps (an infinite cylinder)")
+            raise CaseError(
+                f"boundary.{cap}", "the reference cylinder-series needs zero-flux caps (an infinite cylinder)"
+            )
     if not _constant(case.f, "source.f", "cylinder-series") == 0.0:
         raise CaseError("source.f", "the reference cylinder-series needs f = 0")
     r = np.hypot(x[:, 0] - d.centre[0], x[:, 1] - d.centre[1])
@@ -133,8 +135,10 @@ def _heat_1d_reference(case: Case, x):
     for name in ("rho", "c", "k", "T0", "f"):
         expr = getattr(case, name)
         if expr.variables & {"x", "y"}:
-            raise CaseError(f"{'initial.T' if name == 'T0' else 'source.f' if name == 'f' else 'material.' + name}",
-                            "the reference fgm-1d needs a function of z (and t) only")
+            raise CaseError(
+                f"{'initial.T' if name == 'T0' else 'source.f' if name == 'f' else 'material.' + name}",
+                "the reference fgm-1d needs a function of z (and t) only",
+            )
     for face in ("xmin", "xmax", "ymin", "ymax"):
         if case.boundary[face].type != "neumann":
             raise CaseError(f"boundary.{face}", "the reference fgm-1d needs zero-flux x and y faces")
@@ -216,8 +220,11 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None) -
     advance = INTEGRATORS["pc"](system)
     result = Result(case, x, particles.d0, particles.n, system.neighbours.mean, dt, spectral_radius=rho)
     result.setup_s = time.perf_counter() - t_start
-    _log(quiet, f"{case.name}: {len(x)} particles, {system.neighbours.mean:.1f} neighbours, dt = {dt:.4g}, "
-         f"set-up {result.setup_s:.2f} s")
+    _log(
+        quiet,
+        f"{case.name}: {len(x)} particles, {system.neighbours.mean:.1f} neighbours, dt = {dt:.4g}, "
+        f"set-up {result.setup_s:.2f} s",
+    )
 
     t_loop = time.perf_counter()
     t, step = 0.0, 0

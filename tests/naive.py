@@ -29,7 +29,12 @@ def neighbour_lists(x, h):
 
 
 def volumes(x, h, nbrs):
-    return np.array([1.0 / (quintic_w(0.0, h) + quintic_w(np.linalg.norm(x[js] - x[i], axis=1), h).sum()) for i, js in enumerate(nbrs)])
+    return np.array(
+        [
+            1.0 / (quintic_w(0.0, h) + quintic_w(np.linalg.norm(x[js] - x[i], axis=1), h).sum())
+            for i, js in enumerate(nbrs)
+        ]
+    )
 
 
 def corrected_gradient(x, h, nbrs, V, T, side=None, rows=None):

@@ -44,7 +44,13 @@ def write(tmp_path, text, name="case.toml"):
 
 
 def test_builtin_cases_load():
-    assert cpsph.builtin_names() == ["cylinder-mixed", "dirichlet-constant", "dirichlet-variable", "fgm", "neumann-cube"]
+    assert cpsph.builtin_names() == [
+        "cylinder-mixed",
+        "dirichlet-constant",
+        "dirichlet-variable",
+        "fgm",
+        "neumann-cube",
+    ]
     for name in cpsph.builtin_names():
         case = load_case(name)
         assert case.name == name and case.outputs[-1] == case.t_end

@@ -6,12 +6,25 @@ import sys
 import textwrap
 
 import pytest
-
 from test_case import SCHEMA_EXAMPLE
 
 CPSPH = [sys.executable, "-m", "cpsph.cli"]
-KEYS = {"case", "method", "upwind", "n", "particles", "spacing", "neighbours_mean", "dt", "steps", "setup_s", "wall_s",
-        "status", "unstable_at", "outputs"}
+KEYS = {
+    "case",
+    "method",
+    "upwind",
+    "n",
+    "particles",
+    "spacing",
+    "neighbours_mean",
+    "dt",
+    "steps",
+    "setup_s",
+    "wall_s",
+    "status",
+    "unstable_at",
+    "outputs",
+}
 
 
 def cpsph(*args, timeout=300):
@@ -60,7 +73,7 @@ def write(tmp_path, text):
 BAD_FILES = [
     ("malformed", "[domain\nshape = 'box'", "malformed TOML"),
     ("unknown key", SCHEMA_EXAMPLE.replace("[particles]\nn = 21", "[particles]\nn = 21\nsize = 3"), "particles.size"),
-    ("unsafe expression", SCHEMA_EXAMPLE.replace('f = "0"', 'f = "__import__(\'os\').getcwd()"'), "source.f"),
+    ("unsafe expression", SCHEMA_EXAMPLE.replace('f = "0"', "f = \"__import__('os').getcwd()\""), "source.f"),
     ("malformed expression", SCHEMA_EXAMPLE.replace('f = "0"', 'f = "1 + * x"'), "source.f"),
     ("k not positive", SCHEMA_EXAMPLE.replace('k = "1 + 0.5*x + 0.25*y*z"', 'k = "x - 0.5"'), "material.k"),
     ("c not positive", SCHEMA_EXAMPLE.replace('c = "2 + sin(z)"', 'c = "-1"'), "material.c"),
@@ -104,7 +117,9 @@ def test_bad_arguments(args, field):
 
 def test_unstable_exits_3_and_keeps_outputs():
     # central convection on the FGM case blows up before t = 1 (paper section 5; METHOD.md section 5)
-    proc = cpsph("run", "fgm", "--n", 11, "--method", "fo-ssph", "--json", "--quiet", "--outputs", "0.1,1.0", "--t-end", 1.0)
+    proc = cpsph(
+        "run", "fgm", "--n", 11, "--method", "fo-ssph", "--json", "--quiet", "--outputs", "0.1,1.0", "--t-end", 1.0
+    )
     assert proc.returncode == 3, proc.stderr
     summary = json.loads(proc.stdout.splitlines()[-1])
     assert summary["status"] == "unstable" and 0.1 < summary["unstable_at"] < 1.0

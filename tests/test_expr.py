@@ -47,7 +47,10 @@ def test_rejects_with_offending_token(text, token):
         assert "sin" in str(err.value) and "x" in str(err.value)
 
 
-@pytest.mark.parametrize("text", ["", "1 +", "sin(x, y)", "1/0", "log(0)", "x ** 10000", "-" * 500 + "x", "sin(" * 100 + "x" + ")" * 100, True])
+@pytest.mark.parametrize(
+    "text",
+    ["", "1 +", "sin(x, y)", "1/0", "log(0)", "x ** 10000", "-" * 500 + "x", "sin(" * 100 + "x" + ")" * 100, True],
+)
 def test_rejects_malformed(text):
     with pytest.raises(ExprError):
         parse(text)

@@ -1,12 +1,11 @@
 """Patch tests of the operators on every layout (boundary particles included) and a plain O(N^2) comparison."""
 
+import naive
 import numpy as np
 import pytest
 
 import cpsph
 from cpsph import operators as op
-
-import naive
 
 G = np.array([0.7, -1.3, 2.1])
 

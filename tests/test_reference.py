@@ -27,8 +27,16 @@ def radial_mol(r_out, t_out, n, *, radius, kappa, T_wall, T0):
     A = sparse.diags([lo, -(up + np.r_[0.0, lo]), up[:-1]], [-1, 0, 1], format="csc")
     b = np.zeros(n)
     b[-1] = up[-1] * T_wall
-    sol = solve_ivp(lambda t, y: A @ y + b, (0, max(t_out)), np.full(n, T0),
-                    method="BDF", jac=A, t_eval=t_out, rtol=1e-10, atol=1e-10)
+    sol = solve_ivp(
+        lambda t, y: A @ y + b,
+        (0, max(t_out)),
+        np.full(n, T0),
+        method="BDF",
+        jac=A,
+        t_eval=t_out,
+        rtol=1e-10,
+        atol=1e-10,
+    )
     grid = np.r_[r, radius]
     return np.array([np.interp(r_out, grid, np.r_[y, T_wall]) for y in sol.y.T])
 
@@ -59,10 +67,17 @@ def test_heat_1d_constant_coefficients_exact():
     # T = exp(-t/4) cos(z/2): T_t = T_zz, T_z(0) = 0, Dirichlet at z = 2.
     exact = lambda z, t: np.exp(-t / 4) * np.cos(z / 2)
     times = [0.5, 1.0, 2.0]
-    ref = heat_1d(0.0, 2.0, rho_c_fn=lambda z: 1.0, k_fn=lambda z: 1.0,
-                  f_fn=lambda z, t: 0.0, T0_fn=lambda z: exact(z, 0.0),
-                  lower=("neumann", None), upper=("dirichlet", lambda t: exact(2.0, t)),
-                  times=times)
+    ref = heat_1d(
+        0.0,
+        2.0,
+        rho_c_fn=lambda z: 1.0,
+        k_fn=lambda z: 1.0,
+        f_fn=lambda z, t: 0.0,
+        T0_fn=lambda z: exact(z, 0.0),
+        lower=("neumann", None),
+        upper=("dirichlet", lambda t: exact(2.0, t)),
+        times=times,
+    )
     assert ref.error_estimate < 1e-6
     z = np.linspace(0.0, 2.0, 37)
     for t in times:
@@ -80,14 +95,20 @@ def test_heat_1d_variable_coefficients_manufactured():
 
     def f(z, t):
         c, s, e = np.cos(np.pi * (1 - z)), np.sin(np.pi * (1 - z)), np.exp(-t)
-        return ((1 + z) * (1 - e * c) - 2 * np.pi * z * e * s
-                + np.pi**2 * (1 + z**2) * e * c)
+        return (1 + z) * (1 - e * c) - 2 * np.pi * z * e * s + np.pi**2 * (1 + z**2) * e * c
 
     times = np.array([0.25, 0.5, 1.0])
-    ref = heat_1d(0.0, 1.0, rho_c_fn=lambda z: 1 + z, k_fn=lambda z: 1 + z**2,
-                  f_fn=f, T0_fn=lambda z: exact(z, 0.0),
-                  lower=("dirichlet", lambda t: exact(0.0, t)), upper=("neumann", None),
-                  times=times)
+    ref = heat_1d(
+        0.0,
+        1.0,
+        rho_c_fn=lambda z: 1 + z,
+        k_fn=lambda z: 1 + z**2,
+        f_fn=f,
+        T0_fn=lambda z: exact(z, 0.0),
+        lower=("dirichlet", lambda t: exact(0.0, t)),
+        upper=("neumann", None),
+        times=times,
+    )
     assert ref.error_estimate < 1e-6
     z = np.linspace(0.0, 1.0, 41)
     for t in times:
@@ -96,10 +117,17 @@ def test_heat_1d_variable_coefficients_manufactured():
 
 def test_heat_1d_fgm_case():
     times = np.round(np.arange(1, 11) * 0.1, 12)
-    ref = heat_1d(0.0, 1.0, rho_c_fn=lambda z: np.exp(3 * z),
-                  k_fn=lambda z: 5 * np.exp(3 * z), f_fn=lambda z, t: 0.0,
-                  T0_fn=lambda z: 0.0, lower=("neumann", None),
-                  upper=("dirichlet", lambda t: 10.0 * t), times=times)
+    ref = heat_1d(
+        0.0,
+        1.0,
+        rho_c_fn=lambda z: np.exp(3 * z),
+        k_fn=lambda z: 5 * np.exp(3 * z),
+        f_fn=lambda z, t: 0.0,
+        T0_fn=lambda z: 0.0,
+        lower=("neumann", None),
+        upper=("dirichlet", lambda t: 10.0 * t),
+        times=times,
+    )
     assert ref.error_estimate < 1e-6
     z = np.linspace(0.0, 1.0, 51)
     T = ref(z, 1.0)
