@@ -24,6 +24,7 @@ CYLINDER_FACES = ("side", "bottom", "top")
 REFERENCES = ("cylinder-series", "fgm-1d")
 BC_TYPES = ("dirichlet", "neumann")
 VOLUMES = ("density", "lattice")
+PATHS = ("auto", "stencil", "general")  # operator storage: one stencil per lattice class, or weights per pair
 
 # Known keys per table, each with what it means (the comment is the documentation of the schema).
 KNOWN = {
@@ -42,7 +43,7 @@ KNOWN = {
     "initial": ("T",),
     "boundary": ("type", "T"),
     "exact": ("T",),
-    "run": ("method", "upwind", "dt", "t_end", "outputs", "safety"),
+    "run": ("method", "upwind", "dt", "t_end", "outputs", "safety", "path"),
 }
 
 
@@ -104,6 +105,7 @@ class Case:
     t_end: float = 0.1
     outputs: tuple = ()
     safety: float = 0.5  # fraction of the explicit stability limit used by dt = "auto"
+    path: str = "auto"  # "stencil" (box lattices), "general" (any layout), "auto": stencil where it applies
     description: str = ""
     source: str = ""  # where the case came from (file path or built-in name)
 
@@ -295,6 +297,7 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
         t_end=run.get("t_end", 0.1),
         outputs=tuple(outputs) if outputs is not None else (),
         safety=run.get("safety", 0.5),
+        path=run.get("path", "auto"),
         source=source,
     )
     return validate(case)
@@ -319,6 +322,7 @@ def validate(case: Case) -> Case:
     _number(case.seed, "particles.seed", integer=True)
     _choice(case.method, "run.method", METHODS)
     _choice(case.upwind, "run.upwind", UPWIND)
+    _choice(case.path, "run.path", PATHS)
     if case.dt != "auto":
         if isinstance(case.dt, str):
             try:

@@ -53,7 +53,7 @@ def _times(text):
 
 
 def parser() -> argparse.ArgumentParser:
-    from .case import METHODS, UPWIND
+    from .case import METHODS, PATHS, UPWIND
 
     p = _Parser(prog="cpsph", description="3-D transient heat conduction by corrected parallel SPH (CPSPH-3D).")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -66,11 +66,16 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--dt", type=_dt, help="time step, or 'auto' (from the operator's spectral radius)")
     r.add_argument("--t-end", type=_number, help="final time")
     r.add_argument("--outputs", type=_times, help="comma-separated output times t1,t2,... (<= t_end)")
+    r.add_argument("--path", choices=PATHS, help="operator storage: stencil (box lattices), general, auto (default)")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line of stdout)")
     r.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     sub.add_parser("cases", help="list the built-in cases")
     s = sub.add_parser("show", help="print a built-in case's TOML (a starting point for your own)")
     s.add_argument("case")
+    b = sub.add_parser("bench", help="benchmark the step (a benchmark, not a test)")
+    from . import bench
+
+    bench.add_arguments(b)
     return p
 
 
@@ -108,6 +113,10 @@ def _dispatch(args) -> int:
                 )
             print(resources.files("cpsph").joinpath("cases", f"{args.case}.toml").read_text(), end="")
             return EXIT_OK
+        if args.command == "bench":
+            from . import bench
+
+            return bench.run(args)
         if args.n is not None and args.spacing is not None:
             raise CaseError("--n", "give either --n or --spacing, not both")
         case = load_case(
@@ -119,6 +128,7 @@ def _dispatch(args) -> int:
             dt=args.dt,
             t_end=args.t_end,
             outputs=args.outputs,
+            path=args.path,
         )
         from .solver import run
 

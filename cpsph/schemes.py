@@ -101,6 +101,21 @@ def coefficient(case: Case, name: str, x) -> np.ndarray:
     return values
 
 
+def make_system(case: Case, particles: Particles):
+    """The system for ``case`` on ``particles`` by the storage path ``case.path`` asks for.
+
+    "general" stores weights per pair (any layout); "stencil" one stencil per lattice class (unperturbed
+    box lattices only); "auto" takes the stencil path where it applies.
+    """
+    if case.path == "stencil" and particles.lattice_shape is None:
+        raise CaseError("run.path", '"stencil" needs an unperturbed box lattice; use "general" or "auto"')
+    if case.path == "stencil":
+        from .stencil import build_stencil_system
+
+        return build_stencil_system(case, particles)
+    return build_system(case, particles)
+
+
 def build_system(case: Case, particles: Particles) -> System:
     """Precompute neighbours, volumes and weights for ``case.method`` on ``particles``."""
     x, d0 = particles.x, particles.d0

@@ -20,7 +20,7 @@ from .case import Case, CaseError
 from .config import threads_for
 from .integrate import INTEGRATORS, STABILITY_RADIUS
 from .particles import Particles, make_particles
-from .schemes import System, build_system
+from .schemes import System, make_system
 
 BLOWUP_FACTOR = 10.0  # times the maximum-principle bound
 CHECK_EVERY = 10  # steps between blow-up checks
@@ -203,7 +203,7 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None) -
     particles = particles if particles is not None else make_particles(case)
     x = particles.x
     numba.set_num_threads(threads_for(len(x)))
-    system = build_system(case, particles)
+    system = make_system(case, particles)
     T = case.T0.fn(x[:, 0], x[:, 1], x[:, 2])
     if not np.all(np.isfinite(T)):
         raise CaseError("initial.T", "is not finite at every particle")
