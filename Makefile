@@ -10,7 +10,7 @@ GALLERY_N ?= 11
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test]'
+	$(BIN)/python -m pip install -q -e '.[test,mpi]' mpich  # mpich's wheel puts mpiexec in .venv/bin
 	touch $(STAMP)
 
 test: $(STAMP)

@@ -69,6 +69,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--path", choices=PATHS, help="operator storage: stencil (box lattices), general, auto (default)")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line of stdout)")
     r.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    r.epilog = "Under mpiexec (mpiexec -n N cpsph run ...) the particles are split among the ranks."
     sub.add_parser("cases", help="list the built-in cases")
     s = sub.add_parser("show", help="print a built-in case's TOML (a starting point for your own)")
     s.add_argument("case")
@@ -76,6 +77,10 @@ def parser() -> argparse.ArgumentParser:
     from . import bench
 
     bench.add_arguments(b)
+    sc = sub.add_parser("scaling", help="set-up and s/step on 1..N MPI ranks beside the paper's Tables 2-3")
+    from . import scaling
+
+    scaling.add_arguments(sc)
     return p
 
 
@@ -98,7 +103,9 @@ def main(argv=None) -> int:
 
 def _dispatch(args) -> int:
     from .case import CaseError, builtin_names, load_case
+    from .parallel import mpi_rank_from_environment
 
+    rank = mpi_rank_from_environment()  # under mpiexec, only rank 0 speaks
     try:
         if args.command == "cases":
             for name in builtin_names():
@@ -117,6 +124,10 @@ def _dispatch(args) -> int:
             from . import bench
 
             return bench.run(args)
+        if args.command == "scaling":
+            from . import scaling
+
+            return scaling.run(args)
         if args.n is not None and args.spacing is not None:
             raise CaseError("--n", "give either --n or --spacing, not both")
         case = load_case(
@@ -130,12 +141,23 @@ def _dispatch(args) -> int:
             outputs=args.outputs,
             path=args.path,
         )
+        from .parallel import mpi_size_from_environment
+
+        comm = None
+        if mpi_size_from_environment() > 1:  # under mpiexec: every rank runs its share
+            from .parallel import world
+
+            comm = world()
+            rank = comm.rank
         from .solver import run
 
-        result = run(case, quiet=args.quiet)
+        result = run(case, quiet=args.quiet, comm=comm)
     except CaseError as exc:
-        print(f"cpsph: error: {exc}", file=sys.stderr)
+        if rank == 0:
+            print(f"cpsph: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if rank != 0:
+        return EXIT_UNSTABLE if result.status == "unstable" else EXIT_OK
     summary = result.summary()
     if args.json:
         print(json.dumps(summary))

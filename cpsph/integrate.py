@@ -21,7 +21,7 @@ STABILITY_RADIUS = {"pc": 2.0}  # |dt lambda| allowed on the negative real axis
 
 def predictor_corrector(system):
     N = system.N
-    F = np.empty(N)
+    F = np.zeros(N)  # entries past the rows (an MPI halo) stay 0
     T_star = np.empty(N)
 
     def advance(T, t, dt):

@@ -163,9 +163,12 @@ def corrected_gradient_weights(x, nb: Neighbours, V, h):
 
 
 def convection_weights(x, nb: Neighbours, V, h, w, a, mode: int):
-    """c_ij with (a . grad T)_i = sum_j (T_j - T_i) c_ij; ``mode`` is CENTRAL, CONSISTENT or LITERAL."""
+    """c_ij with (a . grad T)_i = sum_j (T_j - T_i) c_ij; ``mode`` is CENTRAL, CONSISTENT or LITERAL.
+
+    ``x`` holds every point the rows may see (rows first); ``a`` has one row per row of ``nb``.
+    """
     c = np.zeros(nb.nnz)
-    row = np.repeat(np.arange(len(x)), np.diff(nb.indptr))
+    row = np.repeat(np.arange(len(nb.indptr) - 1), np.diff(nb.indptr))
     x_ji = x[nb.indices] - x[row]
     eps = 1e-9 * h
     for axis in range(3):

@@ -97,11 +97,11 @@ class Heat1DReference:
     nodes : int
         Number of grid nodes ``M`` of the (finest) grid used.
     error_estimate : float
-        Relative Richardson estimate of the error,
-        ``abs_error_estimate / max(1, max|T|)``; below ``tol``.
+        Richardson estimate of the absolute error, ``max |T_M - T_{M'}| / 3``
+        over the common nodes and all output times (``M'`` the previous,
+        coarser grid); below ``tol``.
     abs_error_estimate : float
-        ``max |T_M - T_{M'}| / 3`` over the common nodes and all output
-        times (``M'`` the previous, coarser grid).
+        The same number (kept as an explicit name).
     grid : numpy.ndarray
         The ``M`` node positions.
     values : numpy.ndarray
@@ -111,7 +111,7 @@ class Heat1DReference:
     def __init__(self, grid, times, values, T0_fn, abs_error_estimate):
         self.grid, self.times, self.values = grid, times, values
         self.nodes, self.abs_error_estimate = grid.size, abs_error_estimate
-        self.error_estimate = abs_error_estimate / max(1.0, np.abs(values).max())
+        self.error_estimate = abs_error_estimate
         self._T0_fn = T0_fn
         self._splines = [CubicSpline(grid, v) for v in values]
 
@@ -133,39 +133,45 @@ class Heat1DReference:
 def _solve_grid(M, z0, z1, rho_c_fn, k_fn, f_fn, T0_fn, bcs, times):
     """Method-of-lines solve on ``M`` uniform nodes; returns ``(z, T)``.
 
-    Conservative scheme, ``k`` at half nodes:
+    Conservative scheme, ``k`` at half nodes, with the fluxes
+    ``F_{i+1/2} = k_{i+1/2} (T_{i+1} - T_i) / h^2``:
 
-    ``rho_c_i dT_i/dt = [k_{i+1/2}(T_{i+1}-T_i) - k_{i-1/2}(T_i-T_{i-1})]/h^2 + f_i``;
+    ``rho_c_i dT_i/dt = F_{i+1/2} - F_{i-1/2} + f_i``;
 
     a zero-flux end uses the mirror ghost ``T_{-1} = T_1``, i.e. the
-    half-cell ``rho_c_0 dT_0/dt = 2 k_{1/2} (T_1 - T_0)/h^2 + f_0``;
-    a Dirichlet end node is set to ``g(t)`` and removed from the unknowns.
+    half-cell ``rho_c_0 dT_0/dt = 2 F_{1/2} + f_0``; a Dirichlet end node is
+    set to ``g(t)`` and removed from the unknowns.  The right-hand side is
+    evaluated in this flux form (differences first), which keeps its
+    round-off proportional to ``|T_z|`` rather than ``|T| / h^2`` so the
+    stiff BDF Newton iterations still converge on fine grids.
     """
     z = np.linspace(z0, z1, M)
     h = z[1] - z[0]
     kh = _as_field(k_fn(0.5 * (z[1:] + z[:-1])), z[1:]) / h**2  # k_{i+1/2}/h^2
     rc = _as_field(rho_c_fn(z), z)
-    lo, up = kh.copy(), kh.copy()  # L[i, i-1] = lo[i-1], L[i, i+1] = up[i]
-    up[0] *= 2.0  # mirror ghost at z0 (only used if the end is Neumann)
-    lo[-1] *= 2.0  # mirror ghost at z1
-    diag = -np.concatenate(([up[0]], kh[:-1] + kh[1:], [lo[-1]]))
-    L = sparse.diags([lo, diag, up], [-1, 0, 1], format="csr")
-    L = sparse.diags(1.0 / rc) @ L
-    dirichlet = [(0, bcs[0][1]), (M - 1, bcs[1][1])]
-    dirichlet = [(i, g) for (i, g), bc in zip(dirichlet, bcs) if bc[0] == "dirichlet"]
+    wl = np.r_[0.0, np.ones(M - 2), 2.0]  # weight of F_{i-1/2} (2: mirror)
+    wr = np.r_[2.0, np.ones(M - 2), 0.0]  # weight of F_{i+1/2}
+    L = sparse.diags(
+        [wl[1:] * kh, -(wl * np.r_[0.0, kh] + wr * np.r_[kh, 0.0]), wr[:-1] * kh], [-1, 0, 1], format="csr"
+    )
+    L = sparse.diags(1.0 / rc) @ L  # exact Jacobian of the full system
+    dirichlet = [(i, bc[1]) for i, bc in zip((0, M - 1), bcs) if bc[0] == "dirichlet"]
     unk = np.setdiff1d(np.arange(M), [i for i, _ in dirichlet])
     A = L[unk][:, unk].tocsc()
-    cols = [(L[unk][:, [i]].toarray().ravel(), g) for i, g in dirichlet]
-    zu, rcu = z[unk], rc[unk]
+    zu = z[unk]
+    T_full = _as_field(T0_fn(z), z)
 
     def rhs(t, y):
-        b = _as_field(f_fn(zu, t), zu) / rcu
-        for c, g in cols:
-            b = b + c * float(g(t))
-        return A @ y + b
+        T_full[unk] = y
+        for i, g in dirichlet:
+            T_full[i] = float(g(t))
+        F = kh * np.diff(T_full)
+        div = wr * np.r_[F, 0.0] - wl * np.r_[0.0, F]
+        return (div[unk] + _as_field(f_fn(zu, t), zu)) / rc[unk]
 
-    y0 = _as_field(T0_fn(zu), zu)
-    scale = max(1.0, np.abs(y0).max(initial=0.0), *(abs(float(g(t))) for _, g in dirichlet for t in times))
+    y0 = T_full[unk].copy()
+    g_max = max((abs(float(g(t))) for _, g in dirichlet for t in times), default=0.0)
+    scale = max(1.0, np.abs(y0).max(initial=0.0), g_max)
     sol = solve_ivp(rhs, (0.0, times[-1]), y0, method="BDF", t_eval=times, jac=A, rtol=1e-10, atol=1e-12 * scale)
     if not sol.success:
         raise RuntimeError(f"solve_ivp failed on {M} nodes: {sol.message}")
@@ -190,9 +196,9 @@ def heat_1d(z0, z1, *, rho_c_fn, k_fn, f_fn, T0_fn, lower, upper, times, tol=1e-
     from ``M = 101`` the intervals are doubled (``M -> 2M - 1``) until the
     Richardson estimate of the finer grid's error,
     ``max |T_fine - T_coarse| / 3`` over the common nodes and all output
-    times, is below ``tol * max(1, max|T|)``: the reference is refined until
-    its own estimated error is below ``tol`` (default 1e-6) at every output
-    time.  The finest nodal solution is returned, interpolated in ``z`` by a
+    times, is below ``tol``: the reference is refined until its own
+    estimated (absolute) error is below ``tol`` (default 1e-6) at every output
+    time. For the paper's fgm case that takes M = 801 nodes, in about a second.  The finest nodal solution is returned, interpolated in ``z`` by a
     cubic spline.
 
     Parameters
@@ -213,19 +219,20 @@ def heat_1d(z0, z1, *, rho_c_fn, k_fn, f_fn, T0_fn, lower, upper, times, tol=1e-
     times : sequence of float
         Output times (> 0, increasing).
     tol : float
-        Target for the estimated error, relative to ``max(1, max|T|)``.
+        Target for the estimated absolute error.
 
     Returns
     -------
     Heat1DReference
         ``ref(z, t)`` for ``t`` in ``times`` or ``t == 0``; attributes
-        ``nodes`` (``M``), ``error_estimate`` (relative, ``< tol``) and
+        ``nodes`` (``M``), ``error_estimate`` (absolute, ``< tol``) and
         ``abs_error_estimate``.
 
     Raises
     ------
     RuntimeError
-        If the estimate is still above the target at ``M = 20001``.
+        If the estimate is still above the target on the last grid whose
+        size stays within 20001 nodes (``M = 12801``).
     """
     times = np.asarray(times, float)
     bcs = (lower, upper)
@@ -239,7 +246,7 @@ def heat_1d(z0, z1, *, rho_c_fn, k_fn, f_fn, T0_fn, lower, upper, times, tol=1e-
         M = 2 * M - 1
         z, fine = _solve_grid(M, *args)
         est = np.abs(fine[:, ::2] - coarse).max() / 3.0
-        if est < tol * max(1.0, np.abs(fine).max()):
+        if est < tol:
             return Heat1DReference(z, times, fine, T0_fn, est)
         coarse = fine
     raise RuntimeError(f"heat_1d not converged at M={M}: estimate {est:.3g}")

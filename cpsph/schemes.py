@@ -32,28 +32,41 @@ from .particles import Particles
 
 @dataclass
 class System:
-    """The semi-discrete system dT/dt = F(T, t) with its boundary data; holds the precomputed weights."""
+    """The semi-discrete system dT/dt = F(T, t) with its boundary data; holds the precomputed weights.
+
+    Arrays of the field have ``N`` entries: in one process every particle; on an MPI rank its local points,
+    the ``n_rows`` owned ones first and then the halo, whose values ``exchange`` fills from their owners.
+    """
 
     method: str
     N: int
     indptr: np.ndarray
     indices: np.ndarray
-    kc: np.ndarray  # k / (rho c) per particle
+    kc: np.ndarray  # k / (rho c) per row
     w: np.ndarray | None = None  # (nnz, 3) corrected-gradient weights (two-pass schemes)
     c: np.ndarray | None = None  # (nnz,) convection weights, None when k is constant (two-pass schemes)
     e: np.ndarray | None = None  # (nnz,) sph: kc Lap + convection
     neumann_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     neumann_P: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
-    source_fn: object = None  # t -> (N,) array f/(rho c), or None
+    source_fn: object = None  # t -> (n_rows,) array f/(rho c), or None
     dirichlet: list = field(default_factory=list)  # [(idx, values or None, expr, xyz)]
     free: np.ndarray | None = None  # bool (N,): not Dirichlet
     neighbours: op.Neighbours | None = None
     h: float = 0.0  # smoothing length
+    n_rows: int | None = None  # particles whose F is computed here (default N)
+    exchange: object = None  # MPI: fills halo entries of an (N,) or (N, 3) array; None in one process
     _q: np.ndarray | None = None
     _s: np.ndarray | None = None
 
+    def __post_init__(self):
+        if self.n_rows is None:
+            self.n_rows = self.N
+
     def rhs(self, T, t, out):
-        """out <- F(T, t); Dirichlet rows are left as computed (the integrator resets those particles)."""
+        """out <- F(T, t) on the rows; Dirichlet rows are left as computed (the integrator resets them)."""
+        n = self.n_rows
+        if self.exchange is not None:
+            self.exchange(T)
         if self.method == "sph":
             op.scalar(self.indptr, self.indices, self.e, T, out)
         else:
@@ -63,12 +76,15 @@ class System:
                 op.gradient_and_scalar(self.indptr, self.indices, self.w, self.c, T, self._q, self._s)
             if len(self.neumann_idx):
                 op.project(self.neumann_idx, self.neumann_P, self._q)
+            if self.exchange is not None:
+                self.exchange(self._q)
             op.divergence(self.indptr, self.indices, self.w, self._q, out)
-            out *= self.kc
+            rows = out[:n]
+            rows *= self.kc
             if self.c is not None:
-                out += self._s
+                rows += self._s
         if self.source_fn is not None:
-            out += self.source_fn(t)
+            out[:n] += self.source_fn(t)
         return out
 
     def apply_dirichlet(self, T, t):
@@ -116,25 +132,42 @@ def make_system(case: Case, particles: Particles):
     return build_system(case, particles)
 
 
-def build_system(case: Case, particles: Particles) -> System:
-    """Precompute neighbours, volumes and weights for ``case.method`` on ``particles``."""
-    x, d0 = particles.x, particles.d0
+def build_system(case: Case, particles: Particles, layout=None, exchange=None) -> System:
+    """Precompute neighbours, volumes and weights for ``case.method`` on ``particles``.
+
+    With an MPI ``layout`` (:class:`cpsph.parallel.Layout`) only the rank's owned particles get rows, over
+    its local points (owned, then halo); ``exchange`` fills halo values (the volumes here, T and q later).
+    """
+    d0 = particles.d0
     h = case.h_factor * d0
-    nb = op.find_neighbours(x, SUPPORT * h)
+    if layout is None:
+        local, n_rows = None, particles.N
+        x = particles.x
+        nb = op.find_neighbours(x, SUPPORT * h)
+    else:
+        local, n_rows = layout.local, layout.n_rows
+        x = particles.x[local]
+        nb = layout.neighbours
     if case.volume == "density":
-        V = 1.0 / op.number_density(nb.indptr, nb.indices, x, h)
+        V = np.zeros(len(x))
+        V[:n_rows] = 1.0 / op.number_density(nb.indptr, nb.indices, x, h)
+        if exchange is not None:
+            exchange(V)
     else:
         V = np.full(len(x), d0**3)
-    rho, c, k = (coefficient(case, name, x) for name in ("rho", "c", "k"))
+    x_rows = x[:n_rows]
+    rho, c, k = (coefficient(case, name, x_rows) for name in ("rho", "c", "k"))
     rho_c = rho * c
     kc = k / rho_c
     if case.k.is_constant:
         a = None
     else:
-        a = np.column_stack([case.k.diff(axis).fn(x[:, 0], x[:, 1], x[:, 2]) / rho_c for axis in "xyz"])
+        a = np.column_stack([case.k.diff(axis).fn(x_rows[:, 0], x_rows[:, 1], x_rows[:, 2]) / rho_c for axis in "xyz"])
         if not np.all(np.isfinite(a)):
             raise CaseError("material.k", "its gradient is not finite at every particle")
-    system = System(case.method, len(x), nb.indptr, nb.indices, kc, neighbours=nb, h=h)
+    system = System(
+        case.method, len(x), nb.indptr, nb.indices, kc, neighbours=nb, h=h, n_rows=n_rows, exchange=exchange
+    )
     if case.method == "sph":
         system.e = op.sph_weights(x, nb, V, h, kc, a if a is not None else np.zeros((len(x), 3)))
     else:
@@ -145,33 +178,38 @@ def build_system(case: Case, particles: Particles) -> System:
         if a is not None:
             mode = op.CENTRAL if case.method == "fo-ssph" else op.UPWIND_MODES[case.upwind]
             system.c = op.convection_weights(x, nb, V, h, system.w, a, mode)
-            system._s = np.zeros(len(x))
+            system._s = np.zeros(n_rows)
         system._q = np.zeros((len(x), 3))
-    _boundaries(system, case, particles)
-    _source(system, case, x, rho_c)
+    _boundaries(system, case, particles, local)
+    _source(system, case, x_rows, rho_c)
     return system
 
 
-def _boundaries(system: System, case: Case, particles: Particles):
-    x = particles.x
-    dirichlet = np.zeros(len(x), dtype=bool)
+def _boundaries(system: System, case: Case, particles: Particles, local=None):
+    """Dirichlet groups (rows only), the free mask (all local points) and the Neumann projections (rows)."""
+    local = np.arange(particles.N) if local is None else local
+    n_rows = system.n_rows
+    x = particles.x[local]
+    faces = {face: particles.faces[face][local] for face in case.domain.faces}
+    dirichlet = np.zeros(len(local), dtype=bool)
     for face in case.domain.faces:
         bc = case.boundary[face]
         if bc.type != "dirichlet":
             continue
-        idx = np.flatnonzero(particles.faces[face] & ~dirichlet)  # a particle on two Dirichlet faces: the first
-        dirichlet[idx] = True
+        on = faces[face] & ~dirichlet  # a particle on two Dirichlet faces: the first
+        dirichlet |= on
+        idx = np.flatnonzero(on[:n_rows])
         xyz = (x[idx, 0], x[idx, 1], x[idx, 2])
         values = bc.T.fn(*xyz, 0.0) if "t" not in bc.T.variables else None
         system.dirichlet.append((idx, values, bc.T, xyz))
     system.free = ~dirichlet
-    P = np.zeros((len(x), 3, 3))
-    neumann = np.zeros(len(x), dtype=bool)
+    P = np.zeros((n_rows, 3, 3))
+    neumann = np.zeros(n_rows, dtype=bool)
     for face in case.domain.faces:
         if case.boundary[face].type != "neumann":
             continue
-        mask = particles.faces[face] & ~dirichlet
-        n = particles.outward_normal(face)[mask]
+        mask = (faces[face] & ~dirichlet)[:n_rows]
+        n = particles.outward_normal(face)[local[:n_rows]][mask]
         P[mask] += n[:, :, None] * n[:, None, :]
         neumann |= mask
     idx = np.flatnonzero(neumann)

@@ -46,6 +46,8 @@ class Result:
     status: str = "ok"
     unstable_at: float | None = None
     spectral_radius: float | None = None  # of the semi-discrete operator, where estimated (dt = "auto")
+    first_step_s: float = 0.0  # the first step alone: it includes loading or compiling the numba kernels
+    ranks: int = 1
 
     def field_at(self, t: float) -> np.ndarray:
         return self.fields[int(np.argmin(np.abs(np.array(self.times) - t)))]
@@ -68,23 +70,36 @@ class Result:
             "status": self.status,
             "unstable_at": self.unstable_at,
             "spectral_radius": self.spectral_radius,
+            "first_step_s": round(self.first_step_s, 4),
+            "ranks": self.ranks,
             "outputs": self.errors,
         }
 
 
-def spectral_radius(system: System, iterations: int = 60, seed: int = 0) -> float:
-    """Estimate max |lambda| of the homogeneous operator by power iteration (a lower bound, close after ~50)."""
+def spectral_radius(system: System, iterations: int = 40, seed: int = 0, ctx=None, local=None) -> float:
+    """Estimate max |lambda| of the homogeneous operator by power iteration (a lower bound, close after ~30).
+
+    Under MPI (``ctx``) the start vector is the serial one restricted to the ``local`` points, and the norms
+    are reductions over the owned rows.
+    """
     rng = np.random.default_rng(seed)
-    v = np.where(system.free, rng.standard_normal(system.N), 0.0)
-    out = np.empty(system.N)
+    start = rng.standard_normal(system.N if ctx is None else len(ctx.layout.part))
+    v = np.where(system.free, start if ctx is None else start[local], 0.0)
+    out = np.zeros(system.N)
+    n = system.n_rows
+
+    def norm_of(a):
+        sq = float(np.dot(a[:n], a[:n]))
+        return math.sqrt(ctx.sum(sq) if ctx is not None else sq)
+
     estimates = []
     for _ in range(iterations):
-        norm = np.linalg.norm(v)
+        norm = norm_of(v)
         if norm == 0.0 or not np.isfinite(norm):
             break
         v /= norm
         system.homogeneous(v, out)
-        estimates.append(np.linalg.norm(out))
+        estimates.append(norm_of(out))
         v, out = out, v
     return max(estimates[-10:]) if estimates else 0.0
 
@@ -166,16 +181,35 @@ def _heat_1d_reference(case: Case, x):
     return lambda t: ref(z, t)
 
 
-def _errors(t, T, T_ref, centre):
+def _validate(case: Case, particles: Particles):
+    """Reject bad data on the particles (CaseError); returns the reference function (or None)."""
+    from .schemes import coefficient
+
+    x = particles.x
+    for name in ("rho", "c", "k"):
+        coefficient(case, name, x)
+    if not np.all(np.isfinite(case.T0.fn(x[:, 0], x[:, 1], x[:, 2]))):
+        raise CaseError("initial.T", "is not finite at every particle")
+    return reference_fn(case, x)
+
+
+def _errors(t, T, T_ref, centre, ctx=None):
+    """E2 (METHOD.md section 6), the maximum and the centre error; reductions over the ranks under MPI."""
     if T_ref is None:
         return {"t": t, "e2": None, "max_abs_error": None, "centre_error": None}
     diff = T - T_ref
-    norm = np.linalg.norm(T_ref)
+    sums = [float(np.dot(diff, diff)), float(np.dot(T_ref, T_ref))]
+    peak = float(np.max(np.abs(diff))) if len(diff) else 0.0
+    at_centre = float(abs(diff[centre])) if centre is not None else 0.0
+    if ctx is not None:
+        sums = [ctx.sum(v) for v in sums]
+        peak, at_centre = ctx.max(peak), ctx.sum(at_centre)
+    diff_norm, ref_norm = math.sqrt(sums[0]), math.sqrt(sums[1])
     return {
         "t": t,
-        "e2": float(np.linalg.norm(diff) / norm) if norm > 0 else float(np.linalg.norm(diff)),
-        "max_abs_error": float(np.max(np.abs(diff))),
-        "centre_error": float(abs(diff[centre])),
+        "e2": diff_norm / ref_norm if ref_norm > 0 else diff_norm,
+        "max_abs_error": peak,
+        "centre_error": at_centre,
     }
 
 
@@ -197,32 +231,73 @@ def _log(quiet, message):
         print(f"cpsph: {message}", file=sys.stderr, flush=True)
 
 
-def run(case: Case, *, quiet: bool = True, particles: Particles | None = None) -> Result:
-    """Run ``case``; returns a :class:`Result` (status ``"unstable"`` instead of an exception on blow-up)."""
+def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, comm=None) -> Result:
+    """Run ``case``; returns a :class:`Result` (status ``"unstable"`` instead of an exception on blow-up).
+
+    With an MPI communicator of more than one rank, every rank runs its share (see :mod:`cpsph.parallel`);
+    the result's errors are global on every rank, its fields are gathered on rank 0 (None elsewhere).
+    """
     t_start = time.perf_counter()
-    particles = particles if particles is not None else make_particles(case)
-    x = particles.x
-    numba.set_num_threads(threads_for(len(x)))
-    system = make_system(case, particles)
+    if comm is not None and comm.size > 1:
+        from . import parallel
+        from .kernels import SUPPORT
+        from .schemes import build_system
+
+        # every check that can reject the input runs on the whole particle set on every rank, before any
+        # communication; the ranks then agree on the verdict, so bad input ends all of them the same way
+        try:
+            particles = particles if particles is not None else make_particles(case)
+            ref_global = _validate(case, particles)
+            failure = None
+        except CaseError as exc:
+            failure = (exc.field, str(exc).split(": ", 1)[1])
+        failures = [f for f in comm.allgather(failure) if f is not None]
+        if failures:
+            raise CaseError(*failures[0])
+        part = parallel.rcb(particles.x, comm.size)
+        layout = parallel.local_layout(particles.x, part, comm.rank, SUPPORT * case.h_factor * particles.d0)
+        parallel.injected_failure(comm.rank)
+        ctx = parallel.Context(comm, layout)
+        local = layout.local
+        numba.set_num_threads(min(parallel.threads_per_rank(comm.size), threads_for(len(local))))
+        system = build_system(case, particles, layout, ctx.exchange)
+        rows = local[: layout.n_rows]
+        ref_fn = (lambda t: ref_global(t)[rows]) if ref_global is not None else None
+    else:
+        ctx = None
+        particles = particles if particles is not None else make_particles(case)
+        local = np.arange(particles.N)
+        numba.set_num_threads(threads_for(particles.N))
+        ref_fn = _validate(case, particles)
+        system = make_system(case, particles)
+    n = system.n_rows
+    x = particles.x[local]
     T = case.T0.fn(x[:, 0], x[:, 1], x[:, 2])
-    if not np.all(np.isfinite(T)):
-        raise CaseError("initial.T", "is not finite at every particle")
     system.apply_dirichlet(T, 0.0)
-    ref_fn = reference_fn(case, x)
     rho = None
     if case.dt == "auto":
-        rho = spectral_radius(system)
+        rho = spectral_radius(system, ctx=ctx, local=local)
         dt = case.safety * STABILITY_RADIUS["pc"] / rho if rho > 0 else case.t_end
     else:
         dt = float(case.dt)
-    bound = _blowup_bound(case, system, T)
-    centre = int(np.argmin(np.linalg.norm(x - np.array(case.domain.centre_point), axis=1)))
+    bound = _blowup_bound(case, system, T[:n])
+    if ctx is not None:
+        bound = ctx.max(bound)
+    centre_global = int(np.argmin(np.linalg.norm(particles.x - np.array(case.domain.centre_point), axis=1)))
+    hits = np.flatnonzero(local[:n] == centre_global)
+    centre = int(hits[0]) if len(hits) else None
     advance = INTEGRATORS["pc"](system)
-    result = Result(case, x, particles.d0, particles.n, system.neighbours.mean, dt, spectral_radius=rho)
+    neighbours = system.neighbours.nnz
+    mean = 1.0 + (ctx.sum(neighbours) / particles.N if ctx is not None else neighbours / particles.N)
+    result = Result(case, particles.x, particles.d0, particles.n, mean, dt, spectral_radius=rho)
     result.setup_s = time.perf_counter() - t_start
+    if ctx is not None:
+        result.setup_s = ctx.max(result.setup_s)
+    quiet = quiet or (ctx is not None and ctx.rank != 0)
+    ranks = f", {ctx.size} ranks" if ctx is not None else ""
     _log(
         quiet,
-        f"{case.name}: {len(x)} particles, {system.neighbours.mean:.1f} neighbours, dt = {dt:.4g}, "
+        f"{case.name}: {particles.N} particles{ranks}, {mean:.1f} neighbours, dt = {dt:.4g}, "
         f"set-up {result.setup_s:.2f} s",
     )
 
@@ -237,8 +312,12 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None) -
             advance(T, t, h)
             t = t_seg + k * h
             step += 1
+            if step == 1:
+                result.first_step_s = time.perf_counter() - t_loop
             if k % CHECK_EVERY == 0 or k == m:
-                peak = float(np.max(np.abs(T)))
+                peak = float(np.max(np.abs(T[:n]))) if n else 0.0
+                if ctx is not None:
+                    peak = ctx.max(peak if math.isfinite(peak) else math.inf)
                 if not (math.isfinite(peak) and peak <= bound):
                     result.status, result.unstable_at = "unstable", t
                     _log(quiet, f"unstable at t = {t:.6g} (max |T| = {peak:.3g}, bound {bound:.3g})")
@@ -249,10 +328,18 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None) -
         t = t_out
         T_ref = ref_fn(t) if ref_fn is not None else None
         result.times.append(t)
-        result.fields.append(T.copy())
-        result.exact.append(T_ref)
-        result.errors.append(_errors(t, T, T_ref, centre))
+        if ctx is None:
+            result.fields.append(T.copy())
+            result.exact.append(T_ref)
+        else:  # outputs only: the step loop never gathers
+            result.fields.append(ctx.gather_field(T, particles.N))
+            result.exact.append(ctx.gather_field(T_ref, particles.N) if T_ref is not None else None)
+        result.errors.append(_errors(t, T[:n], T_ref, centre, ctx))
         e = result.errors[-1]
         _log(quiet, f"t = {t:.6g}: E2 = {e['e2']}, max error = {e['max_abs_error']}")
     result.wall_s = time.perf_counter() - t_loop
+    if ctx is not None:
+        result.wall_s = ctx.max(result.wall_s)
+        result.first_step_s = ctx.max(result.first_step_s)
+        result.ranks = ctx.size
     return result

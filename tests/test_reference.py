@@ -135,3 +135,22 @@ def test_heat_1d_fgm_case():
     assert 0.0 < T[0] < 10.0
     assert np.all(np.diff(T) > 0)
     assert np.all(ref(z, 0) == 0.0)
+
+
+def test_heat_1d_not_converged_raises(monkeypatch):
+    import cpsph.reference as reference
+
+    monkeypatch.setattr(reference, "_MAX_NODES", 201)
+    with pytest.raises(RuntimeError):
+        heat_1d(
+            0.0,
+            1.0,
+            rho_c_fn=lambda z: 1.0,
+            k_fn=lambda z: 1.0,
+            f_fn=lambda z, t: 0.0,
+            T0_fn=lambda z: np.cos(np.pi * z),
+            lower=("neumann", None),
+            upper=("neumann", None),
+            times=[0.1],
+            tol=1e-14,
+        )

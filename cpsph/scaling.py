@@ -1,0 +1,140 @@
+"""``cpsph scaling``: set-up and seconds per step on 1..N MPI ranks, beside the paper's Tables 2-3.
+
+A benchmark, not a test: it runs ``mpiexec -n R cpsph run CASE --n N`` for every (n, R) as a subprocess,
+with ``--threads`` numba threads per rank (default 1, so that ranks, not threads, are measured), and
+reads the JSON summary. Seconds per step exclude the first step (which loads the compiled kernels);
+the set-up column is neighbours + weights + that first step, the paper's "num = 1" column.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+# METHOD.md section 6: seconds per step on 1 / 2 / 12 / 24 / 36 / 60 CPUs, and the first step at 81^3
+PAPER_CPUS = (1, 2, 12, 24, 36, 60)
+PAPER_S_PER_STEP = {
+    61: (28.963, 14.491, 2.499, 1.276, 0.946, 0.545),
+    81: (68.670, 34.491, 5.910, 3.353, 2.267, 1.285),
+    101: (110.985, 55.476, 9.761, 5.375, 3.342, 2.164),
+}
+PAPER_FIRST_STEP = {(81, 1): 3182.0, (81, 60): 58.4}
+
+
+def add_arguments(parser):
+    parser.add_argument("--n", default="41,61,81", help="comma-separated lattice sizes")
+    parser.add_argument("--ranks", default="1,2,4", help="comma-separated MPI rank counts")
+    parser.add_argument("--steps", type=int, default=10, help="steps per run (the first is excluded from s/step)")
+    parser.add_argument("--case", default="dirichlet-constant", help="built-in case or TOML path")
+    parser.add_argument("--threads", type=int, default=1, help="numba threads per rank")
+    parser.add_argument("--json", action="store_true", help="one JSON object per line per (n, ranks)")
+
+
+def _ints(text, name):
+    from .cli import BadInput
+
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise BadInput(f"{name}: must be comma-separated integers, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise BadInput(f"{name}: must be integers >= 1, got {text!r}")
+    return values
+
+
+def mpiexec_path():
+    return shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
+
+
+def measure(case: str, n: int, ranks: int, steps: int, threads: int) -> dict:
+    """One run of ``steps`` steps of dt = 1e-4 on ``ranks`` ranks; its summary plus the derived timings."""
+    mpiexec = mpiexec_path()
+    if mpiexec is None:
+        raise RuntimeError("no mpiexec: install mpi4py and mpich (make test does) or load your site MPI")
+    t_end = steps * 1e-4
+    cmd = [
+        mpiexec,
+        "-n",
+        str(ranks),
+        sys.executable,
+        "-m",
+        "cpsph.cli",
+        "run",
+        case,
+        "--n",
+        str(n),
+        "--dt",
+        "1e-4",
+        "--t-end",
+        repr(t_end),
+        "--outputs",
+        repr(t_end),
+        "--json",
+        "--quiet",
+        "--path",
+        "general",
+    ]
+    env = {**os.environ, "CPSPH_THREADS": str(threads)}
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed: {proc.stderr.strip().splitlines()[-1:]}")
+    s = json.loads(proc.stdout.strip().splitlines()[-1])
+    per_step = (s["wall_s"] - s["first_step_s"]) / max(1, s["steps"] - 1)
+    return {
+        "case": s["case"],
+        "n": n,
+        "ranks": ranks,
+        "threads_per_rank": threads,
+        "particles": s["particles"],
+        "setup_s": s["setup_s"] + s["first_step_s"],
+        "s_per_step": per_step,
+        "steps": s["steps"],
+    }
+
+
+def run(args) -> int:
+    ns, ranks = _ints(args.n, "--n"), _ints(args.ranks, "--ranks")
+    rows = []
+    for n in ns:
+        base = None
+        for r in ranks:
+            try:
+                row = measure(args.case, n, r, args.steps, args.threads)
+            except (RuntimeError, subprocess.TimeoutExpired) as exc:
+                print(f"cpsph: error: scaling: {exc}", file=sys.stderr)
+                return 1
+            base = base or (r, row["s_per_step"])
+            # relative to one rank (the first count given is taken as perfectly scaled when it is not 1)
+            row["speedup"] = base[0] * base[1] / row["s_per_step"]
+            row["efficiency"] = row["speedup"] / r
+            paper = PAPER_S_PER_STEP.get(n)
+            row["paper_s_per_step"] = paper[PAPER_CPUS.index(r)] if paper and r in PAPER_CPUS else None
+            row["paper_first_step_s"] = PAPER_FIRST_STEP.get((n, r))
+            rows.append(row)
+            if args.json:
+                print(json.dumps(row), flush=True)
+    if not args.json:
+        _table(rows)
+    return 0
+
+
+def _table(rows):
+    print(
+        f"{'n':>4} {'particles':>10} {'ranks':>5} {'set-up s':>9} {'s/step':>9} {'speed-up':>8} {'effic.':>7}"
+        f" {'paper s/step':>12} {'paper/ours':>10}"
+    )
+    for r in rows:
+        paper = r["paper_s_per_step"]
+        print(
+            f"{r['n']:>4} {r['particles']:>10} {r['ranks']:>5} {r['setup_s']:>9.3f} {r['s_per_step']:>9.4f}"
+            f" {r['speedup']:>8.2f} {r['efficiency']:>7.2f}"
+            f" {paper if paper is not None else '-':>12} {paper / r['s_per_step'] if paper else '-':>10}"
+        )
+    print(
+        "s/step: mean of the steps after the first; set-up: neighbours, weights and the first step "
+        "(the paper's num = 1 column: 3182 s on 1 CPU at n = 81). Paper: Jiang et al. 2017, Tables 2-3."
+    )

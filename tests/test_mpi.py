@@ -1,0 +1,143 @@
+"""MPI: mpiexec as a subprocess with a timeout; the same fields as one process; decomposition invariants."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cpsph
+from cpsph import operators as op
+from cpsph.kernels import SUPPORT
+from cpsph.parallel import local_layout, rcb
+from cpsph.particles import make_particles
+
+pytestmark = pytest.mark.mpi
+HERE = Path(__file__).parent
+MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
+needs_mpi = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (make test installs mpi4py and mpich)")
+CASES = [
+    ("dirichlet-constant", 11),
+    ("dirichlet-variable", 11),
+    ("neumann-cube", 11),
+    ("cylinder-mixed", 11),
+    ("fgm", 11),
+]
+
+
+def mpiexec(ranks, *args, timeout=180, env=None):
+    return subprocess.run(
+        [MPIEXEC, "-n", str(ranks), *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env={**os.environ, **(env or {})},
+    )
+
+
+@pytest.mark.parametrize("parts", [2, 3, 5])
+@pytest.mark.parametrize("name", ["dirichlet-constant", "cylinder-mixed"])
+def test_decomposition_owns_once_and_halo_is_exactly_the_off_rank_neighbours(name, parts):
+    p = make_particles(cpsph.load_case(name, n=11))
+    radius = SUPPORT * 1.1 * p.d0
+    part = rcb(p.x, parts)
+    counts = np.bincount(part, minlength=parts)
+    assert counts.sum() == p.N and counts.max() - counts.min() <= 1  # balanced by count
+    nb = op.find_neighbours(p.x, radius)
+    owned_total = np.zeros(p.N, dtype=int)
+    for rank in range(parts):
+        lay = local_layout(p.x, part, rank, radius)
+        owned_total[lay.owned] += 1
+        rows = lay.owned
+        expected = set()
+        for i in rows:
+            js = nb.indices[nb.indptr[i] : nb.indptr[i + 1]]
+            expected.update(js[part[js] != rank].tolist())
+            # the local rows hold the same neighbours, in the same (global) order
+            local_js = lay.local[
+                lay.neighbours.indices[
+                    lay.neighbours.indptr[np.searchsorted(rows, i)] : lay.neighbours.indptr[
+                        np.searchsorted(rows, i) + 1
+                    ]
+                ]
+            ]
+            np.testing.assert_array_equal(local_js, js)
+        assert set(lay.halo.tolist()) == expected
+    np.testing.assert_array_equal(owned_total, 1)
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [2, 3])
+@pytest.mark.parametrize("name, n", CASES)
+def test_fields_equal_serial(tmp_path, name, n, ranks):
+    serial, parallel = tmp_path / "serial.npz", tmp_path / "parallel.npz"
+    subprocess.run([sys.executable, *map(str, [HERE / "mpi_driver.py", serial, name, n, 30])], check=True, timeout=180)
+    proc = mpiexec(ranks, sys.executable, HERE / "mpi_driver.py", parallel, name, n, 30)
+    assert proc.returncode == 0, proc.stderr
+    a, b = np.load(serial), np.load(parallel)
+    np.testing.assert_array_equal(a["x"], b["x"])
+    np.testing.assert_allclose(b["T"], a["T"], rtol=1e-12, atol=1e-12 * np.abs(a["T"]).max())
+    np.testing.assert_allclose(b["e2"], a["e2"], rtol=1e-12)
+
+
+@needs_mpi
+def test_sph_and_fo_ssph_equal_serial(tmp_path):
+    for method in ("sph", "fo-ssph"):
+        serial, parallel = tmp_path / f"s-{method}.npz", tmp_path / f"p-{method}.npz"
+        subprocess.run(
+            [sys.executable, *map(str, [HERE / "mpi_driver.py", serial, "fgm", 11, 20, method])],
+            check=True,
+            timeout=180,
+        )
+        proc = mpiexec(2, sys.executable, HERE / "mpi_driver.py", parallel, "fgm", 11, 20, method)
+        assert proc.returncode == 0, proc.stderr
+        np.testing.assert_allclose(np.load(parallel)["T"], np.load(serial)["T"], rtol=1e-12, atol=1e-12)
+
+
+@needs_mpi
+def test_cli_summary_matches_serial():
+    args = ["run", "dirichlet-variable", "--n", 11, "--t-end", 0.05, "--json", "--quiet"]
+    serial = subprocess.run(
+        [sys.executable, "-m", "cpsph.cli", *map(str, args)], capture_output=True, text=True, timeout=120
+    )
+    proc = mpiexec(2, sys.executable, "-m", "cpsph.cli", *args)
+    assert proc.returncode == 0, proc.stderr
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    assert len(lines) == 1  # rank 0 prints, once
+    a, b = json.loads(serial.stdout.splitlines()[-1]), json.loads(lines[0])
+    assert a["particles"] == b["particles"] and a["steps"] == b["steps"]
+    for oa, ob in zip(a["outputs"], b["outputs"]):
+        for key in ("e2", "max_abs_error", "centre_error"):
+            assert ob[key] == pytest.approx(oa[key], rel=1e-12)
+
+
+@needs_mpi
+def test_bad_input_under_mpi_is_one_line_and_exit_2():
+    proc = mpiexec(2, sys.executable, "-m", "cpsph.cli", "run", "dirichlet-constant", "--n", 3, timeout=60)
+    assert proc.returncode == 2
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert lines == [lines[0]] and lines[0].startswith("cpsph: error: particles.n")
+
+
+@needs_mpi
+def test_failing_rank_ends_the_job():
+    proc = mpiexec(
+        2,
+        sys.executable,
+        "-m",
+        "cpsph.cli",
+        "run",
+        "dirichlet-constant",
+        "--n",
+        11,
+        "--t-end",
+        0.01,
+        timeout=60,
+        env={"CPSPH_TEST_FAIL_RANK": "1"},
+    )
+    assert proc.returncode != 0
+    assert "injected failure" in proc.stderr and "Traceback" not in proc.stderr.split("injected failure")[0]
