@@ -70,12 +70,45 @@ class Neighbours:
 def find_neighbours(x: np.ndarray, radius: float) -> Neighbours:
     """All pairs closer than ``radius`` (scipy's KD-tree, once), as sorted CSR lists."""
     pairs = cKDTree(x).query_pairs(radius * (1 - 1e-12), output_type="ndarray")
-    i = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    j = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    order = np.lexsort((j, i))
     indptr = np.zeros(len(x) + 1, dtype=np.int64)
-    np.cumsum(np.bincount(i, minlength=len(x)), out=indptr[1:])
-    return Neighbours(indptr, j[order].astype(np.int64))
+    np.cumsum(np.bincount(pairs.ravel(), minlength=len(x)), out=indptr[1:])
+    return Neighbours(indptr, _csr_from_pairs(pairs[:, 0].copy(), pairs[:, 1].copy(), indptr))
+
+
+@njit(parallel=True)
+def _csr_from_pairs(a, b, indptr):
+    """Both directions of the pairs (a, b) scattered into rows (a counting sort), each row then sorted."""
+    n = len(indptr) - 1
+    fill = indptr[:-1].copy()
+    indices = np.empty(indptr[-1], dtype=np.int64)
+    for p in range(len(a)):
+        i, j = a[p], b[p]
+        indices[fill[i]] = j
+        fill[i] += 1
+        indices[fill[j]] = i
+        fill[j] += 1
+    for i in prange(n):
+        indices[indptr[i] : indptr[i + 1]].sort()
+    return indices
+
+
+def csr_from_rows(i: np.ndarray, j: np.ndarray, n_rows: int) -> Neighbours:
+    """CSR lists from (row, column) pairs given once each, columns ascending within a row."""
+    indptr = np.zeros(n_rows + 1, dtype=np.int64)
+    np.cumsum(np.bincount(i, minlength=n_rows), out=indptr[1:])
+    return Neighbours(indptr, _scatter_rows(i.astype(np.int64), j.astype(np.int64), indptr))
+
+
+@njit(parallel=True)
+def _scatter_rows(i, j, indptr):
+    fill = indptr[:-1].copy()
+    indices = np.empty(indptr[-1], dtype=np.int64)
+    for p in range(len(i)):
+        indices[fill[i[p]]] = j[p]
+        fill[i[p]] += 1
+    for r in prange(len(indptr) - 1):
+        indices[indptr[r] : indptr[r + 1]].sort()
+    return indices
 
 
 @njit(parallel=True)

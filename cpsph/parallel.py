@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .operators import Neighbours
+from .operators import Neighbours, csr_from_rows
 
 
 def mpi_size_from_environment() -> int:
@@ -97,16 +97,12 @@ def local_layout(x: np.ndarray, part: np.ndarray, rank: int, radius: float) -> L
     pairs = cKDTree(x[owned]).sparse_distance_matrix(cKDTree(x[cand]), radius * (1 - 1e-12), output_type="ndarray")
     i, j = pairs["i"], cand[pairs["j"]]
     keep = owned[i] != j
-    i, j = i[keep], j[keep]
-    order = np.lexsort((j, i))
-    i, j = i[order], j[order]
-    halo = np.setdiff1d(np.unique(j), owned)
+    rows = csr_from_rows(i[keep], j[keep], len(owned))  # columns in ascending global order, as in one process
+    halo = np.setdiff1d(np.unique(rows.indices), owned)
     to_local = np.full(len(x), -1, dtype=np.int64)
     to_local[owned] = np.arange(len(owned))
     to_local[halo] = len(owned) + np.arange(len(halo))
-    indptr = np.zeros(len(owned) + 1, dtype=np.int64)
-    np.cumsum(np.bincount(i, minlength=len(owned)), out=indptr[1:])
-    return Layout(rank, owned, halo, Neighbours(indptr, to_local[j]), part)
+    return Layout(rank, owned, halo, Neighbours(rows.indptr, to_local[rows.indices]), part)
 
 
 class Halo:
