@@ -66,6 +66,7 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--dt", type=_dt, help="time step, or 'auto' (from the operator's spectral radius)")
     r.add_argument("--t-end", type=_number, help="final time")
     r.add_argument("--outputs", type=_times, help="comma-separated output times t1,t2,... (<= t_end)")
+    r.add_argument("--out", metavar="DIR", help="write DIR/<case>.xdmf (+ .h5) and DIR/summary.json")
     r.add_argument("--path", choices=PATHS, help="operator storage: stencil (box lattices), general, auto (default)")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line of stdout)")
     r.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
@@ -159,6 +160,10 @@ def _dispatch(args) -> int:
     if rank != 0:
         return EXIT_UNSTABLE if result.status == "unstable" else EXIT_OK
     summary = result.summary()
+    if args.out:
+        from .io import write_run  # meshio and h5py load only when asked for
+
+        write_run(result, args.out)
     if args.json:
         print(json.dumps(summary))
     else:
