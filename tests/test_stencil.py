@@ -1,0 +1,170 @@
+"""The class-stencil path against the general per-pair path: same numbers to round-off on every box case."""
+
+import json
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+
+import cpsph
+from cpsph.bench import KEYS
+from cpsph.case import CaseError, from_dict
+from cpsph.integrate import INTEGRATORS
+from cpsph.particles import make_particles
+from cpsph.schemes import System, build_system, make_system
+from cpsph.stencil import StencilSystem, build_stencil_system
+
+RTOL = 1e-12
+BOX_CASES = ["dirichlet-constant", "dirichlet-variable", "neumann-cube", "fgm"]
+METHODS = {
+    "sph": dict(method="sph"),
+    "fo-ssph": dict(method="fo-ssph"),
+    "cpsph-consistent": dict(method="cpsph", upwind="consistent"),
+    "cpsph-literal": dict(method="cpsph", upwind="literal"),
+}
+
+# mixed signs of grad k on every axis, Dirichlet and Neumann faces, an anisotropic box with one short axis
+# (9 particles along y: one class per particle there, no interior rows)
+MIXED = """
+name = "mixed"
+[domain]
+shape = "box"
+lower = [0.0, 0.0, 0.0]
+upper = [1.0, 0.5, 0.875]
+[particles]
+spacing = 0.0625
+[material]
+rho = "1.5"
+c = "2 + sin(z)"
+k = "2 + x - y + 0.5*z - 0.8*x*z"
+[source]
+f = "1 + x*y*t"
+[initial]
+T = "1 + sin(3*x)*cos(2*y) + z*z"
+[boundary.default]
+type = "dirichlet"
+T = "1 + sin(3*x)*cos(2*y) + z*z + t"
+[boundary.xmin]
+type = "neumann"
+[boundary.ymax]
+type = "neumann"
+[boundary.zmin]
+type = "neumann"
+[run]
+dt = 1e-4
+t_end = 1e-3
+"""
+
+
+def _pair(case):
+    particles = make_particles(case)
+    return particles, build_system(case, particles), build_stencil_system(case, particles)
+
+
+def _rel(a, b):
+    return np.max(np.abs(a - b)) / np.max(np.abs(a))
+
+
+def _steps(system, T, dt, k):
+    T = system.apply_dirichlet(T.copy(), 0.0)
+    advance = INTEGRATORS["pc"](system)
+    for m in range(k):
+        advance(T, m * dt, dt)
+    return T
+
+
+def _check(case, steps=4, dt=1e-4):
+    particles, general, stencil = _pair(case)
+    x = particles.x
+    assert stencil.neighbours.mean == pytest.approx(general.neighbours.mean, rel=1e-15)
+    np.testing.assert_array_equal(stencil.free, general.free)
+    rng = np.random.default_rng(1)
+    T0 = case.T0.fn(x[:, 0], x[:, 1], x[:, 2])
+    for T in (T0, rng.standard_normal(len(x)), 1.0 + np.sin(7 * x[:, 0]) * x[:, 1] - x[:, 2] ** 2):
+        for t in (0.0, 0.37):
+            a = general.rhs(T, t, np.empty(len(x)))
+            b = stencil.rhs(T, t, np.empty(len(x)))
+            if np.max(np.abs(a)) > 0:
+                assert _rel(a, b) < RTOL
+            else:
+                assert np.max(np.abs(b)) == 0.0
+    start = T0 + 0.1 * np.cos(3 * x[:, 0] + x[:, 1]) * np.sin(2 * x[:, 2])
+    a, b = _steps(general, start, dt, steps), _steps(stencil, start, dt, steps)
+    assert _rel(a, b) < RTOL
+    # the operator without source and with Dirichlet particles held at zero (spectra, dt = "auto")
+    v = rng.standard_normal(len(x))
+    assert _rel(general.homogeneous(v, np.empty(len(x))), stencil.homogeneous(v, np.empty(len(x)))) < RTOL
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+@pytest.mark.parametrize("name", BOX_CASES)
+def test_stencil_equals_general_on_box_cases(name, method):
+    _check(cpsph.load_case(name, n=15, **METHODS[method]))
+
+
+@pytest.mark.parametrize("name", ["neumann-cube", "fgm", "dirichlet-variable"])
+def test_stencil_equals_general_at_17(name):
+    _check(cpsph.load_case(name, n=17))
+
+
+@pytest.mark.parametrize("method", list(METHODS))
+def test_stencil_equals_general_mixed_signs_faces_and_short_axis(method):
+    case = from_dict(tomllib.loads(MIXED)).replace(**METHODS[method])
+    assert make_particles(case).lattice_shape == (17, 9, 15)
+    _check(case)
+
+
+def test_lattice_volume_option():
+    _check(cpsph.load_case("dirichlet-variable", n=15).replace(volume="lattice"))
+
+
+def test_auto_takes_the_stencil_path_on_lattices_only():
+    big = cpsph.load_case("neumann-cube", n=13)
+    assert isinstance(make_system(big, make_particles(big)), StencilSystem)
+    small = cpsph.load_case("neumann-cube", n=11)
+    assert isinstance(make_system(small, make_particles(small)), System)
+    jittered = cpsph.load_case("neumann-cube", n=15, jitter=0.1)
+    assert isinstance(make_system(jittered, make_particles(jittered)), System)
+    general = cpsph.load_case("neumann-cube", n=15, path="general")
+    assert isinstance(make_system(general, make_particles(general)), System)
+    with pytest.raises(CaseError, match="run.path"):
+        case = cpsph.load_case("neumann-cube", n=15, jitter=0.1, path="stencil")
+        make_system(case, make_particles(case))
+
+
+def test_run_by_both_paths_agrees():
+    a = cpsph.run(cpsph.load_case("fgm", n=15, path="general", dt=1e-4, t_end=1e-3, outputs=(1e-3,)))
+    b = cpsph.run(cpsph.load_case("fgm", n=15, path="stencil", dt=1e-4, t_end=1e-3, outputs=(1e-3,)))
+    assert a.steps == b.steps == 10
+    assert _rel(a.fields[-1], b.fields[-1]) < RTOL
+    assert a.neighbours_mean == pytest.approx(b.neighbours_mean)
+
+
+def test_bench_smoke_json():
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cpsph.cli",
+            "bench",
+            "--n",
+            "15",
+            "--steps",
+            "2",
+            "--json",
+            "--triad-elements",
+            "1000000",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    rows = [json.loads(line) for line in proc.stdout.strip().splitlines()]
+    assert {r["path"] for r in rows} == {"stencil", "general"}
+    for r in rows:
+        assert set(KEYS) <= set(r)
+        assert r["n"] == 15 and r["particles"] == 15**3 and r["finite"]
+        assert r["bytes_per_step"] > 0 and r["triad_gbs"] > 0
