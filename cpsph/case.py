@@ -24,6 +24,7 @@ CYLINDER_FACES = ("side", "bottom", "top")
 REFERENCES = ("cylinder-series", "fgm-1d")
 BC_TYPES = ("dirichlet", "neumann")
 VOLUMES = ("density", "lattice")
+INTEGRATORS = ("pc", "rkc", "cn")  # predictor-corrector (the paper's), Runge-Kutta-Chebyshev, Crank-Nicolson
 PATHS = ("auto", "stencil", "general")  # operator storage: one stencil per lattice class, or weights per pair
 
 # Known keys per table, each with what it means (the comment is the documentation of the schema).
@@ -43,7 +44,7 @@ KNOWN = {
     "initial": ("T",),
     "boundary": ("type", "T"),
     "exact": ("T",),
-    "run": ("method", "upwind", "dt", "t_end", "outputs", "safety", "path"),
+    "run": ("method", "upwind", "dt", "t_end", "outputs", "safety", "path", "sigma", "integrator"),
 }
 
 
@@ -106,6 +107,8 @@ class Case:
     outputs: tuple = ()
     safety: float = 0.5  # fraction of the explicit stability limit used by dt = "auto"
     path: str = "auto"  # "stencil" (box lattices), "general" (any layout), "auto": stencil where it applies
+    sigma: float = 0.0  # stabilising blend: (1 - sigma) L_twopass + sigma L_compact (cpsph.compact)
+    integrator: str = "pc"
     description: str = ""
     source: str = ""  # where the case came from (file path or built-in name)
 
@@ -298,6 +301,8 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
         outputs=tuple(outputs) if outputs is not None else (),
         safety=run.get("safety", 0.5),
         path=run.get("path", "auto"),
+        sigma=run.get("sigma", 0.0),
+        integrator=run.get("integrator", "pc"),
         source=source,
     )
     return validate(case)
@@ -323,6 +328,13 @@ def validate(case: Case) -> Case:
     _choice(case.method, "run.method", METHODS)
     _choice(case.upwind, "run.upwind", UPWIND)
     _choice(case.path, "run.path", PATHS)
+    _choice(case.integrator, "run.integrator", INTEGRATORS)
+    sigma = float(_number(case.sigma, "run.sigma"))
+    if not 0.0 <= sigma <= 1.0:
+        raise CaseError("run.sigma", f"must be in [0, 1] (the fraction of the compact Laplacian), got {case.sigma!r}")
+    if sigma > 0 and case.method == "sph":
+        raise CaseError("run.sigma", "the blend is for the two-pass schemes (fo-ssph, cpsph), not sph")
+    changes["sigma"] = sigma
     if case.dt != "auto":
         if isinstance(case.dt, str):
             try:

@@ -53,7 +53,7 @@ def _times(text):
 
 
 def parser() -> argparse.ArgumentParser:
-    from .case import METHODS, PATHS, UPWIND
+    from .case import INTEGRATORS, METHODS, PATHS, UPWIND
 
     p = _Parser(prog="cpsph", description="3-D transient heat conduction by corrected parallel SPH (CPSPH-3D).")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -66,6 +66,8 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--dt", type=_dt, help="time step, or 'auto' (from the operator's spectral radius)")
     r.add_argument("--t-end", type=_number, help="final time")
     r.add_argument("--outputs", type=_times, help="comma-separated output times t1,t2,... (<= t_end)")
+    r.add_argument("--sigma", type=_number, help="stabilising blend: fraction of the compact Laplacian (0 = none)")
+    r.add_argument("--integrator", choices=INTEGRATORS, help="pc (the paper's, default), rkc, cn")
     r.add_argument("--out", metavar="DIR", help="write DIR/<case>.xdmf (+ .h5) and DIR/summary.json")
     r.add_argument("--path", choices=PATHS, help="operator storage: stencil (box lattices), general, auto (default)")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line of stdout)")
@@ -78,6 +80,10 @@ def parser() -> argparse.ArgumentParser:
     from . import bench
 
     bench.add_arguments(b)
+    sp = sub.add_parser("spectrum", help="rightmost eigenvalues, spectral radius and the stable explicit step")
+    from . import spectrum
+
+    spectrum.add_arguments(sp)
     sc = sub.add_parser("scaling", help="set-up and s/step on 1..N MPI ranks beside the paper's Tables 2-3")
     from . import scaling
 
@@ -125,6 +131,10 @@ def _dispatch(args) -> int:
             from . import bench
 
             return bench.run(args)
+        if args.command == "spectrum":
+            from . import spectrum
+
+            return spectrum.run(args)
         if args.command == "scaling":
             from . import scaling
 
@@ -141,6 +151,8 @@ def _dispatch(args) -> int:
             t_end=args.t_end,
             outputs=args.outputs,
             path=args.path,
+            sigma=args.sigma,
+            integrator=args.integrator,
         )
         from .parallel import mpi_size_from_environment
 

@@ -10,13 +10,30 @@
 
 i.e. the explicit midpoint rule: amplification ``1 + z + z^2/2`` (z = dt lambda), second order, stable on
 the negative real axis for ``dt |lambda| <= 2``. Dirichlet particles are reset at every stage.
+
+``rkc`` is the second-order Runge-Kutta-Chebyshev method (Sommeijer, Shampine & Verwer 1997, eqs. 2.5-2.9,
+damping eps = 2/13): s stages with a real stability interval of about 0.653 s^2, s chosen from the
+spectral radius rho as ``s = 1 + ceil(sqrt(1 + 1.54 dt rho))`` (their eq. 3.3): the cost per unit time grows as
+sqrt(rho) instead of rho. ``cn`` is Crank-Nicolson, ``(I - dt/2 M) T^{n+1} = (I + dt/2 M) T^n + dt/2 (b^n + b^{n+1})``,
+solved matrix-free by GMRES (scipy) on the free particles, one process only; unconditionally stable
+(A-stable, not L-stable: the stiffest modes are not damped, only kept bounded).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 STABILITY_RADIUS = {"pc": 2.0}  # |dt lambda| allowed on the negative real axis
+AUTO_FACTOR = {"pc": 1.0, "rkc": 20.0, "cn": 20.0}  # dt = "auto": this many times the explicit step
+
+
+def amplification(name: str):
+    """R(z) with T^{n+1} = R(dt lambda) T^n for one eigenmode (explicit schemes)."""
+    if name != "pc":
+        raise ValueError(f"no fixed amplification polynomial for {name!r}")
+    return lambda z: 1 + z + z * z / 2
 
 
 def predictor_corrector(system):
@@ -40,4 +57,116 @@ def predictor_corrector(system):
     return advance
 
 
-INTEGRATORS = {"pc": predictor_corrector}
+def _chebyshev(s, w0):
+    """T_j(w0), T_j'(w0), T_j''(w0) for j = 0..s."""
+    T, dT, ddT = np.zeros(s + 1), np.zeros(s + 1), np.zeros(s + 1)
+    T[0], T[1], dT[1] = 1.0, w0, 1.0
+    for j in range(2, s + 1):
+        T[j] = 2 * w0 * T[j - 1] - T[j - 2]
+        dT[j] = 2 * T[j - 1] + 2 * w0 * dT[j - 1] - dT[j - 2]
+        ddT[j] = 4 * dT[j - 1] + 2 * w0 * ddT[j - 1] - ddT[j - 2]
+    return T, dT, ddT
+
+
+def rkc_stages(dt: float, rho: float) -> int:
+    return max(2, 1 + math.ceil(math.sqrt(1.0 + 1.54 * dt * rho)))
+
+
+def rkc(system, rho: float):
+    """RKC2 with the stage count from the spectral radius ``rho`` (recomputed when dt changes)."""
+    N = system.N
+    F0, F = np.zeros(N), np.zeros(N)
+    Y0 = np.zeros(N)
+    buffers = [np.zeros(N), np.zeros(N), np.zeros(N)]  # stage j lives in buffers[j % 3]
+    cache = {}
+
+    def coefficients(dt):
+        s = rkc_stages(dt, rho)
+        if s not in cache:
+            eps = 2.0 / 13.0
+            w0 = 1 + eps / s**2
+            T, dT, ddT = _chebyshev(s, w0)
+            w1 = dT[s] / ddT[s]
+            b = np.zeros(s + 1)
+            b[2:] = ddT[2:] / dT[2:] ** 2
+            b[0] = b[1] = b[2]
+            a = 1 - b * T
+            c = np.zeros(s + 1)
+            c[2:] = w1 * ddT[2:] / dT[2:]
+            c[1] = c[2] / dT[2]
+            c[s] = 1.0
+            cache[s] = (s, w0, w1, a, b, c)
+        return cache[s]
+
+    def advance(T, t, dt):
+        s, w0, w1, a, b, c = coefficients(dt)
+        system.rhs(T, t, F0)
+        Y0[:] = T
+        prev2, prev1 = Y0, buffers[1]
+        np.multiply(F0, b[1] * w1 * dt, out=prev1)  # Y1 = Y0 + mu~_1 dt F0, mu~_1 = b_1 w_1
+        prev1 += Y0
+        system.apply_dirichlet(prev1, t + c[1] * dt)
+        for j in range(2, s + 1):
+            mu, nu = 2 * b[j] * w0 / b[j - 1], -b[j] / b[j - 2]
+            mu_t = 2 * b[j] * w1 / b[j - 1]
+            gamma_t = -a[j - 1] * mu_t
+            system.rhs(prev1, t + c[j - 1] * dt, F)
+            out = buffers[j % 3]  # not Y0, nor stages j-1 and j-2
+            np.multiply(Y0, 1 - mu - nu, out=out)
+            out += mu * prev1
+            out += nu * prev2
+            out += (mu_t * dt) * F
+            out += (gamma_t * dt) * F0
+            system.apply_dirichlet(out, t + c[j] * dt)
+            prev2, prev1 = prev1, out
+        T[:] = prev1
+        return T
+
+    advance.stages = lambda dt: rkc_stages(dt, rho)
+    return advance
+
+
+def crank_nicolson(system, rtol: float = 1e-10):
+    """Crank-Nicolson with matrix-free GMRES over the free particles (one process)."""
+    from scipy.sparse.linalg import LinearOperator, gmres
+
+    if system.exchange is not None:
+        raise ValueError("cn runs in one process")
+    free = np.flatnonzero(system.free[: system.n_rows])
+    N = system.N
+    full, out, F = np.zeros(N), np.zeros(N), np.zeros(N)
+    stats = {"iterations": 0}
+
+    def advance(T, t, dt):
+        def matvec(v):
+            full[:] = 0.0
+            full[free] = v
+            system.homogeneous(full, out)
+            return v - 0.5 * dt * out[free]
+
+        A = LinearOperator((len(free), len(free)), matvec=matvec, dtype=float)
+        system.rhs(T, t, F)
+        rhs = T[free] + 0.5 * dt * F[free]
+        D = np.zeros(N)  # the Dirichlet values at t + dt, zero on the free particles
+        system.apply_dirichlet(D, t + dt)
+        system.rhs(D, t + dt, out)
+        rhs += 0.5 * dt * out[free]
+        x0 = T[free] + dt * F[free]
+
+        def count(_):
+            stats["iterations"] += 1
+
+        u, info = gmres(
+            A, rhs, x0=x0, rtol=rtol, atol=0.0, restart=60, maxiter=200, callback=count, callback_type="pr_norm"
+        )
+        if info != 0:
+            raise RuntimeError(f"GMRES did not converge in Crank-Nicolson (info {info})")
+        T[:] = D
+        T[free] = u
+        return T
+
+    advance.stats = stats
+    return advance
+
+
+INTEGRATORS = {"pc": predictor_corrector, "rkc": rkc, "cn": crank_nicolson}

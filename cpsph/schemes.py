@@ -55,8 +55,11 @@ class System:
     h: float = 0.0  # smoothing length
     n_rows: int | None = None  # particles whose F is computed here (default N)
     exchange: object = None  # MPI: fills halo entries of an (N,) or (N, 3) array; None in one process
+    sigma: float = 0.0  # blend fraction of the compact Laplacian
+    compact: tuple | None = None  # (indptr, indices, weights) of cpsph.compact
     _q: np.ndarray | None = None
     _s: np.ndarray | None = None
+    _lc: np.ndarray | None = None
 
     def __post_init__(self):
         if self.n_rows is None:
@@ -80,6 +83,10 @@ class System:
                 self.exchange(self._q)
             op.divergence(self.indptr, self.indices, self.w, self._q, out)
             rows = out[:n]
+            if self.compact is not None:
+                op.scalar(*self.compact, T, self._lc)
+                rows *= 1.0 - self.sigma
+                rows += self.sigma * self._lc
             rows *= self.kc
             if self.c is not None:
                 rows += self._s
@@ -125,10 +132,15 @@ def make_system(case: Case, particles: Particles):
     """
     if case.path == "stencil" and particles.lattice_shape is None:
         raise CaseError("run.path", '"stencil" needs an unperturbed box lattice; use "general" or "auto"')
-    if case.path == "stencil":
-        from .stencil import build_stencil_system
+    if case.path == "stencil" and case.sigma > 0:
+        raise CaseError("run.path", '"stencil" has no stabilising blend yet; use "general" or "auto" with sigma')
+    if case.path == "general" or case.sigma > 0:  # the blend lives on the general path only (for now)
+        return build_system(case, particles)
+    from . import stencil
 
-        return build_stencil_system(case, particles)
+    # auto: a lattice with 4R + 1 (13 for h = 1.1 d0) particles or more on every axis, so every class occurs
+    if case.path == "stencil" or stencil.applies(particles, case.h_factor):
+        return stencil.build_stencil_system(case, particles)
     return build_system(case, particles)
 
 
@@ -181,8 +193,30 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
             system._s = np.zeros(n_rows)
         system._q = np.zeros((len(x), 3))
     _boundaries(system, case, particles, local)
+    if case.sigma > 0:
+        _blend(system, case, particles, x, local)
     _source(system, case, x_rows, rho_c)
     return system
+
+
+def _blend(system: System, case: Case, particles: Particles, x, local):
+    """The compact Laplacian of the stabilising blend, with mirror ghosts on the zero-flux faces."""
+    from .compact import compact_laplacian
+
+    n = system.n_rows
+    local = np.arange(particles.N) if local is None else local
+    normals = np.zeros((n, 3, 3))
+    count = np.zeros(n, dtype=np.int64)
+    free = system.free[:n]
+    for face in case.domain.faces:
+        if case.boundary[face].type != "neumann":
+            continue
+        on = np.flatnonzero(particles.faces[face][local[:n]] & free)
+        normals[on, count[on]] = particles.outward_normal(face)[local[on]]
+        count[on] += 1
+    system.compact = compact_laplacian(system.indptr, system.indices, x, particles.d0, normals, count, free)
+    system.sigma = case.sigma
+    system._lc = np.zeros(n)
 
 
 def _boundaries(system: System, case: Case, particles: Particles, local=None):
@@ -203,18 +237,20 @@ def _boundaries(system: System, case: Case, particles: Particles, local=None):
         values = bc.T.fn(*xyz, 0.0) if "t" not in bc.T.variables else None
         system.dirichlet.append((idx, values, bc.T, xyz))
     system.free = ~dirichlet
-    P = np.zeros((n_rows, 3, 3))
     neumann = np.zeros(n_rows, dtype=bool)
+    for face in case.domain.faces:
+        if case.boundary[face].type == "neumann":
+            neumann |= (faces[face] & ~dirichlet)[:n_rows]
+    idx = np.flatnonzero(neumann)
+    P = np.zeros((len(idx), 3, 3))  # only the Neumann rows: the boundary, not the volume
     for face in case.domain.faces:
         if case.boundary[face].type != "neumann":
             continue
-        mask = (faces[face] & ~dirichlet)[:n_rows]
-        n = particles.outward_normal(face)[local[:n_rows]][mask]
-        P[mask] += n[:, :, None] * n[:, None, :]
-        neumann |= mask
-    idx = np.flatnonzero(neumann)
+        on = faces[face][idx]
+        n = particles.outward_normal(face)[local[idx[on]]]
+        P[on] += n[:, :, None] * n[:, None, :]
     system.neumann_idx = idx
-    system.neumann_P = np.eye(3)[None] - P[idx]
+    system.neumann_P = np.eye(3)[None] - P
 
 
 def _source(system: System, case: Case, x, rho_c):

@@ -18,7 +18,7 @@ import numpy as np
 from . import reference as _reference
 from .case import Case, CaseError
 from .config import threads_for
-from .integrate import INTEGRATORS, STABILITY_RADIUS
+from .integrate import AUTO_FACTOR, INTEGRATORS, STABILITY_RADIUS
 from .particles import Particles, make_particles
 from .schemes import System, make_system
 
@@ -275,9 +275,11 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
     T = case.T0.fn(x[:, 0], x[:, 1], x[:, 2])
     system.apply_dirichlet(T, 0.0)
     rho = None
-    if case.dt == "auto":
+    if case.dt == "auto" or case.integrator == "rkc":
         rho = spectral_radius(system, ctx=ctx, local=local)
-        dt = case.safety * STABILITY_RADIUS["pc"] / rho if rho > 0 else case.t_end
+    if case.dt == "auto":
+        explicit = STABILITY_RADIUS["pc"] / rho if rho > 0 else case.t_end
+        dt = min(case.t_end, case.safety * explicit * AUTO_FACTOR[case.integrator])
     else:
         dt = float(case.dt)
     bound = _blowup_bound(case, system, T[:n])
@@ -286,7 +288,14 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
     centre_global = int(np.argmin(np.linalg.norm(particles.x - np.array(case.domain.centre_point), axis=1)))
     hits = np.flatnonzero(local[:n] == centre_global)
     centre = int(hits[0]) if len(hits) else None
-    advance = INTEGRATORS["pc"](system)
+    if case.integrator == "rkc":
+        advance = INTEGRATORS["rkc"](system, rho * 1.05)  # power iteration approaches rho from below
+    elif case.integrator == "cn":
+        if ctx is not None:
+            raise CaseError("run.integrator", "cn (GMRES) runs in one process; use pc or rkc under MPI")
+        advance = INTEGRATORS["cn"](system)
+    else:
+        advance = INTEGRATORS["pc"](system)
     neighbours = system.neighbours.nnz
     mean = 1.0 + (ctx.sum(neighbours) / particles.N if ctx is not None else neighbours / particles.N)
     result = Result(case, particles.x, particles.d0, particles.n, mean, dt, spectral_radius=rho)
