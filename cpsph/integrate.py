@@ -72,6 +72,29 @@ def rkc_stages(dt: float, rho: float) -> int:
     return max(2, 1 + math.ceil(math.sqrt(1.0 + 1.54 * dt * rho)))
 
 
+def rkc_coefficients(s: int):
+    """w0, w1 and the a_j, b_j, c_j of RKC2 with s stages (Sommeijer, Shampine & Verwer 1997)."""
+    eps = 2.0 / 13.0
+    w0 = 1 + eps / s**2
+    T, dT, ddT = _chebyshev(s, w0)
+    w1 = dT[s] / ddT[s]
+    b = np.zeros(s + 1)
+    b[2:] = ddT[2:] / dT[2:] ** 2
+    b[0] = b[1] = b[2]
+    a = 1 - b * T
+    c = np.zeros(s + 1)
+    c[2:] = w1 * ddT[2:] / dT[2:]
+    c[1] = c[2] / dT[2]
+    c[s] = 1.0
+    return w0, w1, a, b, c
+
+
+def rkc_amplification(s: int, z):
+    """R_s(z) = a_s + b_s T_s(w0 + w1 z), the growth of one eigenmode over a step."""
+    w0, w1, a, b, _ = rkc_coefficients(s)
+    return a[s] + b[s] * np.polynomial.chebyshev.chebval(w0 + w1 * np.asarray(z, dtype=complex), [0] * s + [1])
+
+
 def rkc(system, rho: float):
     """RKC2 with the stage count from the spectral radius ``rho`` (recomputed when dt changes)."""
     N = system.N
@@ -83,19 +106,7 @@ def rkc(system, rho: float):
     def coefficients(dt):
         s = rkc_stages(dt, rho)
         if s not in cache:
-            eps = 2.0 / 13.0
-            w0 = 1 + eps / s**2
-            T, dT, ddT = _chebyshev(s, w0)
-            w1 = dT[s] / ddT[s]
-            b = np.zeros(s + 1)
-            b[2:] = ddT[2:] / dT[2:] ** 2
-            b[0] = b[1] = b[2]
-            a = 1 - b * T
-            c = np.zeros(s + 1)
-            c[2:] = w1 * ddT[2:] / dT[2:]
-            c[1] = c[2] / dT[2]
-            c[s] = 1.0
-            cache[s] = (s, w0, w1, a, b, c)
+            cache[s] = (s, *rkc_coefficients(s))
         return cache[s]
 
     def advance(T, t, dt):
