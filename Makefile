@@ -3,14 +3,30 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-cpsph
-GALLERY_N ?= 11
+# the notebooks' size: tiny | quick (the committed gallery) | paper
+SIZE ?= quick
+# Tables 2-3: the lattice sizes of `cpsph scaling` per size (paper: the paper's)
+SCALING_N_tiny := 21
+SCALING_N_quick := 41,61
+SCALING_N_paper := 61,81,101
+SCALING_RANKS ?= 1,2
+NOTEBOOKS := $(sort $(wildcard notebooks/0*.py))
+# off-screen rendering (pyvista): Mesa's EGL, installed when missing on Debian/Ubuntu (we may be root)
+SYSTEM_LIBS := libegl1 libgl1-mesa-dri
 
-.PHONY: test test-all gallery lint clean
+.PHONY: test test-all gallery notebooks system-libs lint clean
 
-$(STAMP): pyproject.toml
+system-libs:
+	@if command -v dpkg >/dev/null && ! dpkg -s $(SYSTEM_LIBS) >/dev/null 2>&1; then \
+		echo "installing $(SYSTEM_LIBS) (off-screen rendering)"; \
+		$$( [ "$$(id -u)" = 0 ] || echo sudo ) apt-get update -qq && \
+		$$( [ "$$(id -u)" = 0 ] || echo sudo ) apt-get install -y -qq $(SYSTEM_LIBS); fi
+
+$(STAMP): pyproject.toml | system-libs
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test,mpi]' mpich  # mpich's wheel puts mpiexec in .venv/bin
+	$(BIN)/python -m pip install -q -e '.[test,mpi,viz,notebooks]' mpich  # mpich's wheel puts mpiexec in .venv/bin
+	$(BIN)/python -m ipykernel install --sys-prefix --name python3  # "python3" resolves to the venv's python
 	touch $(STAMP)
 
 test: $(STAMP)
@@ -19,13 +35,25 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m ''
 
-# every built-in case at a small size, its summary on stdout (the figures come with the gallery issue)
+# every notebook off-screen at $(SIZE): gallery/fig01.png ... fig14.png, table1-3.md, README.md
+# (runs are cached in $$CPSPH_CACHE, default ~/.cache/cpsph: a second `make gallery` only redraws)
 gallery: $(STAMP)
-	@set -e; for c in $$($(BIN)/cpsph cases | cut -d' ' -f1); do \
-		$(BIN)/cpsph run $$c --n $(GALLERY_N) --quiet || [ $$? -eq 3 ]; echo; done
+	@set -e; start=$$(date +%s); mkdir -p gallery; \
+	CPSPH_SIZE=$(SIZE) CPSPH_GALLERY=$(CURDIR)/gallery $(BIN)/python -m cpsph.viz.notebook $(NOTEBOOKS) --out build/notebooks \
+		--timeout $(if $(filter paper,$(SIZE)),86400,300); \
+	echo "cpsph scaling --n $(SCALING_N_$(SIZE)) --ranks $(SCALING_RANKS)"; \
+	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/cpsph scaling --n $(SCALING_N_$(SIZE)) --ranks $(SCALING_RANKS) --steps 5 --json > gallery/scaling.json; \
+	$(BIN)/python -m cpsph.viz.gallery gallery --scaling gallery/scaling.json \
+		--command "make gallery$(if $(filter-out quick,$(SIZE)), SIZE=$(SIZE))" \
+		--minutes $$(( ($$(date +%s) - start + 30) / 60 )); \
+	echo "make gallery: $$(( $$(date +%s) - start )) s"
+
+# the paired .ipynb files from the # %% scripts (outputs stripped); edit the .py, then run this
+notebooks: $(STAMP)
+	$(BIN)/jupytext --sync $(NOTEBOOKS)
 
 lint: $(STAMP)
-	$(BIN)/ruff check cpsph tests
+	$(BIN)/ruff check cpsph tests notebooks
 
 # numba's on-disk cache does not track edits to inlined helpers in other modules: clear it after such edits
 clean:

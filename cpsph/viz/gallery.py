@@ -1,0 +1,226 @@
+"""The gallery's records, tables and index (plain Python: no pictures made here).
+
+A notebook declares its figures (``FIGURES = {"fig01": {...}}``), draws them into the gallery folder and
+calls :func:`record` once per figure with what it measured; ``python -m cpsph.viz.gallery DIR [--scaling
+FILE]`` then writes ``DIR/table2.md``, ``DIR/table3.md`` (from ``cpsph scaling --json`` lines) and
+``DIR/README.md``, every figure inline with its caption, the paper figure it regenerates, the resolution,
+the command and one sentence comparing it with the paper. :func:`table1` is written by notebook 01.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+# Paper Table 1 (METHOD.md section 6): centre error |T - T_exact| at (0.5, 0.5, 0.5), dirichlet-constant, dt = 1e-4
+PAPER_TABLE1 = {
+    41: (0.00023, 0.00105, 0.00281, 0.00382),
+    51: (0.00015, 0.00067, 0.00181, 0.00246),
+    61: (0.00010, 0.00047, 0.00126, 0.00172),
+    81: (0.00006, 0.00026, 0.00071, 0.00097),
+    101: (0.00004, 0.00017, 0.00045, 0.00063),
+}
+TABLE1_TIMES = (0.02, 0.1, 0.3, 0.5)
+# Paper Tables 2-3: seconds per step by CPU count, and the first step at 81^3
+PAPER_CPUS = (1, 2, 12, 24, 36, 60)
+PAPER_PER_STEP = {
+    61: (28.963, 14.491, 2.499, 1.276, 0.946, 0.545),
+    81: (68.670, 34.491, 5.910, 3.353, 2.267, 1.285),
+    101: (110.985, 55.476, 9.761, 5.375, 3.342, 2.164),
+}
+PAPER_FIRST_STEP_81 = {1: 3182.0, 60: 58.4}
+
+
+def gallery_dir() -> Path:
+    """``$CPSPH_GALLERY`` when set, else ``gallery/`` of the working directory's repository root."""
+    env = os.environ.get("CPSPH_GALLERY")
+    if env:
+        return Path(env)
+    here = Path.cwd()
+    return (here.parent if here.name == "notebooks" else here) / "gallery"
+
+
+def size() -> str:
+    """The notebooks' size parameter: ``$CPSPH_SIZE`` (``tiny`` | ``quick`` | ``paper``), default ``quick``."""
+    value = os.environ.get("CPSPH_SIZE", "quick")
+    if value not in ("tiny", "quick", "paper"):
+        raise ValueError(f"CPSPH_SIZE: {value!r}; known: tiny, quick, paper")
+    return value
+
+
+def record(fig: str, declared: dict, *, resolution: str, comparison: str, notebook: str, numbers=None, folder=None):
+    """Write ``<folder>/<fig>.json``: the declared caption and paper figure plus what this run measured."""
+    folder = Path(folder) if folder else gallery_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    entry = {
+        "figure": fig,
+        **declared,
+        "resolution": resolution,
+        "comparison": comparison,
+        "notebook": notebook,
+        "size": size(),
+        "numbers": numbers or {},
+    }
+    (folder / f"{fig}.json").write_text(json.dumps(entry, indent=1) + "\n")
+    return entry
+
+
+def _cell(ours, paper):
+    if ours is None:
+        return "-"
+    return f"{ours:.5f} ({paper:.5f})" if paper is not None else f"{ours:.5f}"
+
+
+def table1(rows, *, folder=None, note: str = "") -> str:
+    """``rows = [(n, d0, dt, [centre error at 0.02, 0.1, 0.3, 0.5])]`` -> ``table1.md`` (the paper's in brackets)."""
+    lines = [
+        "# Table 1: absolute error at the centre (0.5, 0.5, 0.5), dirichlet-constant",
+        "",
+        "Each cell: cpsph (the paper's Table 1 in brackets, dt = 1e-4). " + note,
+        "",
+        "| n | d0 | dt | t = 0.02 | t = 0.1 | t = 0.3 | t = 0.5 |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for n, d0, dt, errs in rows:
+        paper = PAPER_TABLE1.get(n, (None,) * 4)
+        cells = " | ".join(_cell(e, p) for e, p in zip(errs, paper))
+        lines.append(f"| {n} | {d0:.4g} | {dt:.3g} | {cells} |")
+    text = "\n".join(lines) + "\n"
+    folder = Path(folder) if folder else gallery_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "table1.md").write_text(text)
+    return text
+
+
+def read_scaling(path) -> list[dict]:
+    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip().startswith("{")]
+
+
+def tables_2_3(rows: list[dict], folder) -> tuple[str, str]:
+    """Tables 2 and 3 from ``cpsph scaling --json`` rows, beside the paper's."""
+    folder = Path(folder)
+    cores = os.cpu_count()
+    t2 = [
+        "# Table 2: the first step (set-up) and a later step, seconds",
+        "",
+        f"cpsph `scaling` on this machine ({cores} cores; one numba thread per rank), dirichlet-constant. The "
+        "paper's first step includes an all-pairs neighbour marking; cpsph's set-up (a counting-sort neighbour "
+        "search, the weights and the spectral radius) is its counterpart.",
+        "",
+        "| n | particles | ranks | cpsph set-up | cpsph s/step | paper (81^3) first step | paper s/step |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        first = PAPER_FIRST_STEP_81.get(r["ranks"])
+        per = PAPER_PER_STEP.get(81, ())[PAPER_CPUS.index(r["ranks"])] if r["ranks"] in PAPER_CPUS else None
+        t2.append(
+            f"| {r['n']} | {r['particles']} | {r['ranks']} | {r['setup_s']:.2f} | {r['s_per_step']:.4f} | "
+            f"{first if first is not None else '-'} | {per if per is not None else '-'} |"
+        )
+    t2 += ["", "Paper, 81^3 = 531441 particles: 1 CPU 3182 s first step, 68.67 s per step; 60 CPUs 58.4 s, 1.285 s."]
+    ns = sorted({r["n"] for r in rows})
+    ranks = sorted({r["ranks"] for r in rows})
+    t3 = [
+        "# Table 3: seconds per step by the number of processes, speed-up and efficiency",
+        "",
+        f"cpsph `scaling` on this machine ({cores} cores); each cell: s/step (speed-up, efficiency). "
+        "The paper's rows (1 / 2 / 12 / 24 / 36 / 60 CPUs) follow.",
+        "",
+        "| n | particles | " + " | ".join(f"{k} rank{'s' if k > 1 else ''}" for k in ranks) + " |",
+        "|---|---|" + "---|" * len(ranks),
+    ]
+    for n in ns:
+        by = {r["ranks"]: r for r in rows if r["n"] == n}
+        cells = [
+            f"{by[k]['s_per_step']:.4f} ({by[k]['speedup']:.2f}, {by[k]['efficiency']:.2f})" if k in by else "-"
+            for k in ranks
+        ]
+        t3.append(f"| {n} | {next(iter(by.values()))['particles']} | " + " | ".join(cells) + " |")
+    t3 += ["", "| paper n | " + " | ".join(f"{c} CPU" for c in PAPER_CPUS) + " |", "|---|" + "---|" * len(PAPER_CPUS)]
+    for n, per in PAPER_PER_STEP.items():
+        t3.append(f"| {n} | " + " | ".join(f"{v:g}" for v in per) + " |")
+    text2, text3 = "\n".join(t2) + "\n", "\n".join(t3) + "\n"
+    (folder / "table2.md").write_text(text2)
+    (folder / "table3.md").write_text(text3)
+    return text2, text3
+
+
+def readme(folder, *, command: str = "make gallery", minutes: float | None = None) -> str:
+    """``folder/README.md`` from the figure records (``fig*.json``) and the tables present."""
+    folder = Path(folder)
+    entries = [json.loads(p.read_text()) for p in sorted(folder.glob("fig*.json"))]
+    sizes = sorted({e["size"] for e in entries})
+    out = [
+        "# Gallery: the figures and tables of Jiang et al., Acta Physica Sinica 66, 130201 (2017)",
+        "",
+        f"Generated by `{command}` (notebook size: {', '.join(sizes) or '-'}) from the notebooks in "
+        "[`notebooks/`](../notebooks); every figure's resolution is in its entry. Numeric values are markers, "
+        "exact or reference solutions are lines, and the 3-D renders share one view and one colour range "
+        "across the panels of a figure. `make gallery SIZE=paper` uses the paper's resolutions.",
+    ]
+    if minutes is not None:
+        out += ["", f"The last `{command}` took {minutes:.1f} minutes on a {os.cpu_count()}-core machine."]
+    out += ["", "## Tables", ""]
+    for name, what in (
+        ("table1.md", "Table 1, centre errors, with the paper's numbers beside each cell"),
+        ("table2.md", "Table 2, first-step and per-step times beside the paper's"),
+        ("table3.md", "Table 3, per-step times by process count beside the paper's"),
+    ):
+        if (folder / name).exists():
+            out.append(f"- [{name}]({name}): {what}.")
+    if (folder / "table1.md").exists():
+        out += ["", *(folder / "table1.md").read_text().splitlines()[2:]]
+    out += ["", "## Figures", ""]
+    for e in entries:
+        out += [
+            f"### {e['figure']}: {e['title']}",
+            "",
+            f"![{e['figure']}]({e['figure']}.png)",
+            "",
+            f"{e['caption']}",
+            "",
+            f"- Regenerates: the paper's {e['paper']}.",
+            f"- Resolution: {e['resolution']}.",
+            f"- Command: `{command}` (notebook `notebooks/{e['notebook']}.py`, size `{e['size']}`).",
+            f"- Against the paper: {e['comparison']}",
+            "",
+        ]
+    text = "\n".join(out)
+    (folder / "README.md").write_text(text)
+    return text
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m cpsph.viz.gallery", description=__doc__.splitlines()[0])
+    p.add_argument("folder", nargs="?", default="gallery")
+    p.add_argument("--scaling", help="a file of `cpsph scaling --json` lines (Tables 2-3)")
+    p.add_argument("--command", default="make gallery")
+    p.add_argument("--minutes", type=float, help="the gallery's wall time, for the index")
+    args = p.parse_args(argv)
+    if args.scaling and Path(args.scaling).exists():
+        tables_2_3(read_scaling(args.scaling), args.folder)
+    readme(args.folder, command=args.command, minutes=args.minutes)
+    print(f"{args.folder}/README.md")
+
+
+def e2_table(results) -> dict:
+    """``{t: [(n, d0, e2), ...]}`` over ``results`` (one per resolution), for :func:`cpsph.viz.curves.e2_plot`."""
+    table: dict = {}
+    for r in results:
+        for o in r.errors:
+            if o["e2"] is not None:
+                table.setdefault(o["t"], []).append((r.n, r.d0, o["e2"]))
+    return table
+
+
+def case_text(name: str) -> str:
+    """The TOML text of built-in case ``name`` (what ``cpsph show NAME`` prints)."""
+    from importlib import resources
+
+    return resources.files("cpsph").joinpath("cases", f"{name}.toml").read_text()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,63 @@
+"""Every case notebook executes (nbclient, a python3 kernel) at its smallest size and asserts its numbers;
+the paired .ipynb files match their # %% scripts."""
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("0*.py"))
+# figure -> (the number recorded, its bound at the tiny size)
+BOUNDS = {
+    "01_dirichlet_constant": ("fig03", lambda n: n["e2_finest"][-1] < 0.05 and min(n["orders"].values()) > 0.8),
+    "02_dirichlet_variable": ("fig06", lambda n: n["e2_finest"][-1] < 0.01),
+    "03_neumann_cube": ("fig09", lambda n: n["e2_finest"][0] < 0.05 and n["orders"]["0.1"] > 1.0),
+    "04_cylinder_mixed": ("fig11", lambda n: n["e2"][-1] < 0.05 and n["ring_errors"][-1] < 10.0),
+    "05_fgm": ("fig13", lambda n: n["e2"][-1] < 0.05),
+}
+
+
+def test_five_notebooks():
+    assert [p.stem for p in NOTEBOOKS] == sorted(BOUNDS)
+
+
+@pytest.fixture(scope="module")
+def python3_kernel():
+    pytest.importorskip("nbclient")
+    pytest.importorskip("jupytext")
+    from jupyter_client.kernelspec import KernelSpecManager
+
+    spec = KernelSpecManager().get_kernel_spec("python3")
+    if Path(spec.argv[0]).resolve() != Path(sys.executable).resolve() and spec.argv[0] not in ("python", "python3"):
+        pytest.skip(f"the python3 kernel runs {spec.argv[0]}, not this interpreter (make test installs it)")
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_runs_and_meets_its_bounds(path, python3_kernel, tmp_path):
+    from cpsph.viz.notebook import execute
+
+    gallery = tmp_path / "gallery"
+    env = {"CPSPH_GALLERY": str(gallery), "CPSPH_CACHE": str(tmp_path / "cache")}
+    execute(path, size="tiny", timeout=300, env=env)
+    fig, bound = BOUNDS[path.stem]
+    entry = json.loads((gallery / f"{fig}.json").read_text())
+    assert entry["size"] == "tiny" and bound(entry["numbers"]), entry["numbers"]
+    for record in gallery.glob("fig*.json"):
+        assert (gallery / (record.stem + ".png")).stat().st_size > 1000
+    # the second run reads every result from the cache
+    nb = execute(path, size="tiny", timeout=300, env=env)
+    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    assert "cached: True" in text and "cached: False" not in text
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_paired_ipynb_matches_script(path):
+    jupytext = pytest.importorskip("jupytext")
+    ipynb = path.with_suffix(".ipynb")
+    assert ipynb.exists(), f"{ipynb.name} missing: run `make notebooks`"
+    a, b = jupytext.read(str(path)), jupytext.read(str(ipynb))
+    assert [(c.cell_type, c.source) for c in a.cells] == [(c.cell_type, c.source) for c in b.cells], (
+        f"{ipynb.name} is out of date with {path.name}: run `make notebooks`"
+    )
+    assert all(not c.get("outputs") for c in b.cells if c.cell_type == "code"), "outputs must be stripped"
