@@ -15,10 +15,11 @@ BOUNDS = {
     "03_neumann_cube": ("fig09", lambda n: n["e2_finest"][0] < 0.05 and n["orders"]["0.1"] > 1.0),
     "04_cylinder_mixed": ("fig11", lambda n: n["e2"][-1] < 0.05 and n["ring_errors"][-1] < 10.0),
     "05_fgm": ("fig13", lambda n: n["e2"][-1] < 0.05),
+    "06_stability": ("stability", lambda n: n["blended_max_real_over_rho"] <= 1e-8 and min(n["growing"].values()) > 0),
 }
 
 
-def test_five_notebooks():
+def test_six_notebooks():
     assert [p.stem for p in NOTEBOOKS] == sorted(BOUNDS)
 
 
@@ -43,7 +44,7 @@ def test_notebook_runs_and_meets_its_bounds(path, python3_kernel, tmp_path):
     fig, bound = BOUNDS[path.stem]
     entry = json.loads((gallery / f"{fig}.json").read_text())
     assert entry["size"] == "tiny" and bound(entry["numbers"]), entry["numbers"]
-    for record in gallery.glob("fig*.json"):
+    for record in [*gallery.glob("fig*.json"), *gallery.glob("stability.json")]:
         assert (gallery / (record.stem + ".png")).stat().st_size > 1000
     # the second run reads every result from the cache
     nb = execute(path, size="tiny", timeout=300, env=env)

@@ -150,7 +150,8 @@ def tables_2_3(rows: list[dict], folder) -> tuple[str, str]:
 def readme(folder, *, command: str = "make gallery", minutes: float | None = None) -> str:
     """``folder/README.md`` from the figure records (``fig*.json``) and the tables present."""
     folder = Path(folder)
-    entries = [json.loads(p.read_text()) for p in sorted(folder.glob("fig*.json"))]
+    records = sorted(folder.glob("fig*.json")) + sorted(folder.glob("stability.json"))
+    entries = [json.loads(p.read_text()) for p in records]
     sizes = sorted({e["size"] for e in entries})
     out = [
         "# Gallery: the figures and tables of Jiang et al., Acta Physica Sinica 66, 130201 (2017)",
