@@ -34,22 +34,53 @@ def python3_kernel():
         pytest.skip(f"the python3 kernel runs {spec.argv[0]}, not this interpreter (make test installs it)")
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs_and_meets_its_bounds(path, python3_kernel, tmp_path):
-    from cpsph.viz.notebook import execute
+def run_script(path, env, timeout=600):
+    """The notebook's # %% script as a plain program (the same cells, in order), in the notebooks folder."""
+    import os
+    import subprocess
 
+    full = {**os.environ, "CPSPH_SIZE": "tiny", "MPLBACKEND": "Agg", "CPSPH_HEADLESS": "1", **env}
+    proc = subprocess.run(
+        [sys.executable, path.name], cwd=path.parent, env=full, capture_output=True, text=True, timeout=timeout
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return proc.stdout
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_runs_and_meets_its_bounds(path, tmp_path):
+    # every cell and every assertion of the notebook, run as its script: what nbclient would run, without
+    # the kernel's messaging (tested once below)
     gallery = tmp_path / "gallery"
     env = {"CPSPH_GALLERY": str(gallery), "CPSPH_CACHE": str(tmp_path / "cache")}
-    execute(path, size="tiny", timeout=300, env=env)
+    run_script(path, env)
     fig, bound = BOUNDS[path.stem]
     entry = json.loads((gallery / f"{fig}.json").read_text())
     assert entry["size"] == "tiny" and bound(entry["numbers"]), entry["numbers"]
     for record in [*gallery.glob("fig*.json"), *gallery.glob("stability.json")]:
         assert (gallery / (record.stem + ".png")).stat().st_size > 1000
     # the second run reads every result from the cache
-    nb = execute(path, size="tiny", timeout=300, env=env)
-    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    text = run_script(path, env)
     assert "cached: True" in text and "cached: False" not in text
+
+
+def test_nbclient_executes_a_notebook(python3_kernel, tmp_path):
+    """One notebook through nbclient and the python3 kernel, as `make gallery` and Jupyter run them."""
+    from nbclient.exceptions import CellTimeoutError
+
+    from cpsph.viz.notebook import execute
+
+    path = next(p for p in NOTEBOOKS if p.stem.startswith("04"))
+    env = {"CPSPH_GALLERY": str(tmp_path / "gallery"), "CPSPH_CACHE": str(tmp_path / "cache")}
+    for attempt in range(2):  # a lost kernel reply (jupyter/nbclient#312) gets one retry, as in make gallery
+        try:
+            nb = execute(path, size="tiny", timeout=180, env=env)
+            break
+        except CellTimeoutError:
+            if attempt:
+                raise
+    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    assert "checks passed" in text
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])

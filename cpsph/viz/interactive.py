@@ -11,11 +11,20 @@ tests, CI) the same calls return the static picture: an image array (explore) or
 
 from __future__ import annotations
 
+import os
+
 from .sample import available_fields, lattice
 
 
 def in_jupyter() -> bool:
-    """True inside a Jupyter kernel with ipywidgets importable."""
+    """True inside a Jupyter kernel with ipywidgets importable, unless ``CPSPH_HEADLESS=1``.
+
+    Headless execution (``make gallery``, the tests: :mod:`cpsph.viz.notebook` sets it) takes the static
+    path: a cell that displays ipywidgets can leave nbclient waiting for a reply forever (jupyter/nbclient#312;
+    seen here twice), and there is nobody to move a slider anyway.
+    """
+    if os.environ.get("CPSPH_HEADLESS") == "1":
+        return False
     try:
         from IPython import get_ipython
 

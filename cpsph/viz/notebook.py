@@ -29,7 +29,7 @@ def execute(path, *, size: str | None = None, timeout: int = 1200, env: dict | N
     path = Path(path)
     nb = read(path)
     saved = dict(os.environ)
-    os.environ.update(env or {})
+    os.environ.update({"CPSPH_HEADLESS": "1", **(env or {})})  # static views: no widgets without a front end
     if size:
         os.environ["CPSPH_SIZE"] = size
     try:
