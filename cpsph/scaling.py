@@ -129,10 +129,11 @@ def _table(rows):
     )
     for r in rows:
         paper = r["paper_s_per_step"]
+        ratio = f"{paper / r['s_per_step']:.1f}" if paper else "-"
         print(
             f"{r['n']:>4} {r['particles']:>10} {r['ranks']:>5} {r['setup_s']:>9.3f} {r['s_per_step']:>9.4f}"
             f" {r['speedup']:>8.2f} {r['efficiency']:>7.2f}"
-            f" {paper if paper is not None else '-':>12} {paper / r['s_per_step'] if paper else '-':>10}"
+            f" {paper if paper is not None else '-':>12} {ratio:>10}"
         )
     print(
         "s/step: mean of the steps after the first; set-up: neighbours, weights and the first step "
