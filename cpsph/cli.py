@@ -1,13 +1,15 @@
 """The ``cpsph`` command: argument parsing and wiring only.
 
 Exit codes: 0 ok, 2 bad input (one line on stderr, ``cpsph: error: <field>: <what is accepted>``),
-3 unstable (the summary is still printed).
+3 unstable (the summary is still printed), 130 / 143 interrupted by SIGINT / SIGTERM (after a checkpoint,
+with the command that resumes on stderr).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSTABLE = 0, 2, 3
@@ -58,7 +60,11 @@ def parser() -> argparse.ArgumentParser:
     p = _Parser(prog="cpsph", description="3-D transient heat conduction by corrected parallel SPH (CPSPH-3D).")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="run a case (a built-in name or a TOML file)")
-    r.add_argument("case", help="built-in case name (see `cpsph cases`) or path to a .toml file")
+    r.add_argument(
+        "case",
+        nargs="?",
+        help="built-in case name (see `cpsph cases`) or path to a .toml file (optional with --restart)",
+    )
     r.add_argument("--n", type=_positive_int, help="particles along the longest edge (cylinder: across the diameter)")
     r.add_argument("--spacing", type=_number, help="particle spacing d0 instead of --n")
     r.add_argument("--method", choices=METHODS, help="scheme (default: the case's, else cpsph)")
@@ -71,7 +77,14 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", metavar="DIR", help="write DIR/<case>.xdmf (+ .h5) and DIR/summary.json")
     r.add_argument("--path", choices=PATHS, help="operator storage: stencil (box lattices), general, auto (default)")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line of stdout)")
-    r.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    r.add_argument("--quiet", action="store_true", help="no progress lines or bar on stderr")
+    r.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
+    r.add_argument("--checkpoint-every", type=_positive_int, metavar="N", help="write DIR/checkpoint.npz every N steps")
+    r.add_argument("--checkpoint-seconds", type=_number, metavar="S", help="write a checkpoint every S seconds")
+    r.add_argument("--restart", metavar="DIR", help="continue the run checkpointed in DIR (its --out)")
+    r.add_argument(
+        "--force", action="store_true", help="restart from another case's checkpoint, or overwrite another case's --out"
+    )
     r.epilog = "Under mpiexec (mpiexec -n N cpsph run ...) the particles are split among the ranks."
     sub.add_parser("cases", help="list the built-in cases")
     s = sub.add_parser("show", help="print a built-in case's TOML (a starting point for your own)")
@@ -139,48 +152,129 @@ def _dispatch(args) -> int:
             from . import scaling
 
             return scaling.run(args)
-        if args.n is not None and args.spacing is not None:
-            raise CaseError("--n", "give either --n or --spacing, not both")
-        case = load_case(
-            args.case,
-            n=args.n,
-            spacing=args.spacing,
-            method=args.method,
-            upwind=args.upwind,
-            dt=args.dt,
-            t_end=args.t_end,
-            outputs=args.outputs,
-            path=args.path,
-            sigma=args.sigma,
-            integrator=args.integrator,
-        )
-        from .parallel import mpi_size_from_environment
-
-        comm = None
-        if mpi_size_from_environment() > 1:  # under mpiexec: every rank runs its share
-            from .parallel import world
-
-            comm = world()
-            rank = comm.rank
-        from .solver import run
-
-        result = run(case, quiet=args.quiet, comm=comm)
+        return _run(args, rank)
     except CaseError as exc:
         if rank == 0:
             print(f"cpsph: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    if rank != 0:
-        return EXIT_UNSTABLE if result.status == "unstable" else EXIT_OK
-    summary = result.summary()
-    if args.out:
-        from .io import write_run  # meshio and h5py load only when asked for
 
-        write_run(result, args.out)
+
+OVERRIDES = ("n", "spacing", "method", "upwind", "dt", "t_end", "outputs", "path", "sigma", "integrator")
+
+
+def _run(args, rank) -> int:
+    from .case import CaseError, load_case
+
+    if args.n is not None and args.spacing is not None:
+        raise CaseError("--n", "give either --n or --spacing, not both")
+    for flag, value in (
+        ("--checkpoint-every", args.checkpoint_every),
+        ("--checkpoint-seconds", args.checkpoint_seconds),
+    ):
+        if value is not None and not value > 0:
+            raise CaseError(flag, f"must be > 0, got {value!r}")
+    overrides = {name: getattr(args, name) for name in OVERRIDES}
+    state, every, seconds, out = None, args.checkpoint_every, args.checkpoint_seconds, args.out
+    if args.restart is not None:
+        from pathlib import Path
+
+        from . import checkpoint
+
+        state = checkpoint.load(args.restart)
+        if out is not None and Path(out).resolve() != Path(args.restart).resolve():
+            raise CaseError(
+                "--out", f"a restart writes into its checkpoint directory {args.restart!r}; leave --out out"
+            )
+        out = args.restart
+        stored = state.get("run_args", {})
+        if args.case is None:  # the case and options the checkpointed run was started with
+            args.case = stored.get("case")
+            for name in OVERRIDES:
+                value = stored.get("overrides", {}).get(name)
+                overrides[name] = tuple(value) if isinstance(value, list) else value
+        every = every if every is not None else state.get("every")
+        seconds = seconds if seconds is not None else state.get("seconds")
+    if args.case is None:
+        raise CaseError("case", "give a built-in case name or a .toml file (or --restart DIR)")
+    if (every is not None or seconds is not None) and out is None:
+        raise CaseError(
+            "--checkpoint-every" if every is not None else "--checkpoint-seconds",
+            "needs --out DIR (the checkpoint directory)",
+        )
+    case = load_case(args.case, **overrides)
+    from .parallel import mpi_size_from_environment
+
+    comm = None
+    size = mpi_size_from_environment()
+    if state is not None:
+        from . import checkpoint
+
+        checkpoint.check_matches(state, case, force=args.force, directory=args.restart)
+    if out is not None and state is None:
+        from . import checkpoint
+
+        # every rank reaches the same verdict (before any communication); only rank 0 writes
+        checkpoint.guard_output_dir(out, case, force=args.force, write=rank == 0)
+    if size > 1:  # under mpiexec: every rank runs its share
+        from .parallel import world
+
+        comm = world()
+        rank = comm.rank
+    from .checkpoint import Control
+    from .solver import run
+
+    progress = not args.quiet and (args.progress or sys.stderr.isatty() or os.environ.get("CPSPH_PROGRESS") == "1")
+    run_args = {"case": args.case, "overrides": {k: v for k, v in overrides.items() if v is not None}}
+    control = Control(
+        out,
+        every=every,
+        seconds=seconds,
+        resume=state,
+        progress=progress,
+        quiet=args.quiet,
+        run_args=run_args,
+        rank=rank,
+        ranks=comm.size if comm is not None else 1,
+    )
+    try:
+        result = run(case, quiet=args.quiet, comm=comm, control=control)
+    finally:
+        control.finish()
+    code = EXIT_UNSTABLE if result.status == "unstable" else EXIT_OK
+    if result.status == "interrupted":
+        code = 128 + result.signal
+        if rank == 0:
+            name = {2: "SIGINT", 15: "SIGTERM"}.get(result.signal, f"signal {result.signal}")
+            where = f"step {result.steps}"
+            if out is not None:
+                print(
+                    f"cpsph: interrupted by {name} after {where}; checkpoint in {out}; resume with: {control.resume_command()}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            else:
+                print(
+                    f"cpsph: interrupted by {name} after {where}; no checkpoint (no --out DIR)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+    if rank != 0:
+        if comm is not None and result.status == "interrupted":
+            comm.barrier()
+        return code
+    summary = result.summary()
+    if out is not None:
+        from .io import write_summary
+
+        write_summary(result, out)
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps(summary), flush=True)
     else:
         _print_table(summary)
-    return EXIT_UNSTABLE if result.status == "unstable" else EXIT_OK
+    sys.stdout.flush()
+    if comm is not None and result.status == "interrupted":
+        comm.barrier()  # every rank exits together, after rank 0 has written and said everything
+    return code
 
 
 def _print_table(s: dict):

@@ -3,12 +3,19 @@
 The solver never picks a file format; this module is the one room that does (STYLE.md). meshio and h5py
 load inside the functions, so ``import cpsph`` stays light.
 
-Layout written by :func:`write_run` into ``out_dir``::
+Layout written by :func:`write_run` (or, one output time at a time as the run reaches it, by
+:class:`SeriesWriter`) into ``out_dir``::
 
-    <case>.xdmf     the time series (XDMF 3): one grid of N vertex cells (one per particle), per output time
-    <case>.h5       its heavy data: points, cells, and per time the point data
-                    T, and where the case has an exact or reference solution T_exact and error = T - T_exact
-    summary.json    ``result.summary()`` (the ``cpsph run --json`` line)
+    <case>.xdmf         the time series (XDMF 3, meshio's layout): one grid of N vertex cells (one per
+                        particle), per output time
+    <case>.h5           the points and cells
+    <case>-<k>.h5       output k's point data (k = 0000, 0001, ...): T, and where the case has an exact or
+                        reference solution T_exact and error = T - T_exact
+    summary.json        ``result.summary()`` (the ``cpsph run --json`` line)
+
+Crash-safe: each ``.h5`` is written under a temporary name, fsynced and renamed; then the ``.xdmf``
+index is rewritten the same way to list it. After a ``kill -9`` at any moment the index names only
+complete files: every output time already reported reads back, a half-written one is never visible.
 
 Read it back with :func:`read_run`, ``meshio.xdmf.TimeSeriesReader``, ``pyvista.get_reader`` (all times)
 or ``pyvista.read`` (the first time).
@@ -35,6 +42,90 @@ def point_data(result, k: int) -> dict:
     return data
 
 
+def _h5_write(path: Path, datasets: dict):
+    import h5py  # lazy: an optional dependency (the `viz` extra)
+
+    from .checkpoint import commit, tmp_name
+
+    tmp = tmp_name(path)
+    with h5py.File(tmp, "w") as f:
+        for name, value in datasets.items():
+            f.create_dataset(name, data=value)
+    commit(tmp, path)
+
+
+_XDMF_TYPES = {"f": "Float", "i": "Int", "u": "UInt"}
+
+
+def _data_item(file: str, name: str, a: np.ndarray) -> str:
+    dims = " ".join(str(d) for d in a.shape)
+    return (
+        f'<DataItem DataType="{_XDMF_TYPES[a.dtype.kind]}" Dimensions="{dims}" Format="HDF" '
+        f'Precision="{a.dtype.itemsize}">{file}:/{name}</DataItem>'
+    )
+
+
+class SeriesWriter:
+    """Append output times to ``out_dir/<case>.xdmf`` one at a time, crash-safely (see the module)."""
+
+    def __init__(self, out_dir, name: str, x: np.ndarray):
+        self.out = Path(out_dir)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.name = name
+        self.xdmf = self.out / f"{name}.xdmf"
+        self.h5 = self.out / f"{name}.h5"
+        x = np.ascontiguousarray(x, dtype=float)
+        self.points, self.cells = x, np.arange(len(x), dtype=np.int64).reshape(-1, 1)
+        _h5_write(self.h5, {"points": self.points, "cells": self.cells})
+        self.grids = []
+        self._write_index()
+
+    def append(self, result, k: int):
+        """Write output ``k`` of ``result`` (its own .h5, then the index); rewriting an output k replaces it."""
+        data = point_data(result, k)
+        file = f"{self.name}-{k:04d}.h5"
+        _h5_write(self.out / file, data)
+        attrs = "".join(
+            f'<Attribute Name="{n}" AttributeType="Scalar" Center="Node">{_data_item(file, n, v)}</Attribute>'
+            for n, v in data.items()
+        )
+        include = (
+            '<xi:include xpointer="xpointer(//Grid[@Name=&quot;mesh&quot;]/*[self::Topology or self::Geometry])" />'
+        )
+        grid = f'<Grid>{include}<Time Value="{float(result.times[k])!r}" />{attrs}</Grid>'
+        del self.grids[k:]
+        self.grids.append(grid)
+        self._write_index()
+
+    def _write_index(self):
+        from .checkpoint import write_text_atomic
+
+        h5 = self.h5.name
+        mesh = (
+            '<Grid Name="mesh" GridType="Uniform"><Geometry GeometryType="XYZ">'
+            f"{_data_item(h5, 'points', self.points)}</Geometry>"
+            f'<Topology TopologyType="Polyvertex" NumberOfElements="{len(self.points)}">'
+            f"{_data_item(h5, 'cells', self.cells)}</Topology></Grid>"
+        )
+        text = (
+            '<?xml version="1.0"?>\n<Xdmf xmlns:xi="http://www.w3.org/2001/XInclude" Version="3.0"><Domain>'
+            '<Grid Name="TimeSeries_meshio" GridType="Collection" CollectionType="Temporal">'
+            + "".join(self.grids)
+            + "</Grid>"
+            + mesh
+            + "</Domain></Xdmf>\n"
+        )
+        write_text_atomic(self.xdmf, text)
+
+
+def write_summary(result, out_dir) -> Path:
+    from .checkpoint import write_text_atomic
+
+    summary = Path(out_dir) / "summary.json"
+    write_text_atomic(summary, json.dumps(result.summary()) + "\n")
+    return summary
+
+
 def write_run(result, out_dir) -> dict:
     """Write ``out_dir/<case>.xdmf`` (+ ``.h5``) and ``out_dir/summary.json``; returns the paths written.
 
@@ -42,26 +133,11 @@ def write_run(result, out_dir) -> dict:
     filters (``Delaunay 3D``, ``Resample To Image``) apply directly. The XDMF names its HDF5 file
     relatively, so the pair can be moved together.
     """
-    import meshio  # lazy: an optional dependency (the `viz` extra)
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    xdmf = out / f"{result.case.name}.xdmf"
-    x = np.ascontiguousarray(result.x, dtype=float)
-    cells = [("vertex", np.arange(len(x), dtype=np.int64).reshape(-1, 1))]
-    cwd = os.getcwd()
-    # meshio writes the .h5 beside the .xdmf, named relative to the working directory: write from out_dir
-    os.chdir(out)
-    try:
-        with meshio.xdmf.TimeSeriesWriter(xdmf.name) as writer:
-            writer.write_points_cells(x, cells)
-            for k, t in enumerate(result.times):
-                writer.write_data(float(t), point_data=point_data(result, k))
-    finally:
-        os.chdir(cwd)
-    summary = out / "summary.json"
-    summary.write_text(json.dumps(result.summary()) + "\n")
-    return {"xdmf": xdmf, "h5": xdmf.with_suffix(".h5"), "summary": summary}
+    writer = SeriesWriter(out_dir, result.case.name, result.x)
+    for k in range(len(result.times)):
+        writer.append(result, k)
+    summary = write_summary(result, out_dir)
+    return {"xdmf": writer.xdmf, "h5": writer.h5, "summary": summary}
 
 
 def read_run(path) -> dict:

@@ -48,6 +48,7 @@ class Result:
     spectral_radius: float | None = None  # of the semi-discrete operator, where estimated (dt = "auto")
     first_step_s: float = 0.0  # the first step alone: it includes loading or compiling the numba kernels
     ranks: int = 1
+    signal: int = 0  # the signal (SIGINT 2, SIGTERM 15) that interrupted the run (status "interrupted")
 
     def field_at(self, t: float) -> np.ndarray:
         return self.fields[int(np.argmin(np.abs(np.array(self.times) - t)))]
@@ -231,13 +232,20 @@ def _log(quiet, message):
         print(f"cpsph: {message}", file=sys.stderr, flush=True)
 
 
-def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, comm=None) -> Result:
+def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, comm=None, control=None) -> Result:
     """Run ``case``; returns a :class:`Result` (status ``"unstable"`` instead of an exception on blow-up).
 
     With an MPI communicator of more than one rank, every rank runs its share (see :mod:`cpsph.parallel`);
     the result's errors are global on every rank, its fields are gathered on rank 0 (None elsewhere).
+    ``control`` (a :class:`cpsph.checkpoint.Control`) adds checkpoints, restart, clean interruption
+    (status ``"interrupted"``), outputs written as they are reached and a progress bar.
     """
     t_start = time.perf_counter()
+    if particles is None:  # refuse before allocating what the machine does not have
+        from .checkpoint import guard_memory
+
+        guard_memory(case, ranks=comm.size if comm is not None else 1)
+    resume = control.resume if control is not None else None
     if comm is not None and comm.size > 1:
         from . import parallel
         from .kernels import SUPPORT
@@ -275,11 +283,17 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
     T = case.T0.fn(x[:, 0], x[:, 1], x[:, 2])
     system.apply_dirichlet(T, 0.0)
     rho = None
-    if case.dt == "auto" or case.integrator == "rkc":
+    if resume is not None:
+        if len(resume["T"]) != particles.N:
+            raise CaseError("--restart", f"the checkpoint holds {len(resume['T'])} particles, this case {particles.N}")
+        rho = resume["rho"]  # as before the interruption, bit for bit (whatever the number of ranks)
+    if rho is None and (case.dt == "auto" or case.integrator == "rkc"):
         rho = spectral_radius(system, ctx=ctx, local=local)
     if case.dt == "auto":
         explicit = STABILITY_RADIUS["pc"] / rho if rho > 0 else case.t_end
         dt = min(case.t_end, case.safety * explicit * AUTO_FACTOR[case.integrator])
+        if resume is not None:
+            dt = resume["dt"]
     else:
         dt = float(case.dt)
     bound = _blowup_bound(case, system, T[:n])
@@ -312,12 +326,54 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
 
     t_loop = time.perf_counter()
     t, step = 0.0, 0
-    for t_out in case.outputs:
+    first_segment, first_k = 0, 0
+    if resume is not None:
+        # every rank takes its rows (and its halo) from the full field
+        T[:] = resume["T"][local]
+        step, first_segment, first_k = resume["step"], resume["segment"], resume["k"]
+        result.times = list(resume["times"])
+        result.errors = list(resume["errors"])
+        on_root = ctx is None or ctx.rank == 0
+        result.fields = list(resume["fields"]) if on_root else [None] * len(result.times)
+        result.exact = list(resume["exact"]) if on_root else [None] * len(result.times)
+        result.steps = step
+        _log(quiet, f"restart at step {step} (output segment {first_segment}, step {first_k} in it)")
+    outputs = list(case.outputs)
+
+    def segment(i):
+        """Start time, step count and step of output segment ``i`` (the same on a restart)."""
+        t_seg = outputs[i - 1] if i > 0 else 0.0
+        m = max(1, math.ceil((outputs[i] - t_seg) / dt - 1e-9))
+        return t_seg, m, (outputs[i] - t_seg) / m
+
+    if control is not None:
+        total = sum(segment(i)[1] for i in range(len(outputs)))
+        control.begin(result, total_steps=total, step=step, t_end=case.t_end)
+    log = (lambda message: control.log(message)) if control is not None else (lambda message: _log(quiet, message))
+
+    def poll(i, k):
+        """After a step: checkpoint and/or stop when any rank asks (all ranks agree); the signal or 0."""
+        code = control.poll(step, t)
+        if ctx is not None:
+            code = int(ctx.max(code))
+        if code == 0:
+            return 0
+        full = T.copy() if ctx is None else ctx.gather_field(T, particles.N)
+        control.checkpoint(full, t=t, step=step, segment=i, k=k, dt=dt, rho=rho, result=result)
+        if ctx is not None and code >= 4:
+            ctx.max(0.0)  # a barrier: rank 0 has written the checkpoint before any rank stops
+        return code // 4
+
+    for i in range(first_segment, len(outputs)):
+        t_out = outputs[i]
         # steps of equal length that land exactly on the output time
-        m = max(1, math.ceil((t_out - t) / dt - 1e-9))
-        h = (t_out - t) / m
-        t_seg = t
-        for k in range(1, m + 1):
+        t_seg, m, h = segment(i)
+        k_start = first_k + 1 if i == first_segment else 1
+        if i == first_segment and first_k > 0:
+            t = t_seg + first_k * h
+        else:
+            t = t_seg
+        for k in range(k_start, m + 1):
             advance(T, t, h)
             t = t_seg + k * h
             step += 1
@@ -329,10 +385,16 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
                     peak = ctx.max(peak if math.isfinite(peak) else math.inf)
                 if not (math.isfinite(peak) and peak <= bound):
                     result.status, result.unstable_at = "unstable", t
-                    _log(quiet, f"unstable at t = {t:.6g} (max |T| = {peak:.3g}, bound {bound:.3g})")
+                    log(f"unstable at t = {t:.6g} (max |T| = {peak:.3g}, bound {bound:.3g})")
+                    break
+            if control is not None and k < m:  # at k == m, after the output
+                result.steps = step
+                sig = poll(i, k)
+                if sig:
+                    result.status, result.signal = "interrupted", sig
                     break
         result.steps = step
-        if result.status == "unstable":
+        if result.status != "ok":
             break
         t = t_out
         T_ref = ref_fn(t) if ref_fn is not None else None
@@ -344,8 +406,17 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
             result.fields.append(ctx.gather_field(T, particles.N))
             result.exact.append(ctx.gather_field(T_ref, particles.N) if T_ref is not None else None)
         result.errors.append(_errors(t, T[:n], T_ref, centre, ctx))
+        if control is not None:
+            control.output(result, len(result.times) - 1)  # on disk before it is reported
         e = result.errors[-1]
-        _log(quiet, f"t = {t:.6g}: E2 = {e['e2']}, max error = {e['max_abs_error']}")
+        log(f"t = {t:.6g}: E2 = {e['e2']}, max error = {e['max_abs_error']}")
+        if control is not None and i + 1 < len(outputs):
+            sig = poll(i + 1, 0)
+            if sig:
+                result.status, result.signal = "interrupted", sig
+                break
+    if control is not None:
+        control.finish()
     result.wall_s = time.perf_counter() - t_loop
     if ctx is not None:
         result.wall_s = ctx.max(result.wall_s)
