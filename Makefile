@@ -19,7 +19,7 @@ SYSTEM_LIBS := libegl1 libgl1-mesa-dri
 system-libs:
 	@if command -v dpkg >/dev/null && ! dpkg -s $(SYSTEM_LIBS) >/dev/null 2>&1; then \
 		echo "installing $(SYSTEM_LIBS) (off-screen rendering)"; \
-		$$( [ "$$(id -u)" = 0 ] || echo sudo ) apt-get update -qq && \
+		{ $$( [ "$$(id -u)" = 0 ] || echo sudo ) apt-get update -qq || true; } && \
 		$$( [ "$$(id -u)" = 0 ] || echo sudo ) apt-get install -y -qq $(SYSTEM_LIBS); fi
 
 $(STAMP): pyproject.toml | system-libs
