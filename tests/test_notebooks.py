@@ -93,3 +93,17 @@ def test_paired_ipynb_matches_script(path):
         f"{ipynb.name} is out of date with {path.name}: run `make notebooks`"
     )
     assert all(not c.get("outputs") for c in b.cells if c.cell_type == "code"), "outputs must be stripped"
+
+
+def test_widget_cells_execute_under_nbclient(python3_kernel, tmp_path):
+    """The interactive cells themselves (explore, profiles), executed as jupyter nbconvert --execute would.
+
+    They once left nbclient waiting forever (Output widgets with clear_output); they now draw into Image widgets.
+    """
+    from cpsph.viz.notebook import execute
+
+    path = next(p for p in NOTEBOOKS if p.stem.startswith("03"))
+    env = {"CPSPH_GALLERY": str(tmp_path / "gallery"), "CPSPH_CACHE": str(tmp_path / "cache")}
+    nb = execute(path, size="tiny", timeout=120, env=env, headless=False)
+    kinds = {k for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) for k in o.get("data", {})}
+    assert "application/vnd.jupyter.widget-view+json" in kinds

@@ -67,7 +67,9 @@ class Explorer:
         self.result, self.view = result, view
         self.backend = backend or _backend()
         self.times, self.fields = _controls(result, field)
-        self.output = w.Output()
+        # the static backend draws into an Image widget (a PNG), not display() into an Output widget: an
+        # Output widget's clear_output(wait=True) under nbclient/nbconvert can leave execution waiting forever
+        self.output = w.Image(format="png") if self.backend == "static" else w.Output()
         self.widget = w.VBox([w.HBox([self.times, self.fields]), self.output])
         self.times.observe(lambda _change: self.update(), names="value")
         self.fields.observe(lambda _change: self.update(), names="value")
@@ -95,6 +97,18 @@ class Explorer:
     def update(self):
         from IPython.display import display
 
+        if self.backend == "static":
+            import io
+
+            import matplotlib.image
+
+            p = self.plotter()
+            image = p.screenshot(return_img=True)
+            p.close()
+            buf = io.BytesIO()
+            matplotlib.image.imsave(buf, image, format="png")
+            self.output.value = buf.getvalue()
+            return
         self.output.clear_output(wait=True)
         with self.output:
             display(self.plotter().show(jupyter_backend=self.backend, return_viewer=True))
@@ -135,20 +149,26 @@ class Profiles:
 
         self.result, self.lines, self.coord = result, lines, coord
         self.times, self.fields = _controls(result, field)
-        self.output = w.Output()
+        # the figure as a PNG in an Image widget, not display() into an Output widget: an Output widget's
+        # clear_output(wait=True) under nbclient/nbconvert can leave the execution waiting forever
+        self.image = w.Image(format="png")
         self.figure = None
-        self.widget = w.VBox([w.HBox([self.times, self.fields]), self.output])
+        self.widget = w.VBox([w.HBox([self.times, self.fields]), self.image])
         self.times.observe(lambda _change: self.update(), names="value")
         self.fields.observe(lambda _change: self.update(), names="value")
         self.update()
 
     def update(self):
-        from IPython.display import display
+        import io
 
+        import matplotlib.pyplot as plt
+
+        if self.figure is not None:
+            plt.close(self.figure)
         self.figure = _profile_figure(self.result, self.lines, self.times.value, self.fields.value, self.coord)
-        self.output.clear_output(wait=True)
-        with self.output:
-            display(self.figure)
+        buf = io.BytesIO()
+        self.figure.savefig(buf, format="png", dpi=80)
+        self.image.value = buf.getvalue()
 
     def _ipython_display_(self):
         from IPython.display import display

@@ -22,14 +22,14 @@ def read(path):
     return jupytext.read(str(path))
 
 
-def execute(path, *, size: str | None = None, timeout: int = 1200, env: dict | None = None):
+def execute(path, *, size: str | None = None, timeout: int = 1200, env: dict | None = None, headless: bool = True):
     """Execute the notebook at ``path``; returns the executed notebook (nbformat). Raises on a failing cell."""
     from nbclient import NotebookClient
 
     path = Path(path)
     nb = read(path)
     saved = dict(os.environ)
-    os.environ.update({"CPSPH_HEADLESS": "1", **(env or {})})  # static views: no widgets without a front end
+    os.environ.update({"CPSPH_HEADLESS": "1" if headless else "0", **(env or {})})  # headless: static views
     if size:
         os.environ["CPSPH_SIZE"] = size
     try:
