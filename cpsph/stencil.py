@@ -109,23 +109,26 @@ class StencilSystem:
     def rhs(self, T, t, out):
         """out <- F(T, t) for all particles (Dirichlet rows as computed; the integrator resets them)."""
         g, tb, w = self.geo, self.tables, self.work
-        Tp = w["Tp"]
+        Tp, fr, ft = w["Tp"], g["frame"], g["frame_t"]
         _scatter(T, Tp, g["nx"], g["ny"], g["nz"], g["sx"], g["sy"], g["cen"])
-        rows = (g["nx"], g["ny"], g["nz"], g["sx"], g["sy"], g["cen"], g["cls_y"], g["cls_z"], g["interior"])
-        segs = (g["seg_lo"], g["seg_hi"], g["seg_w"], g["seg_const"])
+        if ft is not None:
+            _scatter_ends(T, w["Tt"], *g["ends"])
         if self.method == "sph":
-            _sph_pass(Tp, self.kc, self.coef, out, *rows, *segs, g["deltas"], tb["W"], *tb["pairs"], w["scratch"])
+            _sph_pass(Tp, self.kc, self.coef, out, fr, tb["tab"], w["scratch"])
+            if ft is not None:
+                _sph_pass(w["Tt"], self.kc, self.coef, out, ft, tb["tab_t"], w["scratch"])
         else:
             q, s = w["q"], w["s"]
-            _gradient_pass(
-                Tp, q, s, self.coef, self.conv_mode, *rows, *segs, g["deltas"], tb["W"], *tb["pairs"], tb["Wc"],
-                tb["int_d"], tb["int_w"], tb["int_n"], w["scratch"],
-            )  # fmt: skip
+            _gradient_pass(Tp, q, s, self.coef, self.conv_mode, fr, tb["tab"], w["scratch"])
+            if ft is not None:
+                _gradient_pass(w["Tt"], q, s, self.coef, self.conv_mode, ft, tb["tab_t"], w["scratch"])
             if len(self.neumann_idx):
                 _project(w["neumann_pidx"], self.neumann_P, q)
-            _divergence_pass(
-                q, self.kc, s, self.conv_mode > 0, out, *rows, *segs, g["deltas"], tb["W"], *tb["pairs"], w["scratch"]
-            )
+            has_s = self.conv_mode > 0
+            _divergence_pass(q, self.kc, s, has_s, out, fr, tb["tab"], w["scratch"])
+            if ft is not None:
+                _transpose_ends(q, w["qt"], *g["ends"])
+                _divergence_pass(w["qt"], self.kc, s, has_s, out, ft, tb["tab_t"], w["scratch"])
         if self.source_fn is not None:
             out += self.source_fn(t)
         return out
@@ -146,11 +149,13 @@ class StencilSystem:
 
 
 def _arrays(d):
+    """The distinct arrays of a dict of arrays and tuples (a table shared by two frames counted once)."""
+    seen = set()
     for v in d.values():
-        if isinstance(v, np.ndarray):
-            yield v
-        elif isinstance(v, tuple):
-            yield from (a for a in v if isinstance(a, np.ndarray))
+        for a in v if isinstance(v, tuple) else (v,):
+            if isinstance(a, np.ndarray) and id(a) not in seen:
+                seen.add(id(a))
+                yield a
 
 
 def stencil_radius(h_over_d0: float) -> int:
@@ -342,16 +347,84 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     ncol_max = max(W.shape[3], 3 + (tables["Wc"].shape[3] if "Wc" in tables else 0))
     work = dict(
         Tp=np.zeros(npad),
-        scratch=np.zeros((numba.config.NUMBA_NUM_THREADS, ncol_max, nx)),
+        scratch=np.zeros((numba.config.NUMBA_NUM_THREADS, ncol_max, max(nx, ny))),
     )
+    _frames(system, offs, seg, L, M, npad)
     if case.method != "sph":
         work["q"] = np.zeros((3, npad))
+        if system.geo["frame_t"] is not None:
+            work["qt"] = np.zeros((3, system.geo["ends"][-1]))
         work["s"] = np.zeros(len(x) if system.conv_mode else 1)
         idx = system.neumann_idx
         i, j, kk = idx % nx, (idx // nx) % ny, idx // (nx * ny)
         work["neumann_pidx"] = ((kk + R) * sy + (j + R) * sx + (i + R)).astype(U)
+    if system.geo["frame_t"] is not None:
+        work["Tt"] = np.zeros(system.geo["ends"][-1])
     system.work = work
     return system
+
+
+def _frames(system, offs, seg, L, M, npad):
+    """The two frames the passes sweep: x rows (x innermost) and, when x has ends, the x-end columns along y.
+
+    The particles of the 2L x-end columns have a class that changes with x, so along an x row they are
+    short runs (L particles) of per-particle weights that LLVM does not vectorise (measured: ~5x the cost
+    of an interior particle, 40% of a right-hand side at 81^3). Along y their class is constant except
+    near the y faces, so they are swept as rows of a second, transposed frame: a padded copy of the x-end
+    columns (2 blocks of L + 2R columns, y innermost), with the tables transposed to match
+    (``W[cz, cx, o, col, cy]``). The x frame then covers only the x-interior segment ``[L, nx - L)``.
+    A frame tuple holds the row geometry and where row results go:
+    ``q[k * osy + orow[j] + i * os]`` and ``out[k * gz + grow[j] + i * gs]`` for ``i`` in ``[wlo, whi)``.
+    """
+    g, tb = system.geo, system.tables
+    nx, ny, nz = (int(v) for v in system.shape)
+    R = system.R
+    sx, sy, cen = int(g["sx"]), int(g["sy"]), int(g["cen"])
+    ends = nx > M
+    seg_x = tuple(np.array(a, dtype) for a, dtype in zip(seg, (U, U, U, np.bool_), strict=True))
+    if ends:
+        seg_x = (np.array([L], U), np.array([nx - L], U), np.array([L], U), np.array([True]))
+    j = np.arange(ny, dtype=U)
+    lo_x, hi_x = (L, nx - L) if ends else (0, nx)
+    g["frame"] = (
+        U(nx), U(ny), U(nz), U(sx), U(sy), U(cen), g["cls_y"], g["cls_z"], g["interior"], *seg_x,
+        j * U(sx), j * U(sx) + U(cen), j * U(nx), np.array([sy, 1, nx * ny, 1, lo_x, hi_x], U),
+    )  # fmt: skip
+    W = tb["W"]
+    empty = np.zeros(0, U)
+    tail = (tb["Wc"], tb["int_d"], tb["int_w"], tb["int_n"]) if "Wc" in tb else ()
+    tb["tab"] = (g["deltas"], W, *tb["pairs"], *tail)
+    g["frame_t"] = None
+    if not ends:
+        return
+    B = L + 2 * R  # columns of one x-end block: x' in [-R, L + R) on the left, [nx - L - R, nx + R) on the right
+    sxt = ny + 2 * R
+    syt = 2 * B * sxt
+    npad_t = syt * (nz + 2 * R)
+    cen_t = R * syt + R * sxt + R
+    deltas_t = np.full(len(g["deltas"]), cen_t, dtype=U)
+    deltas_t[: len(offs)] = (offs[:, 2] + R) * syt + (offs[:, 0] + R) * sxt + (offs[:, 1] + R)
+    jt = np.arange(2 * L)
+    col = np.where(jt < L, jt, nx - 2 * L + jt)  # the lattice x of each transposed row
+    cls_t = np.where(jt < L, jt, jt + 1).astype(U)  # x classes 0..L-1 and L+1..M-1
+    irow = np.where(jt < L, jt, B + jt - L).astype(U) * U(sxt)
+    if ny > M:
+        seg_y = ([0, L, ny - L], [L, ny - L, ny], [0, L, L + 1], [False, True, False])
+    else:
+        seg_y = ([0], [ny], [0], [False])
+    seg_y = tuple(np.array(a, dtype) for a, dtype in zip(seg_y, (U, U, U, np.bool_), strict=True))
+    g["frame_t"] = (
+        U(ny), U(2 * L), U(nz), U(sxt), U(syt), U(cen_t), cls_t, g["cls_z"], U(M + 1), *seg_y,
+        irow, col.astype(U) + U(cen), col.astype(U), np.array([sy, sx, nx * ny, nx, 0, ny], U),
+    )  # fmt: skip
+    g["ends"] = (U(nx), U(ny), U(nz), U(sx), U(sy), U(cen), U(sxt), U(syt), U(R), U(L), U(B), npad_t)
+
+    def transposed(a):
+        return np.ascontiguousarray(a.transpose(0, 4, 2, 3, 1))  # [cz, cy, o, col, cx] -> [cz, cx, o, col, cy]
+
+    tail_t = (transposed(tb["Wc"]), empty.reshape(0, 0), np.zeros((0, 0)), empty) if "Wc" in tb else ()
+    pairs_t = (empty, empty, np.zeros((0, W.shape[3])))  # no interior rows in this frame
+    tb["tab_t"] = (deltas_t, transposed(W), *pairs_t, *tail_t)
 
 
 # ---- the passes ---------------------------------------------------------------------------------------
@@ -370,6 +443,37 @@ def _scatter(T, Tp, nx, ny, nz, sx, sy, cen):
         g = r * nx
         for i in range(nx):
             Tp[b + i] = T[g + i]
+
+
+@njit(parallel=True)
+def _scatter_ends(T, Tt, nx, ny, nz, sx, sy, cen, sxt, syt, R, L, B, npad_t):
+    """Tt <- the x-end columns of T, y innermost (:func:`_frames`; pad columns and planes stay zero)."""
+    for kk in prange(nz):
+        k = U(kk)
+        for p in range(2 * B):
+            xs = np.int64(p) - np.int64(R) if p < B else np.int64(nx - L - R) + np.int64(p - B)
+            if xs < 0 or xs >= np.int64(nx):
+                continue
+            src = k * nx * ny + U(xs)
+            dst = (k + R) * syt + U(p) * sxt + R
+            for j in range(ny):
+                Tt[dst + j] = T[src + j * nx]
+
+
+@njit(parallel=True)
+def _transpose_ends(q, qt, nx, ny, nz, sx, sy, cen, sxt, syt, R, L, B, npad_t):
+    """qt <- the x-end columns of the padded q, y innermost (the divergence's input in the transposed frame)."""
+    for kk in prange(nz):
+        k = U(kk)
+        for p in range(2 * B):
+            xs = np.int64(p) - np.int64(R) if p < B else np.int64(nx - L - R) + np.int64(p - B)
+            if xs < 0 or xs >= np.int64(nx):
+                continue
+            src = k * sy + U(xs) + cen
+            dst = (k + R) * syt + U(p) * sxt + R
+            for a in range(3):
+                for j in range(ny):
+                    qt[a, dst + j] = q[a, src + j * sx]
 
 
 @njit
@@ -472,11 +576,15 @@ def _div_vary4(q0, q1, q2, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, acc):
 
 
 @njit(parallel=True)
-def _gradient_pass(
-    Tp, q, s, coef, conv_mode, nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior,
-    seg_lo, seg_hi, seg_w, seg_const, deltas, W, pair_p, pair_m, pair_w, Wc, int_d, int_w, int_n, scratch,
-):  # fmt: skip
-    """q_i = sum_o (T_{i+o} - T_i) w_o and the convection sum s_i (first pass of the two-pass schemes)."""
+def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
+    """q_i = sum_o (T_{i+o} - T_i) w_o and the convection sum s_i (first pass of the two-pass schemes).
+
+    ``fr`` is one frame (:func:`_frame`: the rows, their x segments, where each row's results go), ``Tp`` the
+    padded field of that frame and ``tab`` its tables; q and s are the x-fastest arrays of the lattice.
+    """
+    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
+    deltas, W, pair_p, pair_m, pair_w, Wc, int_d, int_w, int_n = tab
+    osy, os, gz, gs, wlo_, whi_ = omap[0], omap[1], omap[2], omap[3], omap[4], omap[5]
     noff = len(deltas)
     npair = len(pair_p)
     nconv = Wc.shape[3]
@@ -486,7 +594,7 @@ def _gradient_pass(
         k = r // ny
         j = r - k * ny
         cy, cz = cls_y[j], cls_z[k]
-        base = k * sy + j * sx
+        base = k * sy + irow[j]
         a0, a1, a2 = acc[0], acc[1], acc[2]
         for c in range(3 + nconv):
             acc[c, :] = 0.0
@@ -512,22 +620,23 @@ def _gradient_pass(
                 for o in range(noff):
                     for c in range(nconv):
                         _col_varying(Tp, Wc, cz, cy, o, c, deltas[o], cen, base, lo, hi, wlo, acc[3 + c])
-        pb = base + cen
-        g = r * nx
-        for i in range(nx):
-            q[0, pb + i] = a0[i]
-            q[1, pb + i] = a1[i]
-            q[2, pb + i] = a2[i]
+        pb = k * osy + orow[j]
+        g = k * gz + grow[j]
+        for i in range(wlo_, whi_):
+            q[0, pb + i * os] = a0[i]
+            q[1, pb + i * os] = a1[i]
+            q[2, pb + i * os] = a2[i]
         if conv_mode == 1:  # central: a_i . q_i (before the Neumann projection, as the general path)
-            for i in range(nx):
-                s[g + i] = coef[0, g + i] * a0[i] + coef[1, g + i] * a1[i] + coef[2, g + i] * a2[i]
+            for i in range(wlo_, whi_):
+                m = g + i * gs
+                s[m] = coef[0, m] * a0[i] + coef[1, m] * a1[i] + coef[2, m] * a2[i]
         elif conv_mode == 2:
-            for i in range(nx):
-                s[g + i] = 0.0
-            for c in range(nconv):
-                ac = acc[3 + c]
-                for i in range(nx):
-                    s[g + i] += coef[c, g + i] * ac[i]
+            for i in range(wlo_, whi_):
+                m = g + i * gs
+                v = 0.0
+                for c in range(nconv):
+                    v += coef[c, m] * acc[3 + c, i]
+                s[m] = v
 
 
 @njit(inline="always")
@@ -576,11 +685,11 @@ def _div_dense4(q0, q1, q2, deltas, W, cz, cy, wc, g, base, cen, lo, hi, acc):
 
 
 @njit(parallel=True)
-def _divergence_pass(
-    q, kc, s, has_s, out, nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior,
-    seg_lo, seg_hi, seg_w, seg_const, deltas, W, pair_p, pair_m, pair_w, scratch,
-):  # fmt: skip
-    """out_i = kc_i sum_o (q_{i+o} - q_i) . w_o + s_i (second pass of the two-pass Laplacian)."""
+def _divergence_pass(q, kc, s, has_s, out, fr, tab, scratch):
+    """out_i = kc_i sum_o (q_{i+o} - q_i) . w_o + s_i (second pass of the two-pass Laplacian); q of the frame."""
+    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
+    deltas, W, pair_p, pair_m, pair_w = tab[0], tab[1], tab[2], tab[3], tab[4]
+    gz, gs, wlo_, whi_ = omap[2], omap[3], omap[4], omap[5]
     noff = len(deltas)
     npair = len(pair_p)
     q0, q1, q2 = q[0], q[1], q[2]
@@ -590,7 +699,7 @@ def _divergence_pass(
         k = r // ny
         j = r - k * ny
         cy, cz = cls_y[j], cls_z[k]
-        base = k * sy + j * sx
+        base = k * sy + irow[j]
         acc[:] = 0.0
         inner = cy == interior and cz == interior
         for sg in range(len(seg_lo)):
@@ -604,21 +713,27 @@ def _divergence_pass(
             else:
                 for g in range(0, noff, 4):
                     _div_vary4(q0, q1, q2, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, acc)
-        g = r * nx
+        g = k * gz + grow[j]
         if has_s:
-            for i in range(nx):
-                out[g + i] = kc[g + i] * acc[i] + s[g + i]
+            for i in range(wlo_, whi_):
+                m = g + i * gs
+                out[m] = kc[m] * acc[i] + s[m]
         else:
-            for i in range(nx):
-                out[g + i] = kc[g + i] * acc[i]
+            for i in range(wlo_, whi_):
+                m = g + i * gs
+                out[m] = kc[m] * acc[i]
 
 
 @njit(parallel=True)
-def _sph_pass(
-    Tp, kc, coef, out, nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior,
-    seg_lo, seg_hi, seg_w, seg_const, deltas, W, pair_p, pair_m, pair_w, scratch,
-):  # fmt: skip
-    """out_i = kc_i sum_o (T_{i+o} - T_i) L_o + sum_alpha a_i^alpha sum_o (T_{i+o} - T_i) g_o^alpha (sph)."""
+def _sph_pass(Tp, kc, coef, out, fr, tab, scratch):
+    """out_i = kc_i sum_o (T_{i+o} - T_i) L_o + sum_c coef[c-1]_i sum_o (T_{i+o} - T_i) W_c,o (sph).
+
+    Any number of columns: ``tab[1]`` (the "sph" table W) has column 0 symmetric on the interior (the
+    Brookshaw weight, scaled by kc) and columns 1.. antisymmetric there (scaled by ``coef[c - 1]``).
+    """
+    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
+    deltas, W, pair_p, pair_m, pair_w = tab[0], tab[1], tab[2], tab[3], tab[4]
+    gz, gs, wlo_, whi_ = omap[2], omap[3], omap[4], omap[5]
     noff = len(deltas)
     npair = len(pair_p)
     ncol = W.shape[3]
@@ -628,7 +743,7 @@ def _sph_pass(
         k = r // ny
         j = r - k * ny
         cy, cz = cls_y[j], cls_z[k]
-        base = k * sy + j * sx
+        base = k * sy + irow[j]
         bc = base + cen
         for c in range(ncol):
             acc[c, :] = 0.0
@@ -656,10 +771,10 @@ def _sph_pass(
                 for o in range(noff):
                     for c in range(ncol):
                         _col_varying(Tp, W, cz, cy, o, c, deltas[o], cen, base, lo, hi, wlo, acc[c])
-        g = r * nx
-        for i in range(nx):
-            out[g + i] = kc[g + i] * a0[i]
-        for c in range(1, ncol):
-            ac = acc[c]
-            for i in range(nx):
-                out[g + i] += coef[c - 1, g + i] * ac[i]
+        g = k * gz + grow[j]
+        for i in range(wlo_, whi_):
+            m = g + i * gs
+            v = kc[m] * a0[i]
+            for c in range(1, ncol):
+                v += coef[c - 1, m] * acc[c, i]
+            out[m] = v
