@@ -23,9 +23,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import sympy
+from numba import prange
 
 from . import operators as op
 from .case import Case, CaseError
+from .config import njit
+from .expr import Expr
 from .kernels import SUPPORT
 from .particles import Particles
 
@@ -262,4 +266,53 @@ def _source(system: System, case: Case, x, rho_c):
         system.source_fn = lambda t: s
     else:
         cols = (x[:, 0], x[:, 1], x[:, 2])
-        system.source_fn = lambda t: f.fn(*cols, t) / rho_c
+        parts = _separate_time(f.sym)
+        if parts is None:
+            system.source_fn = lambda t: f.fn(*cols, t) / rho_c
+        else:
+            S = np.array([Expr(str(s), s).fn(*cols) / rho_c for s, _ in parts])
+            system.source_fn = SeparableSource(S, [Expr(str(tau), tau) for _, tau in parts])
+
+
+def _separate_time(sym, max_terms: int = 4):
+    """``f = sum_m s_m(x) tau_m(t)`` from the additive terms of f, or None (then f is evaluated as a whole).
+
+    Each term splits as (factor free of t) x (factor of t alone); terms with the same time factor share one
+    spatial field. A term whose t factor also holds x, y or z (``sin(x + t)``) is not separable.
+    """
+    t = next(s for s in sym.free_symbols if s.name == "t")
+    groups: dict = {}
+    for term in sympy.Add.make_args(sym):
+        s_part, t_part = term.as_independent(t, as_Add=False)
+        if not t_part.free_symbols <= {t}:
+            return None
+        groups[t_part] = groups.get(t_part, 0) + s_part
+    return list((s, tau) for tau, s in groups.items()) if len(groups) <= max_terms else None
+
+
+class SeparableSource:
+    """``t -> sum_m tau_m(t) S_m`` with the spatial fields ``S_m = s_m(x) / (rho c)`` evaluated once.
+
+    The general form evaluates f on every particle at every stage (at 81^3 a ``cos(10 t)`` broadcast to
+    531,441 particles: 18 ms of a 0.17 s step on one thread); here a stage costs one fused sweep. Returns
+    the same buffer on every call (read it before the next call).
+    """
+
+    def __init__(self, S, taus):
+        self.S, self.taus = S, taus
+        self.buffer = np.empty(S.shape[1])
+
+    def __call__(self, t):
+        coeffs = np.array([float(tau.fn(0.0, 0.0, 0.0, t)) for tau in self.taus])
+        _combine(self.S, coeffs, self.buffer)
+        return self.buffer
+
+
+@njit(parallel=True)
+def _combine(S, coeffs, out):
+    """out = sum_m coeffs[m] S[m] (one sweep)."""
+    for i in prange(S.shape[1]):
+        v = 0.0
+        for m in range(S.shape[0]):
+            v += coeffs[m] * S[m, i]
+        out[i] = v
