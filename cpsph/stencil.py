@@ -41,7 +41,10 @@ interior rows an interior fast path over the antisymmetric pairs ``w_{-o} = -w_o
     q_i = \\sum_{o \\in H} (T_{i+o} - T_{i-o}) \\, w_o, \\qquad
     (\\nabla \\cdot q)_i = \\sum_{o \\in H} (q_{i+o} - q_{i-o}) \\cdot w_o,
 
-with H one offset of each +-pair (the Brookshaw weights are symmetric: ``(T_{i+o} + T_{i-o} - 2T_i) L_o``).
+with H one offset of each +-pair (the Brookshaw weights are symmetric: ``(T_{i+o} + T_{i-o} - 2T_i) L_o``);
+the divergence sums each component alpha over the 55 pairs with ``o_alpha != 0`` only (the others have
+round-off weights, see :func:`_component_pairs`). The particles near the x faces, whose class changes
+along x, are swept along y in a transposed copy of the x-end columns (:func:`_frames`).
 """
 
 from __future__ import annotations
@@ -323,6 +326,8 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     pair_w[: len(half)] = pw
     tables["pairs"] = (pair_p, pair_m, pair_w)
     if case.method != "sph":
+        tables["pairs_div"] = _component_pairs(pair_p[: len(half)], pair_m[: len(half)], pw, cen)
+    if case.method != "sph":
         Wc = tables["Wc"]
         ncol = Wc.shape[3]
         int_n = np.zeros(ncol, dtype=U)
@@ -364,6 +369,23 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     return system
 
 
+def _component_pairs(pair_p, pair_m, pw, cen, rtol=1e-12):
+    """Per component alpha, the interior pairs with ``w_o^alpha != 0``: the divergence's pair lists.
+
+    On the interior ``A`` is isotropic, so ``w_o^alpha`` is ``V W(|o|) o_alpha / A`` and vanishes for the
+    18 pairs with ``o_alpha = 0``; the computed weights there are round-off (``|w| < 1e-16`` against
+    ``max |w| = 2.2``; the smallest genuine weight is ``2e-6``). Dropping them saves a quarter of the
+    divergence's loads and flops: ``(q_{i+o}^alpha - q_{i-o}^alpha) w_o^alpha`` over 3 x 55 pair terms
+    instead of 3 x 73. Each list is padded to whole groups of 4 (zero weight, the centre as both ends).
+    """
+    keep = [np.flatnonzero(np.abs(pw[:, a]) > rtol * np.abs(pw[:, a]).max()) for a in range(3)]
+    npc = max(-(-len(k) // 4) * 4 for k in keep)
+    P, Mm, Wd = np.full((3, npc), cen, dtype=U), np.full((3, npc), cen, dtype=U), np.zeros((3, npc))
+    for a, k in enumerate(keep):
+        P[a, : len(k)], Mm[a, : len(k)], Wd[a, : len(k)] = pair_p[k], pair_m[k], pw[k, a]
+    return P, Mm, Wd
+
+
 def _frames(system, offs, seg, L, M, npad):
     """The two frames the passes sweep: x rows (x innermost) and, when x has ends, the x-end columns along y.
 
@@ -392,7 +414,7 @@ def _frames(system, offs, seg, L, M, npad):
     )  # fmt: skip
     W = tb["W"]
     empty = np.zeros(0, U)
-    tail = (tb["Wc"], tb["int_d"], tb["int_w"], tb["int_n"]) if "Wc" in tb else ()
+    tail = (tb["Wc"], tb["int_d"], tb["int_w"], tb["int_n"], *tb["pairs_div"]) if "Wc" in tb else ()
     tb["tab"] = (g["deltas"], W, *tb["pairs"], *tail)
     g["frame_t"] = None
     if not ends:
@@ -422,7 +444,8 @@ def _frames(system, offs, seg, L, M, npad):
     def transposed(a):
         return np.ascontiguousarray(a.transpose(0, 4, 2, 3, 1))  # [cz, cy, o, col, cx] -> [cz, cx, o, col, cy]
 
-    tail_t = (transposed(tb["Wc"]), empty.reshape(0, 0), np.zeros((0, 0)), empty) if "Wc" in tb else ()
+    no_pairs = (empty.reshape(0, 0), empty.reshape(0, 0), np.zeros((0, 0)))
+    tail_t = (transposed(tb["Wc"]), empty.reshape(0, 0), np.zeros((0, 0)), empty, *no_pairs) if "Wc" in tb else ()
     pairs_t = (empty, empty, np.zeros((0, W.shape[3])))  # no interior rows in this frame
     tb["tab_t"] = (deltas_t, transposed(W), *pairs_t, *tail_t)
 
@@ -583,7 +606,7 @@ def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
     padded field of that frame and ``tab`` its tables; q and s are the x-fastest arrays of the lattice.
     """
     nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
-    deltas, W, pair_p, pair_m, pair_w, Wc, int_d, int_w, int_n = tab
+    deltas, W, pair_p, pair_m, pair_w, Wc, int_d, int_w, int_n = tab[:9]
     osy, os, gz, gs, wlo_, whi_ = omap[0], omap[1], omap[2], omap[3], omap[4], omap[5]
     noff = len(deltas)
     npair = len(pair_p)
@@ -640,26 +663,13 @@ def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
 
 
 @njit(inline="always")
-def _div_group4(q0, q1, q2, P, M, Wp, g, base, lo, hi, acc):
-    """Interior divergence: acc += sum over 4 pairs of (q_{i+o} - q_{i-o}) . w_o."""
-    X0, Y0, Z0 = q0[base + P[g] :], q1[base + P[g] :], q2[base + P[g] :]
-    X1, Y1, Z1 = q0[base + P[g + 1] :], q1[base + P[g + 1] :], q2[base + P[g + 1] :]
-    X2, Y2, Z2 = q0[base + P[g + 2] :], q1[base + P[g + 2] :], q2[base + P[g + 2] :]
-    X3, Y3, Z3 = q0[base + P[g + 3] :], q1[base + P[g + 3] :], q2[base + P[g + 3] :]
-    x0, y0, z0 = q0[base + M[g] :], q1[base + M[g] :], q2[base + M[g] :]
-    x1, y1, z1 = q0[base + M[g + 1] :], q1[base + M[g + 1] :], q2[base + M[g + 1] :]
-    x2, y2, z2 = q0[base + M[g + 2] :], q1[base + M[g + 2] :], q2[base + M[g + 2] :]
-    x3, y3, z3 = q0[base + M[g + 3] :], q1[base + M[g + 3] :], q2[base + M[g + 3] :]
-    u0, u1, u2, u3 = Wp[g, 0], Wp[g + 1, 0], Wp[g + 2, 0], Wp[g + 3, 0]
-    v0, v1, v2, v3 = Wp[g, 1], Wp[g + 1, 1], Wp[g + 2, 1], Wp[g + 3, 1]
-    s0, s1, s2, s3 = Wp[g, 2], Wp[g + 1, 2], Wp[g + 2, 2], Wp[g + 3, 2]
+def _anti_group4(F, P, M, w, g, base, lo, hi, acc):
+    """Interior, one component: acc += sum over 4 pairs of (F_{i+o} - F_{i-o}) w_o (P, M: corner offsets)."""
+    A0, B0, A1, B1 = F[base + P[g] :], F[base + M[g] :], F[base + P[g + 1] :], F[base + M[g + 1] :]
+    A2, B2, A3, B3 = F[base + P[g + 2] :], F[base + M[g + 2] :], F[base + P[g + 3] :], F[base + M[g + 3] :]
+    w0, w1, w2, w3 = w[g], w[g + 1], w[g + 2], w[g + 3]
     for i in range(lo, hi):
-        acc[i] += (
-            (X0[i] - x0[i]) * u0 + (Y0[i] - y0[i]) * v0 + (Z0[i] - z0[i]) * s0
-            + (X1[i] - x1[i]) * u1 + (Y1[i] - y1[i]) * v1 + (Z1[i] - z1[i]) * s1
-            + (X2[i] - x2[i]) * u2 + (Y2[i] - y2[i]) * v2 + (Z2[i] - z2[i]) * s2
-            + (X3[i] - x3[i]) * u3 + (Y3[i] - y3[i]) * v3 + (Z3[i] - z3[i]) * s3
-        )  # fmt: skip
+        acc[i] += (A0[i] - B0[i]) * w0 + (A1[i] - B1[i]) * w1 + (A2[i] - B2[i]) * w2 + (A3[i] - B3[i]) * w3
 
 
 @njit(inline="always")
@@ -688,10 +698,10 @@ def _div_dense4(q0, q1, q2, deltas, W, cz, cy, wc, g, base, cen, lo, hi, acc):
 def _divergence_pass(q, kc, s, has_s, out, fr, tab, scratch):
     """out_i = kc_i sum_o (q_{i+o} - q_i) . w_o + s_i (second pass of the two-pass Laplacian); q of the frame."""
     nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
-    deltas, W, pair_p, pair_m, pair_w = tab[0], tab[1], tab[2], tab[3], tab[4]
+    deltas, W, cp, cm, cw = tab[0], tab[1], tab[9], tab[10], tab[11]
     gz, gs, wlo_, whi_ = omap[2], omap[3], omap[4], omap[5]
     noff = len(deltas)
-    npair = len(pair_p)
+    npc = cp.shape[1]
     q0, q1, q2 = q[0], q[1], q[2]
     for rr in prange(ny * nz):
         r = U(rr)
@@ -705,8 +715,12 @@ def _divergence_pass(q, kc, s, has_s, out, fr, tab, scratch):
         for sg in range(len(seg_lo)):
             lo, hi, wlo, const = seg_lo[sg], seg_hi[sg], seg_w[sg], seg_const[sg]
             if const and inner:
-                for g in range(0, npair, 4):
-                    _div_group4(q0, q1, q2, pair_p, pair_m, pair_w, g, base, lo, hi, acc)
+                for g in range(0, npc, 4):
+                    _anti_group4(q0, cp[0], cm[0], cw[0], g, base, lo, hi, acc)
+                for g in range(0, npc, 4):
+                    _anti_group4(q1, cp[1], cm[1], cw[1], g, base, lo, hi, acc)
+                for g in range(0, npc, 4):
+                    _anti_group4(q2, cp[2], cm[2], cw[2], g, base, lo, hi, acc)
             elif const:
                 for g in range(0, noff, 4):
                     _div_dense4(q0, q1, q2, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, acc)
