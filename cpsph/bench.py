@@ -30,6 +30,7 @@ import time
 import numpy as np
 from numba import prange
 
+from .case import ONE_PASS
 from .config import njit
 
 # paper, Tables 2-3: seconds per step on 1 and on 60 CPUs; first step (all-pairs neighbour marking) at 81^3
@@ -202,7 +203,7 @@ def step_bytes(system) -> int:
         w = system.work
         tables = system.table_bytes
         coef = system.coef.nbytes if system.coef is not None and system.coef.shape[-1] == N else 0
-        if system.method == "sph":
+        if system.method in ONE_PASS:
             rhs = 2 * f8 + w["Tp"].nbytes + tables + coef + system.kc.nbytes + f8
         else:
             conv = (coef + 2 * f8) if system.conv_mode else 0  # coefficients in, s out and back in
@@ -210,7 +211,7 @@ def step_bytes(system) -> int:
             rhs += w["q"].nbytes + tables + system.kc.nbytes + f8
     else:
         csr = system.indptr.nbytes + system.indices.nbytes
-        if system.method == "sph":
+        if system.method in ONE_PASS:
             rhs = csr + system.e.nbytes + 2 * f8
         else:
             c = system.c.nbytes + f8 if system.c is not None else 0

@@ -17,7 +17,8 @@ from pathlib import Path
 
 from . import expr as _expr
 
-METHODS = ("sph", "fo-ssph", "cpsph")
+METHODS = ("sph", "fo-ssph", "cpsph", "taylor2", "taylor4")
+ONE_PASS = ("sph", "taylor2", "taylor4")  # one scalar weight per pair (no two-pass Laplacian)
 UPWIND = ("consistent", "literal")
 BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 CYLINDER_FACES = ("side", "bottom", "top")
@@ -332,8 +333,8 @@ def validate(case: Case) -> Case:
     sigma = float(_number(case.sigma, "run.sigma"))
     if not 0.0 <= sigma <= 1.0:
         raise CaseError("run.sigma", f"must be in [0, 1] (the fraction of the compact Laplacian), got {case.sigma!r}")
-    if sigma > 0 and case.method == "sph":
-        raise CaseError("run.sigma", "the blend is for the two-pass schemes (fo-ssph, cpsph), not sph")
+    if sigma > 0 and case.method not in ("fo-ssph", "cpsph"):
+        raise CaseError("run.sigma", f"the blend is for the two-pass schemes (fo-ssph, cpsph), not {case.method}")
     changes["sigma"] = sigma
     if case.dt != "auto":
         if isinstance(case.dt, str):

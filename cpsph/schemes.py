@@ -7,7 +7,9 @@
 
 - ``sph``: traditional SPH, Brookshaw Laplacian and uncorrected kernel gradient, one scalar per pair;
 - ``fo-ssph``: corrected gradient, two-pass Laplacian, central convection;
-- ``cpsph``: fo-ssph with upwind convection (consistent by default, ``upwind = "literal"`` for the paper's text).
+- ``cpsph``: fo-ssph with upwind convection (consistent by default, ``upwind = "literal"`` for the paper's text);
+- ``taylor2``, ``taylor4``: one pass of Taylor-corrected (moment) weights, exact for quadratics / quartics
+  (:mod:`cpsph.taylor`, which also describes their own boundary closures), one scalar per pair.
 
 Boundary conditions (paper section 3.2): Dirichlet particles are set to the prescribed value at every
 stage. On homogeneous-Neumann particles that are not Dirichlet, after the first pass the components of
@@ -25,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import operators as op
+from . import taylor
 from .case import Case, CaseError
 from .kernels import SUPPORT
 from .particles import Particles
@@ -45,7 +48,8 @@ class System:
     kc: np.ndarray  # k / (rho c) per row
     w: np.ndarray | None = None  # (nnz, 3) corrected-gradient weights (two-pass schemes)
     c: np.ndarray | None = None  # (nnz,) convection weights, None when k is constant (two-pass schemes)
-    e: np.ndarray | None = None  # (nnz,) sph: kc Lap + convection
+    e: np.ndarray | None = None  # (nnz,) sph, taylor2, taylor4: kc Lap + convection
+    degree: np.ndarray | None = None  # taylor2, taylor4: the degree of each row's fit (0: Dirichlet)
     neumann_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     neumann_P: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
     source_fn: object = None  # t -> (n_rows,) array f/(rho c), or None
@@ -70,7 +74,7 @@ class System:
         n = self.n_rows
         if self.exchange is not None:
             self.exchange(T)
-        if self.method == "sph":
+        if self.e is not None:  # sph, taylor2, taylor4: one scalar weight per pair
             op.scalar(self.indptr, self.indices, self.e, T, out)
         else:
             if self.c is None:
@@ -182,6 +186,13 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
     )
     if case.method == "sph":
         system.e = op.sph_weights(x, nb, V, h, kc, a if a is not None else np.zeros((len(x), 3)))
+    elif case.method in taylor.METHODS:
+        rows = taylor.row_data(case, particles, case.method, local, n_rows)
+        try:
+            w, system.degree, _ = taylor.moment_weights(x, nb, V, h, *rows)
+        except ValueError as exc:
+            raise CaseError("particles", str(exc)) from None
+        system.e = taylor.fold(w, np.repeat(np.arange(n_rows), np.diff(nb.indptr)), kc, a)
     else:
         try:
             system.w = op.corrected_gradient_weights(x, nb, V, h)

@@ -29,7 +29,10 @@ Per class and neighbour offset ``o`` (146 offsets for ``h = 1.1 d0``) the tables
   The coefficient ``a_i^alpha`` varies per particle and multiplies the column's sum at run time. The
   central convection of ``fo-ssph`` is ``a_i . q_i`` with ``q_i`` the gradient of the first pass;
 - ``sph``: the Brookshaw Laplacian weight (scaled by ``k_i / (rho c)_i`` at run time) and, for variable
-  k, the three components of the uncorrected kernel gradient (scaled by ``a_i``).
+  k, the three components of the uncorrected kernel gradient (scaled by ``a_i``);
+- ``taylor2``, ``taylor4``: in the same layout and pass, the moment Laplacian and, for variable k, the
+  moment gradient of :mod:`cpsph.taylor` (mirror planes, constraints and the degree of each row follow
+  the class too: the small lattice carries the box's faces).
 
 The operator's memory is independent of N (a few MB); the step moves only the fields. The passes run on
 a zero-padded copy of the field (R layers on every side, so no bounds logic), row by row with x
@@ -53,7 +56,8 @@ import numpy as np
 from numba import prange
 
 from . import operators as op
-from .case import Case, CaseError
+from . import taylor
+from .case import ONE_PASS, Case, CaseError
 from .config import njit
 from .kernels import SUPPORT
 from .particles import Particles
@@ -113,7 +117,7 @@ class StencilSystem:
         _scatter(T, Tp, g["nx"], g["ny"], g["nz"], g["sx"], g["sy"], g["cen"])
         rows = (g["nx"], g["ny"], g["nz"], g["sx"], g["sy"], g["cen"], g["cls_y"], g["cls_z"], g["interior"])
         segs = (g["seg_lo"], g["seg_hi"], g["seg_w"], g["seg_const"])
-        if self.method == "sph":
+        if self.method in ONE_PASS:
             _sph_pass(Tp, self.kc, self.coef, out, *rows, *segs, g["deltas"], tb["W"], *tb["pairs"], w["scratch"])
         else:
             q, s = w["q"], w["s"]
@@ -173,6 +177,16 @@ def _offsets(h_over_d0):
     d = np.sqrt((o**2).sum(axis=1))
     keep = (d > 0) & (d < SUPPORT * h_over_d0 * (1 - 1e-12))
     return o[keep], R
+
+
+def _mini_lattice(xm, d0, m):
+    """The small lattice as :class:`Particles`, its faces where the box's are (its extreme planes)."""
+    tol = 1e-9 * d0
+    faces = {}
+    for a, name in enumerate("xyz"):
+        faces[f"{name}min"] = np.abs(xm[:, a] - xm[:, a].min()) < tol
+        faces[f"{name}max"] = np.abs(xm[:, a] - xm[:, a].max()) < tol
+    return Particles(xm, d0, faces, max(m), lattice_shape=tuple(m))
 
 
 def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
@@ -240,6 +254,15 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         else:
             system.coef = np.zeros((0, 1))
         tables["W"] = dense(np.column_stack(cols))
+    elif case.method in taylor.METHODS:
+        mini = _mini_lattice(xm, d0, m)
+        try:
+            wt, _, _ = taylor.moment_weights(xm, nb, Vm, h, *taylor.row_data(case, mini, case.method))
+        except ValueError as exc:
+            raise CaseError("particles", str(exc)) from None
+        kinds = ["sym"] + (["anti"] * 3 if a is not None else [])
+        system.coef = np.ascontiguousarray(a.T) if a is not None else np.zeros((0, 1))
+        tables["W"] = dense(wt[:, : len(kinds)])
     else:
         wm, ok = op._corrected_weights(nb.indptr, nb.indices, xm, Vm, h, -1, np.ones(len(xm)))
         if not ok.all():
@@ -317,7 +340,7 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     pair_w = np.zeros((npair, pw.shape[1]))
     pair_w[: len(half)] = pw
     tables["pairs"] = (pair_p, pair_m, pair_w)
-    if case.method != "sph":
+    if case.method not in ONE_PASS:
         Wc = tables["Wc"]
         ncol = Wc.shape[3]
         int_n = np.zeros(ncol, dtype=U)
@@ -344,7 +367,7 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         Tp=np.zeros(npad),
         scratch=np.zeros((numba.config.NUMBA_NUM_THREADS, ncol_max, nx)),
     )
-    if case.method != "sph":
+    if case.method not in ONE_PASS:
         work["q"] = np.zeros((3, npad))
         work["s"] = np.zeros(len(x) if system.conv_mode else 1)
         idx = system.neumann_idx
@@ -618,7 +641,7 @@ def _sph_pass(
     Tp, kc, coef, out, nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior,
     seg_lo, seg_hi, seg_w, seg_const, deltas, W, pair_p, pair_m, pair_w, scratch,
 ):  # fmt: skip
-    """out_i = kc_i sum_o (T_{i+o} - T_i) L_o + sum_alpha a_i^alpha sum_o (T_{i+o} - T_i) g_o^alpha (sph)."""
+    """out_i = kc_i sum_o (T_{i+o} - T_i) L_o + sum_alpha a_i^alpha sum_o (T_{i+o} - T_i) g_o^alpha (one pass)."""
     noff = len(deltas)
     npair = len(pair_p)
     ncol = W.shape[3]

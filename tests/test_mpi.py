@@ -85,8 +85,8 @@ def test_fields_equal_serial(tmp_path, name, n, ranks):
 
 
 @needs_mpi
-def test_sph_and_fo_ssph_equal_serial(tmp_path):
-    for method in ("sph", "fo-ssph"):
+def test_one_pass_and_fo_ssph_equal_serial(tmp_path):
+    for method in ("sph", "fo-ssph", "taylor2", "taylor4"):
         serial, parallel = tmp_path / f"s-{method}.npz", tmp_path / f"p-{method}.npz"
         subprocess.run(
             [sys.executable, *map(str, [HERE / "mpi_driver.py", serial, "fgm", 11, 20, method])],

@@ -23,6 +23,8 @@ METHODS = {
     "fo-ssph": dict(method="fo-ssph"),
     "cpsph-consistent": dict(method="cpsph", upwind="consistent"),
     "cpsph-literal": dict(method="cpsph", upwind="literal"),
+    "taylor2": dict(method="taylor2"),
+    "taylor4": dict(method="taylor4"),
 }
 
 # mixed signs of grad k on every axis, Dirichlet and Neumann faces, an anisotropic box with one short axis
