@@ -83,6 +83,7 @@ def _load(case, path: Path):
             unstable_at=s["unstable_at"],
             spectral_radius=s["spectral_radius"],
             first_step_s=s["first_step_s"],
+            reference_s=s.get("reference_s", 0.0),
             ranks=s["ranks"],
         )
     result.from_cache = True

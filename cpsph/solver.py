@@ -48,6 +48,7 @@ class Result:
     spectral_radius: float | None = None  # of the semi-discrete operator, where estimated (dt = "auto")
     first_step_s: float = 0.0  # the first step alone: it includes loading or compiling the numba kernels
     ranks: int = 1
+    reference_s: float = 0.0  # building and evaluating the exact or reference solution (not in setup_s, wall_s)
     signal: int = 0  # the signal (SIGINT 2, SIGTERM 15) that interrupted the run (status "interrupted")
 
     def field_at(self, t: float) -> np.ndarray:
@@ -72,6 +73,7 @@ class Result:
             "unstable_at": self.unstable_at,
             "spectral_radius": self.spectral_radius,
             "first_step_s": round(self.first_step_s, 4),
+            "reference_s": round(self.reference_s, 4),
             "ranks": self.ranks,
             "outputs": self.errors,
         }
@@ -255,7 +257,9 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
         # communication; the ranks then agree on the verdict, so bad input ends all of them the same way
         try:
             particles = particles if particles is not None else make_particles(case)
+            t_ref = time.perf_counter()
             ref_global = _validate(case, particles)
+            reference_s = time.perf_counter() - t_ref
             failure = None
         except CaseError as exc:
             failure = (exc.field, str(exc).split(": ", 1)[1])
@@ -276,7 +280,9 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
         particles = particles if particles is not None else make_particles(case)
         local = np.arange(particles.N)
         numba.set_num_threads(threads_for(particles.N))
+        t_ref = time.perf_counter()
         ref_fn = _validate(case, particles)
+        reference_s = time.perf_counter() - t_ref
         system = make_system(case, particles)
     n = system.n_rows
     x = particles.x[local]
@@ -313,7 +319,7 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
     neighbours = system.neighbours.nnz
     mean = 1.0 + (ctx.sum(neighbours) / particles.N if ctx is not None else neighbours / particles.N)
     result = Result(case, particles.x, particles.d0, particles.n, mean, dt, spectral_radius=rho)
-    result.setup_s = time.perf_counter() - t_start
+    result.setup_s = time.perf_counter() - t_start - reference_s
     if ctx is not None:
         result.setup_s = ctx.max(result.setup_s)
     quiet = quiet or (ctx is not None and ctx.rank != 0)
@@ -325,6 +331,7 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
     )
 
     t_loop = time.perf_counter()
+    loop_reference_s = 0.0
     t, step = 0.0, 0
     first_segment, first_k = 0, 0
     if resume is not None:
@@ -397,7 +404,9 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
         if result.status != "ok":
             break
         t = t_out
+        t_ref = time.perf_counter()
         T_ref = ref_fn(t) if ref_fn is not None else None
+        loop_reference_s += time.perf_counter() - t_ref
         result.times.append(t)
         if ctx is None:
             result.fields.append(T.copy())
@@ -417,7 +426,8 @@ def run(case: Case, *, quiet: bool = True, particles: Particles | None = None, c
                 break
     if control is not None:
         control.finish()
-    result.wall_s = time.perf_counter() - t_loop
+    result.wall_s = time.perf_counter() - t_loop - loop_reference_s
+    result.reference_s = reference_s + loop_reference_s
     if ctx is not None:
         result.wall_s = ctx.max(result.wall_s)
         result.first_step_s = ctx.max(result.first_step_s)

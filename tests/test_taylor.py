@@ -204,3 +204,16 @@ def test_taylor4_falls_back_to_quadratics_where_the_quartic_fit_is_ill_condition
     T = p.x[:, 0] ** 2 + 3 * p.x[:, 1] ** 2 - p.x[:, 2] ** 2
     L, _ = _apply(w, nb, row, T)
     np.testing.assert_allclose(L[low], 6.0, rtol=1e-9)
+
+
+def test_curved_zero_flux_face_by_constraint_rows():
+    """A cylinder with every face zero-flux: the side is curved (constraint rows), the caps are mirrored.
+
+    The constant mode is the only neutral one, and the slowest decaying mode is the axial cos(pi z / 2),
+    eigenvalue -(k/c)(pi/2)^2 = -12.34."""
+    case = cpsph.load_case("cylinder-mixed", n=11)
+    case = case.replace(boundary={f: case.boundary["top"] for f in case.domain.faces})
+    for method in taylor.METHODS:
+        r = analyse(case.replace(method=method))
+        assert r["max_real"] <= 1e-12 * r["spectral_radius"]
+        assert r["rightmost"][1][0] == pytest.approx(-5 * (np.pi / 2) ** 2, rel=0.03)

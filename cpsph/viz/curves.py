@@ -169,6 +169,20 @@ def observed_order(d0s, e2s) -> float:
     return float(np.polyfit(np.log(d0s), np.log(e2s), 1)[0])
 
 
+def pareto_front(points) -> list[int]:
+    """Indices of the (cost, error) pairs that no other pair beats in both, by increasing cost.
+
+    A point is on the front when every cheaper point has a larger error (ties in cost: the smaller error).
+    """
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+    front, best = [], np.inf
+    for i in order:
+        if points[i][1] < best:
+            front.append(i)
+            best = points[i][1]
+    return front
+
+
 def e2_plot(table, *, ax=None, title=None, filename=None):
     """Log-log E2 against the spacing d0 from ``table = {t: [(n, d0, e2), ...]}``, with a slope-2 guide.
 
