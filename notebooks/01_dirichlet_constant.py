@@ -22,7 +22,7 @@
 #
 # **Figures**: Fig 1 the section $x = 0.5$ at the four output times (3-D render); Fig 2 $T$ along $z$ at
 # $(x, y) = (0.3, 0.3)$ and $(0.5, 0.5)$, numeric against exact; Fig 3 $E_2$ against the spacing;
-# Table 1 the centre error beside the paper's.
+# Table 1 the centre error beside the paper's, with the best scheme of notebook 07 (`taylor4`) beside it.
 #
 # **Size**: `CPSPH_SIZE` = `tiny` (tests), `quick` (the gallery default) or `paper` (the paper's
 # resolutions). Runs are cached on disk (`cpsph.cache`): a second run redraws without recomputing.
@@ -142,8 +142,17 @@ fig
 
 # %%
 rows = [(n, results[n].d0, results[n].dt, [o["centre_error"] for o in results[n].errors]) for n in N_TABLE]
+# the best scheme of notebook 07 (taylor4: the most accurate on this case at every n), same n, times and dt rule
+BEST = "taylor4"
+best = {n: cached_run(case(n).replace(method=BEST)) for n in N_TABLE}
+best_rows = {n: [o["centre_error"] for o in r.errors] for n, r in best.items()}
 print(
-    gallery.table1(rows, folder=OUT, note="dt = auto (about half the explicit limit), the particle nearest the centre.")
+    gallery.table1(
+        rows,
+        folder=OUT,
+        note="dt = auto (about half the explicit limit), the particle nearest the centre.",
+        best=(BEST, best_rows),
+    )
 )
 
 # %% [markdown]

@@ -122,7 +122,7 @@ def run_case(name):
                 hits.append(r.from_cache)
                 runs[name, method, integrator, n] = r
     failed = [(m, i, n, r.status) for (c, m, i, n), r in runs.items() if c == name and r.status != "ok"]
-    print(f"{name}: {len(hits)} runs, {sum(hits)} cached; not ok: {failed or 'none'}")
+    print(f"{name}: {len(hits)} runs, cached: {all(hits)}; not ok: {failed or 'none'}")
     if HAVE_FEM:
         for order in (1, 2):
             for n in N_FEM:
@@ -284,6 +284,7 @@ gallery.record(
         "advice": advice,
         "race": [dict(seconds=s, method=what, n=n, e2=e) for s, what, n, e in race],
         "fronts": {name: [points[name][i] for i in fronts[name]] for name in CASES},
+        "best": {name: dict(seconds=b[0], e2=b[1], max_error=b[2], run=b[3]) for name, b in best.items()},
     },
 )
 fig

@@ -16,10 +16,15 @@ BOUNDS = {
     "04_cylinder_mixed": ("fig11", lambda n: n["e2"][-1] < 0.05 and n["ring_errors"][-1] < 10.0),
     "05_fgm": ("fig13", lambda n: n["e2"][-1] < 0.05),
     "06_stability": ("stability", lambda n: n["blended_max_real_over_rho"] <= 1e-8 and min(n["growing"].values()) > 0),
+    # the most accurate run on the Dirichlet cube is a Taylor scheme, and it is accurate
+    "07_speed_vs_accuracy": (
+        "speed_accuracy",
+        lambda n: "taylor" in n["best"]["dirichlet-constant"]["run"] and n["best"]["dirichlet-constant"]["e2"] < 5e-3,
+    ),
 }
 
 
-def test_six_notebooks():
+def test_seven_notebooks():
     assert [p.stem for p in NOTEBOOKS] == sorted(BOUNDS)
 
 
@@ -57,7 +62,7 @@ def test_notebook_runs_and_meets_its_bounds(path, tmp_path):
     fig, bound = BOUNDS[path.stem]
     entry = json.loads((gallery / f"{fig}.json").read_text())
     assert entry["size"] == "tiny" and bound(entry["numbers"]), entry["numbers"]
-    for record in [*gallery.glob("fig*.json"), *gallery.glob("stability.json")]:
+    for record in [*gallery.glob("fig*.json"), *gallery.glob("stability.json"), *gallery.glob("speed_accuracy.json")]:
         assert (gallery / (record.stem + ".png")).stat().st_size > 1000
     # the second run reads every result from the cache
     text = run_script(path, env)

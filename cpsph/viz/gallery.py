@@ -33,6 +33,9 @@ PAPER_PER_STEP = {
 PAPER_FIRST_STEP_81 = {1: 3182.0, 60: 58.4}
 
 
+EXTRA_FIGURES = ("stability", "speed_accuracy")  # past the paper: notebooks 06 and 07
+
+
 def gallery_dir() -> Path:
     """``$CPSPH_GALLERY`` when set, else ``gallery/`` of the working directory's repository root."""
     env = os.environ.get("CPSPH_GALLERY")
@@ -73,19 +76,37 @@ def _cell(ours, paper):
     return f"{ours:.5f} ({paper:.5f})" if paper is not None else f"{ours:.5f}"
 
 
-def table1(rows, *, folder=None, note: str = "") -> str:
-    """``rows = [(n, d0, dt, [centre error at 0.02, 0.1, 0.3, 0.5])]`` -> ``table1.md`` (the paper's in brackets)."""
+def table1(rows, *, folder=None, note: str = "", best=None) -> str:
+    """``rows = [(n, d0, dt, [centre error at 0.02, 0.1, 0.3, 0.5])]`` -> ``table1.md`` (the paper's in brackets).
+
+    ``best = (method, {n: [centre errors]})`` adds that scheme's errors at the same n and times.
+    """
+    label, extra = best if best is not None else (None, {})
+    times = ("0.02", "0.1", "0.3", "0.5")
+    head = "| n | d0 | dt | " + " | ".join(f"t = {t}" for t in times)
+    rule = "|---|---|---|" + "---|" * len(times)
+    if label:
+        head += " | " + " | ".join(f"{label}, t = {t}" for t in times)
+        rule += "---|" * len(times)
     lines = [
         "# Table 1: absolute error at the centre (0.5, 0.5, 0.5), dirichlet-constant",
         "",
-        "Each cell: cpsph (the paper's Table 1 in brackets, dt = 1e-4). " + note,
+        "Each cell: cpsph (the paper's Table 1 in brackets, dt = 1e-4). "
+        + note
+        + (
+            f" The last columns: {label}, the most accurate scheme of notebook 07, same particles and dt rule."
+            if label
+            else ""
+        ),
         "",
-        "| n | d0 | dt | t = 0.02 | t = 0.1 | t = 0.3 | t = 0.5 |",
-        "|---|---|---|---|---|---|---|",
+        head + " |",
+        rule,
     ]
     for n, d0, dt, errs in rows:
         paper = PAPER_TABLE1.get(n, (None,) * 4)
         cells = " | ".join(_cell(e, p) for e, p in zip(errs, paper))
+        if label:
+            cells += " | " + " | ".join(f"{e:.2e}" if e is not None else "-" for e in extra.get(n, (None,) * 4))
         lines.append(f"| {n} | {d0:.4g} | {dt:.3g} | {cells} |")
     text = "\n".join(lines) + "\n"
     folder = Path(folder) if folder else gallery_dir()
@@ -150,7 +171,9 @@ def tables_2_3(rows: list[dict], folder) -> tuple[str, str]:
 def readme(folder, *, command: str = "make gallery", minutes: float | None = None) -> str:
     """``folder/README.md`` from the figure records (``fig*.json``) and the tables present."""
     folder = Path(folder)
-    records = sorted(folder.glob("fig*.json")) + sorted(folder.glob("stability.json"))
+    records = sorted(folder.glob("fig*.json")) + [
+        folder / f"{k}.json" for k in EXTRA_FIGURES if (folder / f"{k}.json").exists()
+    ]
     entries = [json.loads(p.read_text()) for p in records]
     sizes = sorted({e["size"] for e in entries})
     out = [
@@ -173,6 +196,10 @@ def readme(folder, *, command: str = "make gallery", minutes: float | None = Non
             out.append(f"- [{name}]({name}): {what}.")
     if (folder / "table1.md").exists():
         out += ["", *(folder / "table1.md").read_text().splitlines()[2:]]
+    advice = next((e["numbers"].get("advice") for e in entries if e["figure"] == "speed_accuracy"), None)
+    if advice:
+        out += ["", "## Which method to pick (from notebook 07's runs)", ""]
+        out += [f"- {line}" for line in advice.values()]
     out += ["", "## Figures", ""]
     for e in entries:
         out += [
