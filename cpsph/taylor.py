@@ -34,11 +34,16 @@ Boundary closures, in the order they apply:
   constraint ``n . grad T = 0`` (the normal-gradient unknown removed; a Lagrange multiplier per normal),
   the neighbourhood stays one-sided.
 - ``taylor4`` near a boundary without mirrors (a Dirichlet face, a curved zero-flux face): rows closer
-  than ``QUADRATIC_LAYERS`` spacings to a particle of such a face keep the quadratic fit. A one-sided
-  quartic fit there is well determined but its weights are large and of both signs; measured on the
-  Dirichlet cube it gives eigenvalues with positive real part. Everywhere else a quartic row whose
-  moment matrix has an estimated condition number above ``COND_MAX`` (irregular or sparse
-  neighbourhoods, e.g. the cylinder's rings near the axis) falls back to the quadratic fit too.
+  than ``QUADRATIC_LAYERS`` spacings to a particle of such a face (on a lattice: the first two layers
+  inside) keep the quadratic fit, and so does every other quartic row whose moment matrix has an estimated
+  condition number above ``COND_MAX`` (10x that of a full lattice neighbourhood, about 200 at
+  ``h = 1.1 d0``): one-sided, sparse or irregular neighbourhoods (the cylinder's rings by the wall reach
+  4e4, a lattice with ``h = 0.8 d0`` 1.7e4). Measured on the Dirichlet cube: the condition rule alone sends
+  only the first layer to the quadratic fit; quartic rows from the second layer on keep the spectrum in the
+  left half-plane but their one-sided truncation error converges at second order only (E2 at t = 0.1:
+  1.4e-4, 8.2e-5, 5.0e-5 at n = 16, 21, 26, against 2.3e-4, 8.4e-5, 3.7e-5 with two quadratic layers (off-face
+  particles) and
+  5.9e-6 at n = 41), so the layer rule stays.
 
 The moment matrix is assembled in the scaled basis ``x/h``: on a lattice with ``h = 1.1 d0`` its condition
 number is below 100 for the quadratic fit at a corner; a row whose matrix is numerically singular
@@ -57,7 +62,7 @@ from .kernels import SUPPORT, quintic_w
 METHODS = ("taylor2", "taylor4")
 DEGREE = {"taylor2": 2, "taylor4": 4}
 QUADRATIC_LAYERS = 3.0  # taylor4: quadratic rows closer than this many spacings to an unmirrored boundary
-COND_MAX = 2e3  # taylor4: a quartic row whose moment matrix is worse conditioned than this fits quadratics
+COND_MAX = 2e3  # taylor4: a quartic row with a worse conditioned moment matrix fits quadratics
 
 
 def exponents(degree: int) -> np.ndarray:

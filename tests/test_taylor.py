@@ -89,13 +89,24 @@ def test_taylor4_is_exact_for_quartics_where_it_fits_quartics():
 
 
 def test_taylor4_degree_follows_the_stated_rule():
-    """Quadratic within QUADRATIC_LAYERS spacings of a Dirichlet face, quartic elsewhere, up to zero-flux faces."""
+    """Quadratic within QUADRATIC_LAYERS spacings of a Dirichlet face, quartic elsewhere, up to zero-flux faces.
+
+    The condition rule alone sends only the first layer to the quadratic fit (its one-sided quartic fit is
+    worse conditioned than COND_MAX); the second layer is quadratic by the layer rule (see cpsph.taylor)."""
     case = cpsph.load_case("fgm", n=15, method="taylor4")  # Dirichlet top (z = 1), five zero-flux faces
     p, nb, w, used, row = _weights(case)
     layer = np.rint((1.0 - p.x[:, 2]) / p.d0)
     assert np.all(used[layer == 0] == 0)
     assert np.all(used[(layer >= 1) & (layer < taylor.QUADRATIC_LAYERS)] == 2)
     assert np.all(used[layer >= taylor.QUADRATIC_LAYERS] == 4)
+    # the condition rule alone gives the same degrees on the lattice
+    rows = taylor.row_data(case, p, "taylor4")
+    rows[0][:] = np.where(rows[0] > 0, 4, 0)
+    h = case.h_factor * p.d0
+    V = 1.0 / op.number_density(nb.indptr, nb.indices, p.x, h)
+    _, by_condition, _ = taylor.moment_weights(p.x, nb, V, h, *rows)
+    assert np.all(by_condition[layer == 1] == 2)
+    assert np.all(by_condition[layer >= 2] == 4)
 
 
 def test_mirror_closure_is_exact_for_polynomials_that_satisfy_zero_flux():
