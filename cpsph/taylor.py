@@ -41,12 +41,11 @@ Boundary closures, in the order they apply:
   4e4, a lattice with ``h = 0.8 d0`` 1.7e4). Measured on the Dirichlet cube: the condition rule alone sends
   only the first layer to the quadratic fit; quartic rows from the second layer on keep the spectrum in the
   left half-plane but their one-sided truncation error converges at second order only (E2 at t = 0.1:
-  1.4e-4, 8.2e-5, 5.0e-5 at n = 16, 21, 26, against 2.3e-4, 8.4e-5, 3.7e-5 with two quadratic layers (off-face
-  particles) and
-  5.9e-6 at n = 41), so the layer rule stays.
+  1.4e-4, 8.2e-5, 5.0e-5 at n = 16, 21, 26 over the off-face particles, against 2.3e-4, 8.4e-5, 3.7e-5
+  with two quadratic layers, and 5.9e-6 at n = 41), so the layer rule stays.
 
 The moment matrix is assembled in the scaled basis ``x/h``: on a lattice with ``h = 1.1 d0`` its condition
-number is below 100 for the quadratic fit at a corner; a row whose matrix is numerically singular
+number is about 5 for the quadratic fit (corners included) and 200 for the quartic one; a row whose matrix is numerically singular
 (too few neighbours) is an input error (``CaseError("particles", ...)``).
 """
 
