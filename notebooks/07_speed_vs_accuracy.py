@@ -23,8 +23,9 @@
 # **Methods**: `sph`, `fo-ssph`, `cpsph` (the paper's), `taylor2`, `taylor4` (`cpsph.taylor`), each with the
 # integrators `pc` (the paper's explicit predictor-corrector, dt = half the explicit limit), `rkc`
 # (Runge-Kutta-Chebyshev) and `cn` (Crank-Nicolson) at `dt = "auto"`. Beside them scikit-fem Q1 and Q2 on
-# hexahedra through the same nodes (`cpsph.fem`: Crank-Nicolson, a direct solve or CG with an AMG
-# preconditioner), from the optional `compare` extra.
+# hexahedra through the same nodes (`cpsph.fem`: Crank-Nicolson; CG with a Jacobi preconditioner for the
+# chart, the fastest of its solvers here; direct, CG-AMG and CG-Jacobi in the race), from the optional
+# `compare` extra.
 #
 # **Wall time**: set-up (neighbours, weights, spectral radius; numba compile excluded by a warm-up run) plus
 # the time steps, one thread below 20,000 particles and two above, on this 2-core machine; FEM: assembly,
@@ -97,7 +98,7 @@ for integrator in INTEGRATORS[1:]:
 runs, fem_runs = {}, {}
 
 
-def cached_fem(name, n, order, solver="cg-amg", t=T):
+def cached_fem(name, n, order, solver="cg-jacobi", t=T):
     """cpsph.fem.solve, cached as JSON beside the run cache (keyed by the case and the code version)."""
     case = cpsph.load_case(name, n=n, t_end=t, outputs=(t,))
     path = cache_dir() / f"fem-{cache_key(case)}-q{order}-{solver}.json"
@@ -230,7 +231,7 @@ for method in ("cpsph", "taylor2", "taylor4"):
 # %%
 if HAVE_FEM:
     for order in (1, 2):
-        for solver in ("direct", "cg-amg"):
+        for solver in ("direct", "cg-amg", "cg-jacobi"):
             for n in N_RACE:
                 if order == 2 and n % 2 == 0:
                     continue
