@@ -40,7 +40,7 @@ test-all: $(STAMP)
 gallery: $(STAMP)
 	@set -e; start=$$(date +%s); mkdir -p gallery; \
 	CPSPH_SIZE=$(SIZE) CPSPH_GALLERY=$(CURDIR)/gallery $(BIN)/python -m cpsph.viz.notebook $(NOTEBOOKS) --out build/notebooks \
-		--timeout $(if $(filter paper,$(SIZE)),86400,300); \
+		--timeout $(if $(filter paper,$(SIZE)),86400,900); \
 	echo "cpsph scaling --n $(SCALING_N_$(SIZE)) --ranks $(SCALING_RANKS)"; \
 	PATH=$(CURDIR)/$(BIN):$$PATH $(BIN)/cpsph scaling --n $(SCALING_N_$(SIZE)) --ranks $(SCALING_RANKS) --steps 5 --json > gallery/scaling.json; \
 	$(BIN)/python -m cpsph.viz.gallery gallery --scaling gallery/scaling.json \

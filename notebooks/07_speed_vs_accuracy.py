@@ -56,16 +56,20 @@ METHODS = ["sph", "fo-ssph", "cpsph", "taylor2", "taylor4"]
 INTEGRATORS = ["pc", "rkc", "cn"]
 N = {"tiny": [7, 9], "quick": [11, 21, 31], "paper": [11, 21, 31, 41, 51, 61]}[SIZE]
 N_FEM = {"tiny": [7, 9], "quick": [11, 21, 31, 41], "paper": [11, 21, 31, 41, 51, 61]}[SIZE]
+N_Q2_MAX = {"tiny": 9, "quick": 31, "paper": 61}[SIZE]  # past 31 Q2 only refines an error already below 1e-6
+N_Q2_OWN = {"tiny": [7], "quick": [11, 21], "paper": [11, 21, 31]}[SIZE]  # Q2 with its own (fine) step
 T = 0.1
 T_RACE, E2_RACE = 0.5, 1e-4
 N_RACE = {"tiny": [7, 9], "quick": [11, 15, 21, 31, 41], "paper": [11, 15, 21, 31, 41, 51]}[SIZE]
+N_RACE_FEM = {"tiny": [7, 9], "quick": [11, 21, 31, 41, 49], "paper": [11, 21, 31, 41, 49, 51]}[SIZE]  # Q1 needs 49
 OUT = gallery.gallery_dir()
 OUT.mkdir(parents=True, exist_ok=True)
 FIGURE = {
     "title": "speed against accuracy: every method and integrator, and FEM on the same nodes",
     "paper": "none (past the paper: its method against finite elements and higher-order Taylor corrections)",
     "caption": f"E2 (top) and max error (bottom) at t = {T:g} against wall seconds on this machine, one line per "
-    "(method, integrator) over n; scikit-fem Q1 and Q2 (Crank-Nicolson) in black; the Pareto front in grey.",
+    "(method, integrator) over n; scikit-fem Q1 and Q2 (Crank-Nicolson; Q2 at Q1's step, and dashed at its own "
+    "finer step) in black; the Pareto front in grey.",
 }
 try:
     from cpsph import fem
@@ -98,13 +102,19 @@ for integrator in INTEGRATORS[1:]:
 runs, fem_runs = {}, {}
 
 
-def cached_fem(name, n, order, solver="cg-jacobi", t=T):
-    """cpsph.fem.solve, cached as JSON beside the run cache (keyed by the case and the code version)."""
+def cached_fem(name, n, order, solver="cg-jacobi", t=T, own_dt=False):
+    """cpsph.fem.solve, cached as JSON beside the run cache (keyed by the case and the code version).
+
+    Q1 takes cpsph.fem's default step (its Crank-Nicolson error a tenth of its spatial error). Q2 takes the
+    Q1 step at the same n, or with ``own_dt`` its own rule, a tenth of its far smaller spatial error, which
+    needs 20-100x more steps (on dirichlet-variable, where both are exact in space, that buys time accuracy).
+    """
     case = cpsph.load_case(name, n=n, t_end=t, outputs=(t,))
-    path = cache_dir() / f"fem-{cache_key(case)}-q{order}-{solver}.json"
+    path = cache_dir() / f"fem-{cache_key(case)}-q{order}-{solver}{'-own' if own_dt else ''}.json"
     if path.exists():
         return fem.FemResult(**json.loads(path.read_text()))
-    out = fem.solve(case, order=order, solver=solver)
+    dt = None if order == 1 or own_dt else cached_fem(name, n, 1, solver, t).dt
+    out = fem.solve(case, order=order, solver=solver, dt=dt)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(dataclasses.asdict(out)))
     return out
@@ -127,8 +137,10 @@ def run_case(name):
     if HAVE_FEM:
         for order in (1, 2):
             for n in N_FEM:
-                if order == 1 or n % 2 == 1:  # Q2 elements span two spacings
+                if order == 1 or (n % 2 == 1 and n <= N_Q2_MAX):  # Q2 elements span two spacings
                     fem_runs[name, order, n] = cached_fem(name, n, order)
+        for n in N_Q2_OWN:
+            fem_runs[name, "2f", n] = cached_fem(name, n, 2, own_dt=True)
         print(
             f"{name}: FEM "
             + ", ".join(f"Q{o} n={n} E2 {f.e2[-1]:.1e}" for (c, o, n), f in fem_runs.items() if c == name)
@@ -154,7 +166,8 @@ for (name, method, integrator, n), r in runs.items():
         o = r.errors[-1]
         points[name].append((total_seconds(r), o["e2"], o["max_abs_error"], f"{method}/{integrator} n={n}"))
 for (name, order, n), f in fem_runs.items():
-    points[name].append((f.wall_s, f.e2[-1], f.max_error[-1], f"FEM Q{order} n={n}"))
+    what = "FEM Q2 fine dt" if order == "2f" else f"FEM Q{order}"
+    points[name].append((f.wall_s, f.e2[-1], f.max_error[-1], f"{what} n={n}"))
 fronts = {name: pareto_front([(s, e) for s, e, _, _ in pts]) for name, pts in points.items()}
 for name in CASES:
     print(f"{name}: Pareto front (E2 at t = {T:g}):")
@@ -188,8 +201,8 @@ for col, name in enumerate(CASES):
                     ms=5,
                     label=f"{method} {integrator}" if col == 0 and row == 0 else None,
                 )
-        for order, marker in ((1, "P"), (2, "X")):
-            fs = [fem_runs[name, order, n] for n in N_FEM if (name, order, n) in fem_runs]
+        for order, marker in ((1, "P"), (2, "X"), ("2f", "D")):
+            fs = [fem_runs[name, order, n] for n in sorted(N_FEM + N_Q2_OWN) if (name, order, n) in fem_runs]
             if fs:
                 ax.loglog(
                     [f.wall_s for f in fs],
@@ -197,7 +210,10 @@ for col, name in enumerate(CASES):
                     marker=marker,
                     color="black",
                     ms=7,
-                    label=f"FEM Q{order} CN" if col == 0 and row == 0 else None,
+                    ls="--" if order == "2f" else "-",
+                    label=("FEM Q2 CN, its own dt" if order == "2f" else f"FEM Q{order} CN")
+                    if col == 0 and row == 0
+                    else None,
                 )
         front = fronts[name]
         xs = [points[name][i][0] for i in front]
@@ -232,7 +248,7 @@ for method in ("cpsph", "taylor2", "taylor4"):
 if HAVE_FEM:
     for order in (1, 2):
         for solver in ("direct", "cg-amg", "cg-jacobi"):
-            for n in N_RACE:
+            for n in N_RACE_FEM:
                 if order == 2 and n % 2 == 0:
                     continue
                 f = cached_fem("dirichlet-constant", n, order, solver, t=T_RACE)
@@ -256,15 +272,18 @@ for name in CASES:
     paper = [runs[name, "cpsph", "pc", n] for n in N if runs[name, "cpsph", "pc", n].status == "ok"]
     goal = min(r.errors[-1]["e2"] for r in paper) / 10 if paper else np.inf
     reach = sorted((points[name][i] for i in fronts[name] if points[name][i][1] <= goal), key=lambda p: p[0])
+    meshfree = sorted((p for p in points[name] if p[1] <= goal and not p[3].startswith("FEM")), key=lambda p: p[0])
     best = min(points[name], key=lambda p: p[1])
+    text = f"{name}: to a tenth of the paper method's best E2 here ({goal:.1e}) "
     if reach:
-        s, e, _, what = reach[0]
-        advice[name] = (
-            f"{name}: {what} is the fastest to a tenth of the paper method's best E2 here ({goal:.1e}): "
-            f"E2 {e:.1e} in {s:.1f} s; the most accurate run is {best[3]} (E2 {best[1]:.1e})."
-        )
+        s_, e, _, what = reach[0]
+        text += f"the fastest run is {what} (E2 {e:.1e} in {s_:.2f} s)"
+        if meshfree and meshfree[0][3] != what:
+            s_, e, _, what = meshfree[0]
+            text += f", the fastest particle method {what} (E2 {e:.1e} in {s_:.2f} s)"
     else:
-        advice[name] = f"{name}: no run reaches a tenth of the paper method's best E2; the most accurate is {best[3]}."
+        text += "no run gets"
+    advice[name] = text + f"; the most accurate run is {best[3]} (E2 {best[1]:.1e} in {best[0]:.1f} s)."
     print(advice[name])
 
 # %%
