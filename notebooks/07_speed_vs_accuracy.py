@@ -305,6 +305,12 @@ gallery.record(
         "race": [dict(seconds=s, method=what, n=n, e2=e) for s, what, n, e in race],
         "fronts": {name: [points[name][i] for i in fronts[name]] for name in CASES},
         "best": {name: dict(seconds=b[0], e2=b[1], max_error=b[2], run=b[3]) for name, b in best.items()},
+        "best_particle": {
+            name: dict(zip(("seconds", "e2", "max_error", "run"), min(particle, key=lambda p: p[1])))
+            for name in CASES
+            if (particle := [p for p in points[name] if not p[3].startswith("FEM")])
+        },
+        "fem": HAVE_FEM,
     },
 )
 fig
