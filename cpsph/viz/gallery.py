@@ -185,7 +185,11 @@ def readme(folder, *, command: str = "make gallery", minutes: float | None = Non
         "across the panels of a figure. `make gallery SIZE=paper` uses the paper's resolutions.",
     ]
     if minutes is not None:
-        out += ["", f"The last `{command}` took {minutes:.1f} minutes on a {os.cpu_count()}-core machine."]
+        out += [
+            "",
+            f"The last `{command}` took {minutes:.1f} minutes on a {os.cpu_count()}-core machine (runs found in "
+            "the cache are read, not recomputed: with an empty cache it takes longer).",
+        ]
     out += ["", "## Tables", ""]
     for name, what in (
         ("table1.md", "Table 1, centre errors, with the paper's numbers beside each cell"),
