@@ -24,6 +24,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import prange
+
+from .config import njit
 
 STABILITY_RADIUS = {"pc": 2.0}  # |dt lambda| allowed on the negative real axis
 AUTO_FACTOR = {"pc": 1.0, "rkc": 20.0, "cn": 20.0}  # dt = "auto": this many times the explicit step
@@ -36,6 +39,13 @@ def amplification(name: str):
     return lambda z: 1 + z + z * z / 2
 
 
+@njit(parallel=True)
+def _axpy(x, a, y, out):
+    """out = x + a y in one sweep (numpy's multiply-then-add makes two; at 81^3 that was 5% of a step)."""
+    for i in prange(len(out)):
+        out[i] = x[i] + a * y[i]
+
+
 def predictor_corrector(system):
     N = system.N
     F = np.zeros(N)  # entries past the rows (an MPI halo) stay 0
@@ -44,13 +54,11 @@ def predictor_corrector(system):
     def advance(T, t, dt):
         # 1. predictor: half step with the slope at t^n
         system.rhs(T, t, F)
-        np.multiply(F, 0.5 * dt, out=T_star)
-        np.add(T_star, T, out=T_star)
+        _axpy(T, 0.5 * dt, F, T_star)
         system.apply_dirichlet(T_star, t + 0.5 * dt)
         # 2. corrector: the slope at the midpoint, over the whole step (= 2 T^{n+1/2} - T^n)
         system.rhs(T_star, t + 0.5 * dt, F)
-        np.multiply(F, dt, out=F)
-        np.add(T, F, out=T)
+        _axpy(T, dt, F, T)
         system.apply_dirichlet(T, t + dt)
         return T
 

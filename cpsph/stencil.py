@@ -67,6 +67,7 @@ from .particles import Particles
 from .schemes import System, _boundaries, _source, coefficient
 
 U = np.uint64
+BLOCK_ROWS = 8  # rows per sweep of the x frame (:func:`_blocks`)
 
 
 @dataclass(frozen=True)
@@ -125,17 +126,29 @@ class StencilSystem:
             if ft is not None:
                 _sph_pass(w["Tt"], self.kc, self.coef, out, ft, tb["tab_t"], w["scratch"])
         else:
-            q, s = w["q"], w["s"]
-            _gradient_pass(Tp, q, s, self.coef, self.conv_mode, fr, tb["tab"], w["scratch"])
-            if ft is not None:
-                _gradient_pass(w["Tt"], q, s, self.coef, self.conv_mode, ft, tb["tab_t"], w["scratch"])
+            q, s, cf, cm, bs = w["q"], w["s"], self.coef, self.conv_mode, w.get("bscratch")
+            has_s = cm > 0
+            if ft is None:
+                _gradient_pass(Tp, q, s, cf, cm, fr, tb["tab"], w["scratch"])
+            else:  # x frame in blocks; t frame: its y-ends row by row, the rest in blocks
+                _gradient_blocks(Tp, q, s, cf, cm, g["blocks"], g["bgeo"], tb["tab"], bs)
+                _gradient_pass(w["Tt"], q, s, cf, cm, g["frame_tv"], tb["tab_t"], w["scratch"])
+                _gradient_blocks(w["Tt"], q, s, cf, cm, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
+                if g["frame_z"] is not None:
+                    _gather(T, w["Tz"], *g["gather_z"])
+                    _gradient_blocks(w["Tz"], q, s, cf, cm, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
             if len(self.neumann_idx):
                 _project(w["neumann_pidx"], self.neumann_P, q)
-            has_s = self.conv_mode > 0
-            _divergence_pass(q, self.kc, s, has_s, out, fr, tb["tab"], w["scratch"])
-            if ft is not None:
+            if ft is None:
+                _divergence_pass(q, self.kc, s, has_s, out, fr, tb["tab"], w["scratch"])
+            else:
+                _divergence_blocks(q, self.kc, s, has_s, out, g["blocks"], g["bgeo"], tb["tab"], bs)
                 _transpose_ends(q, w["qt"], *g["ends"])
-                _divergence_pass(w["qt"], self.kc, s, has_s, out, ft, tb["tab_t"], w["scratch"])
+                _divergence_pass(w["qt"], self.kc, s, has_s, out, g["frame_tv"], tb["tab_t"], w["scratch"])
+                _divergence_blocks(w["qt"], self.kc, s, has_s, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
+                if g["frame_z"] is not None:
+                    _gather3(q, w["qz"], *g["gather_qz"])
+                    _divergence_blocks(w["qz"], self.kc, s, has_s, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
         if self.source_fn is not None:
             out += self.source_fn(t)
         return out
@@ -149,7 +162,11 @@ class StencilSystem:
     def field_bytes(self) -> int:
         """Bytes of the per-particle arrays the step reads or writes (padded fields included)."""
         return (
-            sum(a.nbytes for a in _arrays(self.work) if a is not self.work["scratch"])
+            sum(
+                a.nbytes
+                for a in _arrays(self.work)
+                if a is not self.work["scratch"] and a is not self.work.get("bscratch")
+            )
             + self.kc.nbytes
             + (self.coef.nbytes if self.coef is not None and self.coef.shape[1] == self.N else 0)
         )
@@ -388,6 +405,14 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         work["neumann_pidx"] = ((kk + R) * sy + (j + R) * sx + (i + R)).astype(U)
     if system.geo["frame_t"] is not None:
         work["Tt"] = np.zeros(system.geo["ends"][-1])
+        _blocks(system, BLOCK_ROWS)
+        geo = system.geo
+        sweeps = [(geo["blocks"], geo["bgeo"]), (geo["blocks_t"], geo["bgeo_t"])]
+        if geo["frame_z"] is not None:
+            work["Tz"], work["qz"] = np.zeros(geo["npad_z"]), np.zeros((3, geo["npad_z"]))
+            sweeps.append((geo["blocks_z"], geo["bgeo_z"]))
+        longest = max(int(((b[:, 1] - 1) * bg[1] + bg[0]).max()) for b, bg in sweeps if len(b))
+        work["bscratch"] = np.zeros((numba.config.NUMBA_NUM_THREADS, ncol_max, longest))
     system.work = work
     return system
 
@@ -402,11 +427,34 @@ def _component_pairs(pair_p, pair_m, pw, cen, rtol=1e-12):
     instead of 3 x 73. Each list is padded to whole groups of 4 (zero weight, the centre as both ends).
     """
     keep = [np.flatnonzero(np.abs(pw[:, a]) > rtol * np.abs(pw[:, a]).max()) for a in range(3)]
-    npc = max(-(-len(k) // 4) * 4 for k in keep)
+    npc = max(-(-len(k) // 8) * 8 for k in keep)
     P, Mm, Wd = np.full((3, npc), cen, dtype=U), np.full((3, npc), cen, dtype=U), np.zeros((3, npc))
     for a, k in enumerate(keep):
         P[a, : len(k)], Mm[a, : len(k)], Wd[a, : len(k)] = pair_p[k], pair_m[k], pw[k, a]
     return P, Mm, Wd
+
+
+def _nonzero(Wc, deltas, L, cen):
+    """Per class (a, b) and convection column, the offsets with a nonzero weight at in-row class L.
+
+    The one-sided columns are zero on about 60% of the offsets; rows of one class (the sweeps of
+    :func:`_gradient_blocks` and the y-interior segments of the transposed frame) then sum over these only.
+    Returns counts (A, B, ncol) padded to whole groups of 4, offsets and weights (A, B, ncol, noff).
+    """
+    A, B, noff, ncol = Wc.shape[:4]
+    cnt = np.zeros((A, B, ncol), dtype=U)
+    d = np.full((A, B, ncol, noff), cen, dtype=U)
+    w = np.zeros((A, B, ncol, noff))
+    if Wc.shape[4] <= L:
+        return cnt, d, w
+    for a in range(A):
+        for b in range(B):
+            for c in range(ncol):
+                nz_ = np.flatnonzero(Wc[a, b, :, c, L])
+                cnt[a, b, c] = -(-len(nz_) // 4) * 4
+                d[a, b, c, : len(nz_)] = deltas[nz_]
+                w[a, b, c, : len(nz_)] = Wc[a, b, nz_, c, L]
+    return cnt, d, w
 
 
 def _frames(system, offs, seg, L, M, npad):
@@ -434,43 +482,156 @@ def _frames(system, offs, seg, L, M, npad):
     g["frame"] = (
         U(nx), U(ny), U(nz), U(sx), U(sy), U(cen), g["cls_y"], g["cls_z"], g["interior"], *seg_x,
         j * U(sx), j * U(sx) + U(cen), j * U(nx), np.array([sy, 1, nx * ny, 1, lo_x, hi_x], U),
+        np.arange(nz, dtype=U),
     )  # fmt: skip
     W = tb["W"]
     empty = np.zeros(0, U)
-    tail = (tb["Wc"], tb["int_d"], tb["int_w"], tb["int_n"], *tb["pairs_div"]) if "Wc" in tb else ()
+    tail = (
+        (tb["Wc"], tb["int_d"], tb["int_w"], tb["int_n"], *tb["pairs_div"], *_nonzero(tb["Wc"], g["deltas"], L, cen))
+        if "Wc" in tb
+        else ()
+    )
     tb["tab"] = (g["deltas"], W, *tb["pairs"], *tail)
     g["frame_t"] = None
     if not ends:
         return
     B = L + 2 * R  # columns of one x-end block: x' in [-R, L + R) on the left, [nx - L - R, nx + R) on the right
-    sxt = ny + 2 * R
-    syt = 2 * B * sxt
-    npad_t = syt * (nz + 2 * R)
-    cen_t = R * syt + R * sxt + R
+    sxt = ny + 2 * R  # stride of z in the transposed copy (y innermost, then z, then the column p)
+    spt = (nz + 2 * R) * sxt  # stride of p
+    npad_t = 2 * B * spt
+    cen_t = R * spt + R * sxt + R
     deltas_t = np.full(len(g["deltas"]), cen_t, dtype=U)
-    deltas_t[: len(offs)] = (offs[:, 2] + R) * syt + (offs[:, 0] + R) * sxt + (offs[:, 1] + R)
+    deltas_t[: len(offs)] = (offs[:, 0] + R) * spt + (offs[:, 2] + R) * sxt + (offs[:, 1] + R)
     jt = np.arange(2 * L)
     col = np.where(jt < L, jt, nx - 2 * L + jt)  # the lattice x of each transposed row
     cls_t = np.where(jt < L, jt, jt + 1).astype(U)  # x classes 0..L-1 and L+1..M-1
-    irow = np.where(jt < L, jt, B + jt - L).astype(U) * U(sxt)
+    prow = np.where(jt < L, jt, B + jt - L).astype(U)  # the padded column p of each transposed row
+    irow = prow * U(spt)
+    seg_all = ([0, L, ny - L], [L, ny - L, ny], [0, L, L + 1], [False, True, False])
     if ny > M:
-        seg_y = ([0, L, ny - L], [L, ny - L, ny], [0, L, L + 1], [False, True, False])
+        seg_y, seg_v = seg_all, [a[::2] for a in seg_all]  # seg_v: the y-ends only (the rest in blocks)
     else:
-        seg_y = ([0], [ny], [0], [False])
-    seg_y = tuple(np.array(a, dtype) for a, dtype in zip(seg_y, (U, U, U, np.bool_), strict=True))
-    g["frame_t"] = (
-        U(ny), U(2 * L), U(nz), U(sxt), U(syt), U(cen_t), cls_t, g["cls_z"], U(M + 1), *seg_y,
-        irow, col.astype(U) + U(cen), col.astype(U), np.array([sy, sx, nx * ny, nx, 0, ny], U),
-    )  # fmt: skip
-    g["ends"] = (U(nx), U(ny), U(nz), U(sx), U(sy), U(cen), U(sxt), U(syt), U(R), U(L), U(B), npad_t)
+        seg_y = seg_v = ([0], [ny], [0], [False])
+
+    def as_seg(seg):
+        return tuple(np.array(a, dtype) for a, dtype in zip(seg, (U, U, U, np.bool_), strict=True))
+
+    head = (U(ny), U(2 * L), U(nz), U(sxt), U(sxt), U(cen_t), cls_t, g["cls_z"], U(M + 1))
+    tail_f = (irow, col.astype(U) + U(cen), col.astype(U), np.array([sy, sx, nx * ny, nx, 0, ny], U))
+    planes = np.arange(nz, dtype=U)
+    edges = ny > M and nz > M  # the x-y edges with an interior z class go to the z frame (_edge_frame)
+    ends_z = np.concatenate([planes[:L], planes[nz - L :]]) if edges else planes
+    g["frame_t"] = (*head, *as_seg(seg_y), *tail_f, planes)
+    g["frame_tv"] = (*head, *as_seg(seg_v), *tail_f, ends_z)
+    g["ends"] = (U(nx), U(ny), U(nz), U(sx), U(sy), U(cen), U(sxt), U(spt), U(R), U(L), U(B), npad_t)
+
+    # blocks of the transposed frame: the y-interior segment of consecutive z rows of one column and z class
+    blocks_t = []
+    if ny > M:
+        cls_z = g["cls_z"]
+        for p_, x_, cx in zip(prow, col, cls_t, strict=True):
+            k = 0
+            while k < nz:
+                k1 = k + 1
+                while k1 < nz and k1 - k < BLOCK_ROWS and cls_z[k1] == cls_z[k]:
+                    k1 += 1
+                st = int(p_) * spt + k * sxt + L
+                qb = k * sy + L * sx + int(x_) + cen
+                lb = k * nx * ny + L * nx + int(x_)
+                blocks_t.append((st, k1 - k, int(cx), int(cls_z[k]), qb, lb))
+                k = k1
+    g["blocks_t"] = np.array(blocks_t, dtype=U).reshape(-1, 6)
+    g["bgeo_t"] = np.array([max(ny - 2 * L, 0), sxt, sy, sx, nx * ny, nx, L, cen_t, M + 1], dtype=U)
 
     def transposed(a):
         return np.ascontiguousarray(a.transpose(0, 4, 2, 3, 1))  # [cz, cy, o, col, cx] -> [cz, cx, o, col, cy]
 
     no_pairs = (empty.reshape(0, 0), empty.reshape(0, 0), np.zeros((0, 0)))
-    tail_t = (transposed(tb["Wc"]), empty.reshape(0, 0), np.zeros((0, 0)), empty, *no_pairs) if "Wc" in tb else ()
+    if "Wc" in tb:
+        Wct = transposed(tb["Wc"])
+        tail_t = (Wct, empty.reshape(0, 0), np.zeros((0, 0)), empty, *no_pairs, *_nonzero(Wct, deltas_t, L, cen_t))
+    else:
+        tail_t = ()
     pairs_t = (empty, empty, np.zeros((0, W.shape[3])))  # no interior rows in this frame
     tb["tab_t"] = (deltas_t, transposed(W), *pairs_t, *tail_t)
+    g["frame_z"] = None
+    if edges and "Wc" in tb:
+        _edge_frame(system, offs, L, M, B)
+
+
+def _edge_frame(system, offs, L, M, B):
+    """The z frame: the particles by the x-y edges with an interior z class, swept along z.
+
+    By an x end and a y end at once the class changes along both x and y, so the transposed frame could
+    only sweep them in runs of L = 6 (measured at 81^3: 13% of a right-hand side for 2% of the particles).
+    Along z their class is constant, so they get a third padded copy (the 2L x 2L edge columns with R
+    neighbours on each side, z innermost) swept as single-row blocks of nz - 2L particles; the corners stay
+    with the transposed frame (its planes ``kmap`` are then the z ends only).
+    """
+    g, tb = system.geo, system.tables
+    nx, ny, nz = (int(v) for v in system.shape)
+    R = system.R
+    sx, sy, cen = int(g["sx"]), int(g["sy"]), int(g["cen"])
+    spy = nz + 2 * R
+    spx = 2 * B * spy
+    cen_z = R * spx + R * spy + R
+    deltas_z = np.full(len(g["deltas"]), cen_z, dtype=U)
+    deltas_z[: len(offs)] = (offs[:, 0] + R) * spx + (offs[:, 1] + R) * spy + (offs[:, 2] + R)
+
+    def axis(n):
+        """Per padded column p of the two end blocks: the lattice coordinate (or -1 in the pad)."""
+        p = np.arange(2 * B)
+        c = np.where(p < B, p - R, n - L - R + (p - B))
+        return np.where((c >= 0) & (c < n), c, -1)
+
+    cx_, cy_ = axis(nx), axis(ny)
+    PX, PY, Z = np.meshgrid(np.arange(2 * B), np.arange(2 * B), np.arange(nz), indexing="ij")
+    ok = (cx_[PX] >= 0) & (cy_[PY] >= 0)
+    X, Y, Z, PX, PY = cx_[PX[ok]], cy_[PY[ok]], Z[ok], PX[ok], PY[ok]
+    dst = (PX * spx + PY * spy + Z + R).astype(U)
+    g["gather_z"] = (((Z * ny + Y) * nx + X).astype(U), dst)  # T -> the z frame
+    g["gather_qz"] = ((Z * sy + Y * sx + X + cen).astype(U), dst)  # padded q -> the z frame
+
+    jt = np.arange(2 * L)
+    prow = np.where(jt < L, jt, B + jt - L)  # corner column of each end row
+    cls_e = np.where(jt < L, jt, jt + 1)  # classes 0..L-1 and L+1..M-1
+    blocks = []
+    for px, x, cx in zip(prow, np.where(jt < L, jt, nx - 2 * L + jt), cls_e, strict=True):
+        for py, y, cy in zip(prow, np.where(jt < L, jt, ny - 2 * L + jt), cls_e, strict=True):
+            st = int(px) * spx + int(py) * spy + L
+            blocks.append(
+                (st, 1, int(cx), int(cy), L * sy + int(y) * sx + int(x) + cen, L * nx * ny + int(y) * nx + int(x))
+            )
+    g["blocks_z"] = np.array(blocks, dtype=U)
+    g["bgeo_z"] = np.array([nz - 2 * L, spy, sy, sy, nx * ny, nx * ny, L, cen_z, M + 1], dtype=U)
+    g["frame_z"] = True
+
+    def to_z(a):
+        return np.ascontiguousarray(a.transpose(1, 4, 2, 3, 0))  # [cz, cy, o, col, cx] -> [cy, cx, o, col, cz]
+
+    empty = np.zeros(0, U)
+    W, Wcz = tb["W"], to_z(tb["Wc"])
+    no_pairs = (empty.reshape(0, 0), empty.reshape(0, 0), np.zeros((0, 0)))
+    tb["tab_z"] = (
+        deltas_z, to_z(W), empty, empty, np.zeros((0, W.shape[3])),
+        Wcz, empty.reshape(0, 0), np.zeros((0, 0)), empty, *no_pairs, *_nonzero(Wcz, deltas_z, L, cen_z),
+    )  # fmt: skip
+    g["npad_z"] = 2 * B * spx
+
+
+@njit
+def _gather(src, dst, isrc, idst):
+    """dst[idst] = src[isrc]."""
+    for m in range(len(isrc)):
+        dst[idst[m]] = src[isrc[m]]
+
+
+@njit
+def _gather3(src, dst, isrc, idst):
+    """dst[:, idst] = src[:, isrc] (the three components of q)."""
+    for a in range(3):
+        for m in range(len(isrc)):
+            dst[a, idst[m]] = src[a, isrc[m]]
 
 
 # ---- the passes ---------------------------------------------------------------------------------------
@@ -492,7 +653,7 @@ def _scatter(T, Tp, nx, ny, nz, sx, sy, cen):
 
 
 @njit(parallel=True)
-def _scatter_ends(T, Tt, nx, ny, nz, sx, sy, cen, sxt, syt, R, L, B, npad_t):
+def _scatter_ends(T, Tt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, npad_t):
     """Tt <- the x-end columns of T, y innermost (:func:`_frames`; pad columns and planes stay zero)."""
     for kk in prange(nz):
         k = U(kk)
@@ -501,13 +662,13 @@ def _scatter_ends(T, Tt, nx, ny, nz, sx, sy, cen, sxt, syt, R, L, B, npad_t):
             if xs < 0 or xs >= np.int64(nx):
                 continue
             src = k * nx * ny + U(xs)
-            dst = (k + R) * syt + U(p) * sxt + R
+            dst = U(p) * spt + (k + R) * sxt + R
             for j in range(ny):
                 Tt[dst + j] = T[src + j * nx]
 
 
 @njit(parallel=True)
-def _transpose_ends(q, qt, nx, ny, nz, sx, sy, cen, sxt, syt, R, L, B, npad_t):
+def _transpose_ends(q, qt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, npad_t):
     """qt <- the x-end columns of the padded q, y innermost (the divergence's input in the transposed frame)."""
     for kk in prange(nz):
         k = U(kk)
@@ -516,7 +677,7 @@ def _transpose_ends(q, qt, nx, ny, nz, sx, sy, cen, sxt, syt, R, L, B, npad_t):
             if xs < 0 or xs >= np.int64(nx):
                 continue
             src = k * sy + U(xs) + cen
-            dst = (k + R) * syt + U(p) * sxt + R
+            dst = U(p) * spt + (k + R) * sxt + R
             for a in range(3):
                 for j in range(ny):
                     qt[a, dst + j] = q[a, src + j * sx]
@@ -590,35 +751,42 @@ def _grad_dense4(T, deltas, W, cz, cy, wc, g, base, cen, lo, hi, a0, a1, a2):
 
 @njit(inline="always")
 def _grad_vary4(T, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, a0, a1, a2):
-    """Gradient on a row segment whose class changes with i (the x-ends): 4 offsets per sweep."""
-    C = T[base + cen :]
-    A0, A1, A2, A3 = (
-        T[base + deltas[g] :],
-        T[base + deltas[g + 1] :],
-        T[base + deltas[g + 2] :],
-        T[base + deltas[g + 3] :],
-    )
-    W0, W1, W2, W3 = W[cz, cy, g], W[cz, cy, g + 1], W[cz, cy, g + 2], W[cz, cy, g + 3]
+    """Gradient on a row segment whose class changes with i (the x-ends): 4 offsets per sweep.
+
+    Indexed directly (no slices): on these 6-particle segments a slice's set-up cost more than the loop.
+    """
+    c = base + cen
+    e0, e1, e2, e3 = base + deltas[g], base + deltas[g + 1], base + deltas[g + 2], base + deltas[g + 3]
+    g1, g2, g3 = g + 1, g + 2, g + 3
     for i in range(lo, hi):
-        c = C[i]
+        tc = T[c + i]
         x = wlo + (i - lo)
-        d0, d1, d2, d3 = A0[i] - c, A1[i] - c, A2[i] - c, A3[i] - c
-        a0[i] += d0 * W0[0, x] + d1 * W1[0, x] + d2 * W2[0, x] + d3 * W3[0, x]
-        a1[i] += d0 * W0[1, x] + d1 * W1[1, x] + d2 * W2[1, x] + d3 * W3[1, x]
-        a2[i] += d0 * W0[2, x] + d1 * W1[2, x] + d2 * W2[2, x] + d3 * W3[2, x]
+        d0, d1, d2, d3 = T[e0 + i] - tc, T[e1 + i] - tc, T[e2 + i] - tc, T[e3 + i] - tc
+        a0[i] += (
+            d0 * W[cz, cy, g, 0, x] + d1 * W[cz, cy, g1, 0, x] + d2 * W[cz, cy, g2, 0, x] + d3 * W[cz, cy, g3, 0, x]
+        )
+        a1[i] += (
+            d0 * W[cz, cy, g, 1, x] + d1 * W[cz, cy, g1, 1, x] + d2 * W[cz, cy, g2, 1, x] + d3 * W[cz, cy, g3, 1, x]
+        )
+        a2[i] += (
+            d0 * W[cz, cy, g, 2, x] + d1 * W[cz, cy, g1, 2, x] + d2 * W[cz, cy, g2, 2, x] + d3 * W[cz, cy, g3, 2, x]
+        )
 
 
 @njit(inline="always")
 def _div_vary4(q0, q1, q2, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, acc):
     """Divergence on a row segment whose class changes with i (the x-ends): 4 offsets per sweep."""
+    c = base + cen
     for e in range(4):
-        d = deltas[g + e]
-        X, Y, Z = q0[base + d :], q1[base + d :], q2[base + d :]
-        cx_, cy_, cz_ = q0[base + cen :], q1[base + cen :], q2[base + cen :]
-        We = W[cz, cy, g + e]
+        d = base + deltas[g + e]
+        o = g + e
         for i in range(lo, hi):
             x = wlo + (i - lo)
-            acc[i] += (X[i] - cx_[i]) * We[0, x] + (Y[i] - cy_[i]) * We[1, x] + (Z[i] - cz_[i]) * We[2, x]
+            acc[i] += (
+                (q0[d + i] - q0[c + i]) * W[cz, cy, o, 0, x]
+                + (q1[d + i] - q1[c + i]) * W[cz, cy, o, 1, x]
+                + (q2[d + i] - q2[c + i]) * W[cz, cy, o, 2, x]
+            )
 
 
 @njit(parallel=True)
@@ -628,17 +796,18 @@ def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
     ``fr`` is one frame (:func:`_frame`: the rows, their x segments, where each row's results go), ``Tp`` the
     padded field of that frame and ``tab`` its tables; q and s are the x-fastest arrays of the lattice.
     """
-    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
+    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap, kmap = fr
     deltas, W, pair_p, pair_m, pair_w, Wc, int_d, int_w, int_n = tab[:9]
-    osy, os, gz, gs, wlo_, whi_ = omap[0], omap[1], omap[2], omap[3], omap[4], omap[5]
+    osy, os, gz, gs = omap[0], omap[1], omap[2], omap[3]
     noff = len(deltas)
     npair = len(pair_p)
     nconv = Wc.shape[3]
-    for rr in prange(ny * nz):
+    for rr in prange(ny * len(kmap)):  # kmap: the planes this frame sweeps
         r = U(rr)
         acc = scratch[numba.get_thread_id()]
-        k = r // ny
-        j = r - k * ny
+        kk = r // ny
+        j = r - kk * ny
+        k = kmap[kk]
         cy, cz = cls_y[j], cls_z[k]
         base = k * sy + irow[j]
         a0, a1, a2 = acc[0], acc[1], acc[2]
@@ -656,10 +825,10 @@ def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
             elif const:
                 for g in range(0, noff, 4):
                     _grad_dense4(Tp, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, a0, a1, a2)
-                for c in range(nconv):
-                    wcol = Wc[cz, cy, :, c, wlo]
-                    for g in range(0, noff, 4):
-                        _col_group4(Tp, deltas, wcol, g, base, cen, lo, hi, acc[3 + c])
+                for c in range(nconv):  # a row segment of one class has in-row class L (_nonzero)
+                    nzd, nzw = tab[13][cz, cy, c], tab[14][cz, cy, c]
+                    for g in range(0, tab[12][cz, cy, c], 4):
+                        _col_group4(Tp, nzd, nzw, g, base, cen, lo, hi, acc[3 + c])
             else:
                 for g in range(0, noff, 4):
                     _grad_vary4(Tp, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, a0, a1, a2)
@@ -668,21 +837,24 @@ def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
                         _col_varying(Tp, Wc, cz, cy, o, c, deltas[o], cen, base, lo, hi, wlo, acc[3 + c])
         pb = k * osy + orow[j]
         g = k * gz + grow[j]
-        for i in range(wlo_, whi_):
-            q[0, pb + i * os] = a0[i]
-            q[1, pb + i * os] = a1[i]
-            q[2, pb + i * os] = a2[i]
+        for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+            for i in range(seg_lo[sg], seg_hi[sg]):
+                q[0, pb + i * os] = a0[i]
+                q[1, pb + i * os] = a1[i]
+                q[2, pb + i * os] = a2[i]
         if conv_mode == 1:  # central: a_i . q_i (before the Neumann projection, as the general path)
-            for i in range(wlo_, whi_):
-                m = g + i * gs
-                s[m] = coef[0, m] * a0[i] + coef[1, m] * a1[i] + coef[2, m] * a2[i]
+            for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+                for i in range(seg_lo[sg], seg_hi[sg]):
+                    m = g + i * gs
+                    s[m] = coef[0, m] * a0[i] + coef[1, m] * a1[i] + coef[2, m] * a2[i]
         elif conv_mode == 2:
-            for i in range(wlo_, whi_):
-                m = g + i * gs
-                v = 0.0
-                for c in range(nconv):
-                    v += coef[c, m] * acc[3 + c, i]
-                s[m] = v
+            for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+                for i in range(seg_lo[sg], seg_hi[sg]):
+                    m = g + i * gs
+                    v = 0.0
+                    for c in range(nconv):
+                        v += coef[c, m] * acc[3 + c, i]
+                    s[m] = v
 
 
 @njit(inline="always")
@@ -720,17 +892,18 @@ def _div_dense4(q0, q1, q2, deltas, W, cz, cy, wc, g, base, cen, lo, hi, acc):
 @njit(parallel=True)
 def _divergence_pass(q, kc, s, has_s, out, fr, tab, scratch):
     """out_i = kc_i sum_o (q_{i+o} - q_i) . w_o + s_i (second pass of the two-pass Laplacian); q of the frame."""
-    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
+    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap, kmap = fr
     deltas, W, cp, cm, cw = tab[0], tab[1], tab[9], tab[10], tab[11]
-    gz, gs, wlo_, whi_ = omap[2], omap[3], omap[4], omap[5]
+    gz, gs = omap[2], omap[3]
     noff = len(deltas)
     npc = cp.shape[1]
     q0, q1, q2 = q[0], q[1], q[2]
-    for rr in prange(ny * nz):
+    for rr in prange(ny * len(kmap)):  # kmap: the planes this frame sweeps
         r = U(rr)
         acc = scratch[numba.get_thread_id(), 0]
-        k = r // ny
-        j = r - k * ny
+        kk = r // ny
+        j = r - kk * ny
+        k = kmap[kk]
         cy, cz = cls_y[j], cls_z[k]
         base = k * sy + irow[j]
         acc[:] = 0.0
@@ -752,13 +925,15 @@ def _divergence_pass(q, kc, s, has_s, out, fr, tab, scratch):
                     _div_vary4(q0, q1, q2, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, acc)
         g = k * gz + grow[j]
         if has_s:
-            for i in range(wlo_, whi_):
-                m = g + i * gs
-                out[m] = kc[m] * acc[i] + s[m]
+            for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+                for i in range(seg_lo[sg], seg_hi[sg]):
+                    m = g + i * gs
+                    out[m] = kc[m] * acc[i] + s[m]
         else:
-            for i in range(wlo_, whi_):
-                m = g + i * gs
-                out[m] = kc[m] * acc[i]
+            for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+                for i in range(seg_lo[sg], seg_hi[sg]):
+                    m = g + i * gs
+                    out[m] = kc[m] * acc[i]
 
 
 @njit(parallel=True)
@@ -768,17 +943,18 @@ def _sph_pass(Tp, kc, coef, out, fr, tab, scratch):
     Any number of columns: ``tab[1]`` (the "sph" table W) has column 0 symmetric on the interior (the
     Brookshaw weight, scaled by kc) and columns 1.. antisymmetric there (scaled by ``coef[c - 1]``).
     """
-    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
+    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap, kmap = fr
     deltas, W, pair_p, pair_m, pair_w = tab[0], tab[1], tab[2], tab[3], tab[4]
-    gz, gs, wlo_, whi_ = omap[2], omap[3], omap[4], omap[5]
+    gz, gs = omap[2], omap[3]
     noff = len(deltas)
     npair = len(pair_p)
     ncol = W.shape[3]
-    for rr in prange(ny * nz):
+    for rr in prange(ny * len(kmap)):  # kmap: the planes this frame sweeps
         r = U(rr)
         acc = scratch[numba.get_thread_id()]
-        k = r // ny
-        j = r - k * ny
+        kk = r // ny
+        j = r - kk * ny
+        k = kmap[kk]
         cy, cz = cls_y[j], cls_z[k]
         base = k * sy + irow[j]
         bc = base + cen
@@ -809,9 +985,226 @@ def _sph_pass(Tp, kc, coef, out, fr, tab, scratch):
                     for c in range(ncol):
                         _col_varying(Tp, W, cz, cy, o, c, deltas[o], cen, base, lo, hi, wlo, acc[c])
         g = k * gz + grow[j]
-        for i in range(wlo_, whi_):
-            m = g + i * gs
-            v = kc[m] * a0[i]
-            for c in range(1, ncol):
-                v += coef[c - 1, m] * acc[c, i]
-            out[m] = v
+        for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+            for i in range(seg_lo[sg], seg_hi[sg]):
+                m = g + i * gs
+                v = kc[m] * a0[i]
+                for c in range(1, ncol):
+                    v += coef[c - 1, m] * acc[c, i]
+                out[m] = v
+
+
+# ---- the x frame in blocks ------------------------------------------------------------------------------
+# Rows of the x frame that share a class (y, z) are consecutive in the padded field (stride sx), so one
+# sweep can cover several of them: the loop runs over t in [0, n) from the first row's x = L to the last
+# row's x = nx - L, through the x-end columns and the pad in between (their results are dropped: the
+# transposed frame computes the x-ends). Measured at 81^3: per-row sweeps of 69 particles spent about as
+# much in each sweep's set-up (pointers, weights, LLVM's run-time alias checks) as in its loop.
+
+
+def _blocks(system, rows_max):
+    """The x frame's blocks: runs of at most ``rows_max`` consecutive rows of one plane and one (y, z) class.
+
+    A block is (st, rows, ca, cb, qb, lb): the sweep's first corner index in the frame's padded field, its
+    rows, the classes indexing the tables (``W[cb, ca]``), and the padded index in q and the lattice index
+    of its first particle. With it goes the frame's block geometry ``bgeo``: particles per row, the row
+    stride of the sweep, the row and in-row strides in q and in the lattice, the in-row class L, the
+    centre offset and the interior class (pairs when ``ca == cb == interior``).
+    """
+    g = system.geo
+    nx, ny, nz = (int(v) for v in system.shape)
+    sx, sy, cen = int(g["sx"]), int(g["sy"]), int(g["cen"])
+    L = 2 * system.R
+    cls_y, cls_z = g["cls_y"], g["cls_z"]
+    out = []
+    for k in range(nz):
+        j = 0
+        while j < ny:
+            j1 = j + 1
+            while j1 < ny and j1 - j < rows_max and cls_y[j1] == cls_y[j]:
+                j1 += 1
+            st = k * sy + j * sx + L
+            out.append((st, j1 - j, int(cls_y[j]), int(cls_z[k]), st + cen, (k * ny + j) * nx + L))
+            j = j1
+    g["blocks"] = np.array(out, dtype=U).reshape(-1, 6)
+    g["bgeo"] = np.array([nx - 2 * L, sx, sx, 1, nx, 1, L, cen, int(g["interior"])], dtype=U)
+
+
+@njit(inline="always")
+def _pairs4(T, P, M, Wp, g, st, n, a0, a1, a2):
+    """a += sum over 4 interior pairs of (T_{t+o} - T_{t-o}) w_o for t in [0, n) (indices from st)."""
+    p0, p1, p2, p3 = st + P[g], st + P[g + 1], st + P[g + 2], st + P[g + 3]
+    m0, m1, m2, m3 = st + M[g], st + M[g + 1], st + M[g + 2], st + M[g + 3]
+    u0, u1, u2, u3 = Wp[g, 0], Wp[g + 1, 0], Wp[g + 2, 0], Wp[g + 3, 0]
+    v0, v1, v2, v3 = Wp[g, 1], Wp[g + 1, 1], Wp[g + 2, 1], Wp[g + 3, 1]
+    s0, s1, s2, s3 = Wp[g, 2], Wp[g + 1, 2], Wp[g + 2, 2], Wp[g + 3, 2]
+    for t in range(n):
+        d0, d1 = T[p0 + t] - T[m0 + t], T[p1 + t] - T[m1 + t]
+        d2, d3 = T[p2 + t] - T[m2 + t], T[p3 + t] - T[m3 + t]
+        a0[t] += d0 * u0 + d1 * u1 + d2 * u2 + d3 * u3
+        a1[t] += d0 * v0 + d1 * v1 + d2 * v2 + d3 * v3
+        a2[t] += d0 * s0 + d1 * s1 + d2 * s2 + d3 * s3
+
+
+@njit(inline="always")
+def _dense4(T, deltas, W, cz, cy, wc, g, st, cen, n, a0, a1, a2):
+    """a += sum over 4 offsets of (T_{t+o} - T_t) w_o, one class (W[cz, cy, o, :, wc])."""
+    c = st + cen
+    e0, e1, e2, e3 = st + deltas[g], st + deltas[g + 1], st + deltas[g + 2], st + deltas[g + 3]
+    u0, u1, u2, u3 = W[cz, cy, g, 0, wc], W[cz, cy, g + 1, 0, wc], W[cz, cy, g + 2, 0, wc], W[cz, cy, g + 3, 0, wc]
+    v0, v1, v2, v3 = W[cz, cy, g, 1, wc], W[cz, cy, g + 1, 1, wc], W[cz, cy, g + 2, 1, wc], W[cz, cy, g + 3, 1, wc]
+    s0, s1, s2, s3 = W[cz, cy, g, 2, wc], W[cz, cy, g + 1, 2, wc], W[cz, cy, g + 2, 2, wc], W[cz, cy, g + 3, 2, wc]
+    for t in range(n):
+        tc = T[c + t]
+        d0, d1, d2, d3 = T[e0 + t] - tc, T[e1 + t] - tc, T[e2 + t] - tc, T[e3 + t] - tc
+        a0[t] += d0 * u0 + d1 * u1 + d2 * u2 + d3 * u3
+        a1[t] += d0 * v0 + d1 * v1 + d2 * v2 + d3 * v3
+        a2[t] += d0 * s0 + d1 * s1 + d2 * s2 + d3 * s3
+
+
+@njit(inline="always")
+def _scalar4(F, d, w, g, st, cen, n, acc):
+    """acc += sum over 4 offsets of (F_{t+o} - F_t) w_e (w: per-offset scalars)."""
+    c = st + cen
+    e0, e1, e2, e3 = st + d[g], st + d[g + 1], st + d[g + 2], st + d[g + 3]
+    w0, w1, w2, w3 = w[g], w[g + 1], w[g + 2], w[g + 3]
+    for t in range(n):
+        fc = F[c + t]
+        acc[t] += (F[e0 + t] - fc) * w0 + (F[e1 + t] - fc) * w1 + (F[e2 + t] - fc) * w2 + (F[e3 + t] - fc) * w3
+
+
+@njit(inline="always")
+def _anti4(F, P, M, w, g, st, n, acc):
+    """acc += sum over 4 pairs of (F_{t+o} - F_{t-o}) w_o (one component)."""
+    p0, p1, p2, p3 = st + P[g], st + P[g + 1], st + P[g + 2], st + P[g + 3]
+    m0, m1, m2, m3 = st + M[g], st + M[g + 1], st + M[g + 2], st + M[g + 3]
+    w0, w1, w2, w3 = w[g], w[g + 1], w[g + 2], w[g + 3]
+    for t in range(n):
+        acc[t] += (
+            (F[p0 + t] - F[m0 + t]) * w0
+            + (F[p1 + t] - F[m1 + t]) * w1
+            + ((F[p2 + t] - F[m2 + t]) * w2 + (F[p3 + t] - F[m3 + t]) * w3)
+        )
+
+
+@njit(inline="always")
+def _anti8(F, P, M, w, g, st, n, acc):
+    """acc += sum over 8 pairs of (F_{t+o} - F_{t-o}) w_o (one component)."""
+    p0, p1, p2, p3 = st + P[g], st + P[g + 1], st + P[g + 2], st + P[g + 3]
+    p4, p5, p6, p7 = st + P[g + 4], st + P[g + 5], st + P[g + 6], st + P[g + 7]
+    m0, m1, m2, m3 = st + M[g], st + M[g + 1], st + M[g + 2], st + M[g + 3]
+    m4, m5, m6, m7 = st + M[g + 4], st + M[g + 5], st + M[g + 6], st + M[g + 7]
+    w0, w1, w2, w3, w4, w5, w6, w7 = w[g], w[g + 1], w[g + 2], w[g + 3], w[g + 4], w[g + 5], w[g + 6], w[g + 7]
+    for t in range(n):
+        acc[t] += (
+            ((F[p0 + t] - F[m0 + t]) * w0 + (F[p1 + t] - F[m1 + t]) * w1)
+            + ((F[p2 + t] - F[m2 + t]) * w2 + (F[p3 + t] - F[m3 + t]) * w3)
+            + ((F[p4 + t] - F[m4 + t]) * w4 + (F[p5 + t] - F[m5 + t]) * w5)
+            + ((F[p6 + t] - F[m6 + t]) * w6 + (F[p7 + t] - F[m7 + t]) * w7)
+        )
+
+
+@njit(inline="always")
+def _ddense4(q0, q1, q2, deltas, W, cz, cy, wc, g, st, cen, n, acc):
+    """acc += sum over 4 offsets of (q_{t+o} - q_t) . w_o, one class."""
+    c = st + cen
+    e0, e1, e2, e3 = st + deltas[g], st + deltas[g + 1], st + deltas[g + 2], st + deltas[g + 3]
+    u0, u1, u2, u3 = W[cz, cy, g, 0, wc], W[cz, cy, g + 1, 0, wc], W[cz, cy, g + 2, 0, wc], W[cz, cy, g + 3, 0, wc]
+    v0, v1, v2, v3 = W[cz, cy, g, 1, wc], W[cz, cy, g + 1, 1, wc], W[cz, cy, g + 2, 1, wc], W[cz, cy, g + 3, 1, wc]
+    s0, s1, s2, s3 = W[cz, cy, g, 2, wc], W[cz, cy, g + 1, 2, wc], W[cz, cy, g + 2, 2, wc], W[cz, cy, g + 3, 2, wc]
+    for t in range(n):
+        a, b, cc = q0[c + t], q1[c + t], q2[c + t]
+        acc[t] += (
+            (q0[e0 + t] - a) * u0 + (q1[e0 + t] - b) * v0 + (q2[e0 + t] - cc) * s0
+            + (q0[e1 + t] - a) * u1 + (q1[e1 + t] - b) * v1 + (q2[e1 + t] - cc) * s1
+            + (q0[e2 + t] - a) * u2 + (q1[e2 + t] - b) * v2 + (q2[e2 + t] - cc) * s2
+            + (q0[e3 + t] - a) * u3 + (q1[e3 + t] - b) * v3 + (q2[e3 + t] - cc) * s3
+        )  # fmt: skip
+
+
+@njit(parallel=True)
+def _gradient_blocks(Tp, q, s, coef, conv_mode, blk, bg, tab, scratch):
+    """The gradient pass (:func:`_gradient_pass`) on a frame's blocks of one class (:func:`_blocks`)."""
+    deltas, W, pair_p, pair_m, pair_w, Wc, int_d, int_w, int_n = tab[:9]
+    nz_n, nz_d, nz_w = tab[12], tab[13], tab[14]
+    m_r, rs, qrs, qis, lrs, lis, L, cen, interior = bg[0], bg[1], bg[2], bg[3], bg[4], bg[5], bg[6], bg[7], bg[8]
+    noff = len(deltas)
+    npair = len(pair_p)
+    nconv = Wc.shape[3]
+    for b in prange(blk.shape[0]):
+        st, nr, ca, cb, qb, lb = blk[b, 0], blk[b, 1], blk[b, 2], blk[b, 3], blk[b, 4], blk[b, 5]
+        acc = scratch[numba.get_thread_id()]
+        n = (nr - U(1)) * rs + m_r
+        for c in range(3 + nconv):
+            for t in range(n):
+                acc[c, t] = 0.0
+        a0, a1, a2 = acc[0], acc[1], acc[2]
+        if ca == interior and cb == interior:
+            for g in range(0, npair, 4):
+                _pairs4(Tp, pair_p, pair_m, pair_w, g, st, n, a0, a1, a2)
+            for c in range(nconv):
+                for g in range(0, int_n[c], 4):
+                    _scalar4(Tp, int_d[c], int_w[c], g, st, cen, n, acc[3 + c])
+        else:
+            for g in range(0, noff, 4):
+                _dense4(Tp, deltas, W, cb, ca, L, g, st, cen, n, a0, a1, a2)
+            for c in range(nconv):
+                nzd, nzw = nz_d[cb, ca, c], nz_w[cb, ca, c]
+                for g in range(0, nz_n[cb, ca, c], 4):
+                    _scalar4(Tp, nzd, nzw, g, st, cen, n, acc[3 + c])
+        for r in range(nr):
+            pb = qb + r * qrs
+            lr = lb + r * lrs
+            o = r * rs
+            for i in range(m_r):
+                q[0, pb + i * qis] = a0[o + i]
+                q[1, pb + i * qis] = a1[o + i]
+                q[2, pb + i * qis] = a2[o + i]
+            if conv_mode == 1:
+                for i in range(m_r):
+                    m = lr + i * lis
+                    s[m] = coef[0, m] * a0[o + i] + coef[1, m] * a1[o + i] + coef[2, m] * a2[o + i]
+            elif conv_mode == 2:
+                for i in range(m_r):
+                    m = lr + i * lis
+                    v = 0.0
+                    for c in range(nconv):
+                        v += coef[c, m] * acc[3 + c, o + i]
+                    s[m] = v
+
+
+@njit(parallel=True)
+def _divergence_blocks(q, kc, s, has_s, out, blk, bg, tab, scratch):
+    """The divergence pass (:func:`_divergence_pass`) on a frame's blocks of one class; q of the frame."""
+    deltas, W, cp, cm, cw = tab[0], tab[1], tab[9], tab[10], tab[11]
+    m_r, rs, lrs, lis, L, cen, interior = bg[0], bg[1], bg[4], bg[5], bg[6], bg[7], bg[8]
+    noff = len(deltas)
+    npc = cp.shape[1]
+    q0, q1, q2 = q[0], q[1], q[2]
+    for b in prange(blk.shape[0]):
+        st, nr, ca, cb, lb = blk[b, 0], blk[b, 1], blk[b, 2], blk[b, 3], blk[b, 5]
+        acc = scratch[numba.get_thread_id(), 0]
+        n = (nr - U(1)) * rs + m_r
+        for t in range(n):
+            acc[t] = 0.0
+        if ca == interior and cb == interior:
+            for g in range(0, npc, 8):
+                _anti8(q0, cp[0], cm[0], cw[0], g, st, n, acc)
+            for g in range(0, npc, 8):
+                _anti8(q1, cp[1], cm[1], cw[1], g, st, n, acc)
+            for g in range(0, npc, 8):
+                _anti8(q2, cp[2], cm[2], cw[2], g, st, n, acc)
+        else:
+            for g in range(0, noff, 4):
+                _ddense4(q0, q1, q2, deltas, W, cb, ca, L, g, st, cen, n, acc)
+        for r in range(nr):
+            lr = lb + r * lrs
+            o = r * rs
+            if has_s:
+                for i in range(m_r):
+                    m = lr + i * lis
+                    out[m] = kc[m] * acc[o + i] + s[m]
+            else:
+                for i in range(m_r):
+                    m = lr + i * lis
+                    out[m] = kc[m] * acc[o + i]

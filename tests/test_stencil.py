@@ -118,6 +118,19 @@ def test_stencil_equals_general_mixed_signs_faces_and_short_axis(method):
     _check(case)
 
 
+@pytest.mark.parametrize("method", ["fo-ssph", "cpsph-consistent", "cpsph-literal", "taylor4"])
+def test_stencil_equals_general_all_axes_long(method):
+    """Every axis longer than 4R + 1 = 13, all three different: x-frame blocks, the transposed frame's
+    blocks and y-ends, and the z frame of the x-y edges (:func:`cpsph.stencil._edge_frame`) all run."""
+    case = from_dict(tomllib.loads(MIXED.replace("upper = [1.0, 0.5, 0.875]", "upper = [1.0, 1.125, 0.875]")))
+    case = case.replace(**METHODS[method])
+    assert make_particles(case).lattice_shape == (17, 19, 15)
+    system = build_stencil_system(case, make_particles(case))
+    if method != "taylor4":
+        assert system.geo["frame_z"] is not None and len(system.geo["blocks_z"]) == 144
+    _check(case)
+
+
 def test_lattice_volume_option():
     _check(cpsph.load_case("dirichlet-variable", n=15).replace(volume="lattice"))
 
