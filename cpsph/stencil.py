@@ -122,9 +122,16 @@ class StencilSystem:
         if ft is not None:
             _scatter_ends(T, w["Tt"], *g["ends"])
         if self.method in ONE_PASS:
-            _sph_pass(Tp, self.kc, self.coef, out, fr, tb["tab"], w["scratch"])
-            if ft is not None:
-                _sph_pass(w["Tt"], self.kc, self.coef, out, ft, tb["tab_t"], w["scratch"])
+            kc, cf, bs = self.kc, self.coef, w.get("bscratch")
+            if ft is None:
+                _sph_pass(Tp, kc, cf, out, fr, tb["tab"], w["scratch"])
+            else:
+                _sph_blocks(Tp, kc, cf, out, g["blocks"], g["bgeo"], tb["tab"], bs)
+                _sph_pass(w["Tt"], kc, cf, out, g["frame_tv"], tb["tab_t"], w["scratch"])
+                _sph_blocks(w["Tt"], kc, cf, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
+                if g["frame_z"] is not None:
+                    _gather(T, w["Tz"], *g["gather_z"])
+                    _sph_blocks(w["Tz"], kc, cf, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
         else:
             q, s, cf, cm, bs = w["q"], w["s"], self.coef, self.conv_mode, w.get("bscratch")
             has_s = cm > 0
@@ -555,7 +562,7 @@ def _frames(system, offs, seg, L, M, npad):
     pairs_t = (empty, empty, np.zeros((0, W.shape[3])))  # no interior rows in this frame
     tb["tab_t"] = (deltas_t, transposed(W), *pairs_t, *tail_t)
     g["frame_z"] = None
-    if edges and "Wc" in tb:
+    if edges:
         _edge_frame(system, offs, L, M, B)
 
 
@@ -610,12 +617,13 @@ def _edge_frame(system, offs, L, M, B):
         return np.ascontiguousarray(a.transpose(1, 4, 2, 3, 0))  # [cz, cy, o, col, cx] -> [cy, cx, o, col, cz]
 
     empty = np.zeros(0, U)
-    W, Wcz = tb["W"], to_z(tb["Wc"])
-    no_pairs = (empty.reshape(0, 0), empty.reshape(0, 0), np.zeros((0, 0)))
-    tb["tab_z"] = (
-        deltas_z, to_z(W), empty, empty, np.zeros((0, W.shape[3])),
-        Wcz, empty.reshape(0, 0), np.zeros((0, 0)), empty, *no_pairs, *_nonzero(Wcz, deltas_z, L, cen_z),
-    )  # fmt: skip
+    W = tb["W"]
+    tb["tab_z"] = (deltas_z, to_z(W), empty, empty, np.zeros((0, W.shape[3])))  # no interior rows here
+    if "Wc" in tb:  # the two-pass schemes' convection columns
+        Wcz = to_z(tb["Wc"])
+        no_pairs = (empty.reshape(0, 0), empty.reshape(0, 0), np.zeros((0, 0)))
+        tail = (empty.reshape(0, 0), np.zeros((0, 0)), empty, *no_pairs, *_nonzero(Wcz, deltas_z, L, cen_z))
+        tb["tab_z"] += (Wcz, *tail)
     g["npad_z"] = 2 * B * spx
 
 
@@ -1208,3 +1216,56 @@ def _divergence_blocks(q, kc, s, has_s, out, blk, bg, tab, scratch):
                 for i in range(m_r):
                     m = lr + i * lis
                     out[m] = kc[m] * acc[o + i]
+
+
+@njit(inline="always")
+def _sym4(T, P, M, w, g, st, cen, n, acc):
+    """acc += sum over 4 interior pairs of (T_{t+o} + T_{t-o} - 2 T_t) w_o (a symmetric column)."""
+    c = st + cen
+    p0, p1, p2, p3 = st + P[g], st + P[g + 1], st + P[g + 2], st + P[g + 3]
+    m0, m1, m2, m3 = st + M[g], st + M[g + 1], st + M[g + 2], st + M[g + 3]
+    w0, w1, w2, w3 = w[g], w[g + 1], w[g + 2], w[g + 3]
+    for t in range(n):
+        tc2 = 2.0 * T[c + t]
+        acc[t] += (
+            (T[p0 + t] + T[m0 + t] - tc2) * w0
+            + (T[p1 + t] + T[m1 + t] - tc2) * w1
+            + ((T[p2 + t] + T[m2 + t] - tc2) * w2 + (T[p3 + t] + T[m3 + t] - tc2) * w3)
+        )
+
+
+@njit(parallel=True)
+def _sph_blocks(Tp, kc, coef, out, blk, bg, tab, scratch):
+    """The one-pass schemes (:func:`_sph_pass`) on a frame's blocks of one class (:func:`_blocks`)."""
+    deltas, W, pair_p, pair_m, pair_w = tab[0], tab[1], tab[2], tab[3], tab[4]
+    m_r, rs, lrs, lis, L, cen, interior = bg[0], bg[1], bg[4], bg[5], bg[6], bg[7], bg[8]
+    noff = len(deltas)
+    npair = len(pair_p)
+    ncol = W.shape[3]
+    for b in prange(blk.shape[0]):
+        st, nr, ca, cb, lb = blk[b, 0], blk[b, 1], blk[b, 2], blk[b, 3], blk[b, 5]
+        acc = scratch[numba.get_thread_id()]
+        n = (nr - U(1)) * rs + m_r
+        for c in range(ncol):
+            for t in range(n):
+                acc[c, t] = 0.0
+        if ca == interior and cb == interior:
+            for g in range(0, npair, 4):
+                _sym4(Tp, pair_p, pair_m, pair_w[:, 0], g, st, cen, n, acc[0])
+            for c in range(1, ncol):
+                for g in range(0, npair, 4):
+                    _anti4(Tp, pair_p, pair_m, pair_w[:, c], g, st, n, acc[c])
+        else:
+            for c in range(ncol):
+                wcol = W[cb, ca, :, c, L]
+                for g in range(0, noff, 4):
+                    _scalar4(Tp, deltas, wcol, g, st, cen, n, acc[c])
+        for r in range(nr):
+            lr = lb + r * lrs
+            o = r * rs
+            for i in range(m_r):
+                m = lr + i * lis
+                v = kc[m] * acc[0, o + i]
+                for c in range(1, ncol):
+                    v += coef[c - 1, m] * acc[c, o + i]
+                out[m] = v
