@@ -148,10 +148,12 @@ def _corrected_weights(indptr, indices, x, V, h, side_axis, side_sign):
     """w_ij = A_i^-1 V_j W_ij x_ji over all neighbours, or over the one-sided set side_sign * x_ji[side_axis] > 0.
 
     side_axis < 0 selects all neighbours; side_sign is per particle (0 there means: skip, weights 0).
-    Returns (w, ok): ok[i] is False where A_i is singular (then w is 0 for particle i).
+    Returns (w, ok): ok[i] is False where A_i is singular (then w is 0 for particle i). ``w`` is stored
+    component by component (Fortran order): at 81^3 the divergence pass took 149 ms with (x, y, z)
+    interleaved per pair, whose loads LLVM turns into gathers, and 129 ms with this layout.
     """
     n = len(indptr) - 1
-    w = np.zeros((len(indices), 3))
+    w = np.zeros((3, len(indices))).T  # (nnz, 3), each component contiguous: the passes load w[p, a] as vectors
     ok = np.ones(n, dtype=np.bool_)
     eps = 1e-9 * h
     for i in prange(n):
