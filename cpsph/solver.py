@@ -220,9 +220,9 @@ def _blowup_bound(case: Case, system: System, T0: np.ndarray) -> float:
     """Ten times the maximum-principle bound of the data over [0, t_end]."""
     scale = float(np.max(np.abs(T0)))
     for tau in np.linspace(0.0, case.t_end, 21):
-        for idx, values, expr, xyz in system.dirichlet:
+        for idx, values, value_at, _ in system.dirichlet:
             if len(idx):
-                v = values if values is not None else expr.fn(*xyz, tau)
+                v = values if values is not None else value_at(tau)
                 scale = max(scale, float(np.max(np.abs(v))))
         if system.source_fn is not None:
             scale = max(scale, case.t_end * float(np.max(np.abs(system.source_fn(tau)))))

@@ -138,3 +138,26 @@ def test_result_holds_fields_at_the_outputs():
 def test_paper_table1_centre_error_n41():
     r = run("dirichlet-constant", 41, t_end=0.1, dt=6.25e-4)
     assert r.errors[-1]["centre_error"] <= 0.00105  # the paper's Table 1; measured 0.000876
+
+
+@pytest.mark.parametrize("name", ["dirichlet-constant", "dirichlet-variable", "fgm", "cylinder-mixed"])
+def test_dirichlet_values_separated_in_time_equal_the_expression(name):
+    """Boundary values of the form sum_m s_m(x) tau_m(t) are evaluated from fields computed once; they
+    must equal the whole expression at every time (cpsph.schemes._boundary_values)."""
+    from cpsph.particles import make_particles
+    from cpsph.schemes import make_system
+
+    case = cpsph.load_case(name, n=9)
+    particles = make_particles(case)
+    system = make_system(case, particles)
+    x = particles.x
+    for t in (0.0, 0.137, 2.5):
+        T = system.apply_dirichlet(np.full(system.N, np.nan), t)
+        expected = np.full(system.N, np.nan)
+        for face in case.domain.faces:  # a particle on two Dirichlet faces takes the first face's value
+            bc = case.boundary[face]
+            if bc.type == "dirichlet":
+                on = particles.faces[face] & np.isnan(expected)
+                expected[on] = bc.T.fn(x[on, 0], x[on, 1], x[on, 2], t)
+        assert np.array_equal(np.isnan(T), np.isnan(expected)) and not np.isnan(T).all()
+        np.testing.assert_allclose(T[~np.isnan(T)], expected[~np.isnan(T)], rtol=1e-13, atol=1e-13)
