@@ -441,7 +441,7 @@ def _component_pairs(pair_p, pair_m, pw, cen, rtol=1e-12):
     return P, Mm, Wd
 
 
-def _nonzero(Wc, deltas, L, cen):
+def _nonzero(Wc, deltas, L, cen, rtol=0.0):
     """Per class (a, b) and convection column, the offsets with a nonzero weight at in-row class L.
 
     The one-sided columns are zero on about 60% of the offsets; rows of one class (the sweeps of
@@ -457,11 +457,40 @@ def _nonzero(Wc, deltas, L, cen):
     for a in range(A):
         for b in range(B):
             for c in range(ncol):
-                nz_ = np.flatnonzero(Wc[a, b, :, c, L])
+                col = Wc[a, b, :, c, L]
+                nz_ = np.flatnonzero(np.abs(col) > rtol * np.abs(col).max())
                 cnt[a, b, c] = -(-len(nz_) // 4) * 4
                 d[a, b, c, : len(nz_)] = deltas[nz_]
-                w[a, b, c, : len(nz_)] = Wc[a, b, nz_, c, L]
+                w[a, b, c, : len(nz_)] = col[nz_]
     return cnt, d, w
+
+
+def _lists(W, deltas, L, cen, two_pass):
+    """Per class, the offsets that carry weight: the tables' dense rows sum over these only.
+
+    A class by a face has fewer neighbours than offsets (a particle on a face 91 of 146; the others fall
+    in the zero pad), and on a class with mirror symmetry in an axis (every class of the x frame is
+    symmetric in x) the component of the corrected gradient along an axis vanishes, up to round-off
+    (|w| < 1e-16 max|w|), on the offsets with no component there, as in the interior
+    (:func:`_component_pairs`). One-pass schemes: one list per column. Two-pass: the union over the three
+    components for the gradient (counts (A, B), offsets (A, B, noff), weights (A, B, noff, 3)) and one list
+    per component for the divergence.
+    """
+    if not two_pass:
+        return _nonzero(W, deltas, L, cen, rtol=0.0)
+    A, B, noff = W.shape[:3]
+    cnt = np.zeros((A, B), dtype=U)
+    d = np.full((A, B, noff), cen, dtype=U)
+    w = np.zeros((A, B, noff, 3))
+    if W.shape[4] > L:
+        for a in range(A):
+            for b in range(B):
+                blk = W[a, b, :, :3, L]
+                keep = np.flatnonzero((np.abs(blk) > 1e-12 * np.abs(blk).max(axis=0)).any(axis=1))
+                cnt[a, b] = -(-len(keep) // 4) * 4
+                d[a, b, : len(keep)] = deltas[keep]
+                w[a, b, : len(keep)] = blk[keep]
+    return (cnt, d, w, *_nonzero(W, deltas, L, cen, rtol=1e-12))
 
 
 def _frames(system, offs, seg, L, M, npad):
@@ -498,7 +527,8 @@ def _frames(system, offs, seg, L, M, npad):
         if "Wc" in tb
         else ()
     )
-    tb["tab"] = (g["deltas"], W, *tb["pairs"], *tail)
+    two_pass = "Wc" in tb
+    tb["tab"] = (g["deltas"], W, *tb["pairs"], *tail, *_lists(W, g["deltas"], L, cen, two_pass))
     g["frame_t"] = None
     if not ends:
         return
@@ -560,7 +590,8 @@ def _frames(system, offs, seg, L, M, npad):
     else:
         tail_t = ()
     pairs_t = (empty, empty, np.zeros((0, W.shape[3])))  # no interior rows in this frame
-    tb["tab_t"] = (deltas_t, transposed(W), *pairs_t, *tail_t)
+    Wt = transposed(W)
+    tb["tab_t"] = (deltas_t, Wt, *pairs_t, *tail_t, *_lists(Wt, deltas_t, L, cen_t, two_pass))
     g["frame_z"] = None
     if edges:
         _edge_frame(system, offs, L, M, B)
@@ -624,6 +655,7 @@ def _edge_frame(system, offs, L, M, B):
         no_pairs = (empty.reshape(0, 0), empty.reshape(0, 0), np.zeros((0, 0)))
         tail = (empty.reshape(0, 0), np.zeros((0, 0)), empty, *no_pairs, *_nonzero(Wcz, deltas_z, L, cen_z))
         tb["tab_z"] += (Wcz, *tail)
+    tb["tab_z"] += _lists(tb["tab_z"][1], deltas_z, L, cen_z, "Wc" in tb)
     g["npad_z"] = 2 * B * spx
 
 
@@ -1055,13 +1087,13 @@ def _pairs4(T, P, M, Wp, g, st, n, a0, a1, a2):
 
 
 @njit(inline="always")
-def _dense4(T, deltas, W, cz, cy, wc, g, st, cen, n, a0, a1, a2):
-    """a += sum over 4 offsets of (T_{t+o} - T_t) w_o, one class (W[cz, cy, o, :, wc])."""
+def _list4(T, d, w, g, st, cen, n, a0, a1, a2):
+    """a += sum over 4 listed offsets of (T_{t+o} - T_t) w_o (d: offsets, w: (noff, 3) weights)."""
     c = st + cen
-    e0, e1, e2, e3 = st + deltas[g], st + deltas[g + 1], st + deltas[g + 2], st + deltas[g + 3]
-    u0, u1, u2, u3 = W[cz, cy, g, 0, wc], W[cz, cy, g + 1, 0, wc], W[cz, cy, g + 2, 0, wc], W[cz, cy, g + 3, 0, wc]
-    v0, v1, v2, v3 = W[cz, cy, g, 1, wc], W[cz, cy, g + 1, 1, wc], W[cz, cy, g + 2, 1, wc], W[cz, cy, g + 3, 1, wc]
-    s0, s1, s2, s3 = W[cz, cy, g, 2, wc], W[cz, cy, g + 1, 2, wc], W[cz, cy, g + 2, 2, wc], W[cz, cy, g + 3, 2, wc]
+    e0, e1, e2, e3 = st + d[g], st + d[g + 1], st + d[g + 2], st + d[g + 3]
+    u0, u1, u2, u3 = w[g, 0], w[g + 1, 0], w[g + 2, 0], w[g + 3, 0]
+    v0, v1, v2, v3 = w[g, 1], w[g + 1, 1], w[g + 2, 1], w[g + 3, 1]
+    s0, s1, s2, s3 = w[g, 2], w[g + 1, 2], w[g + 2, 2], w[g + 3, 2]
     for t in range(n):
         tc = T[c + t]
         d0, d1, d2, d3 = T[e0 + t] - tc, T[e1 + t] - tc, T[e2 + t] - tc, T[e3 + t] - tc
@@ -1112,31 +1144,12 @@ def _anti8(F, P, M, w, g, st, n, acc):
         )
 
 
-@njit(inline="always")
-def _ddense4(q0, q1, q2, deltas, W, cz, cy, wc, g, st, cen, n, acc):
-    """acc += sum over 4 offsets of (q_{t+o} - q_t) . w_o, one class."""
-    c = st + cen
-    e0, e1, e2, e3 = st + deltas[g], st + deltas[g + 1], st + deltas[g + 2], st + deltas[g + 3]
-    u0, u1, u2, u3 = W[cz, cy, g, 0, wc], W[cz, cy, g + 1, 0, wc], W[cz, cy, g + 2, 0, wc], W[cz, cy, g + 3, 0, wc]
-    v0, v1, v2, v3 = W[cz, cy, g, 1, wc], W[cz, cy, g + 1, 1, wc], W[cz, cy, g + 2, 1, wc], W[cz, cy, g + 3, 1, wc]
-    s0, s1, s2, s3 = W[cz, cy, g, 2, wc], W[cz, cy, g + 1, 2, wc], W[cz, cy, g + 2, 2, wc], W[cz, cy, g + 3, 2, wc]
-    for t in range(n):
-        a, b, cc = q0[c + t], q1[c + t], q2[c + t]
-        acc[t] += (
-            (q0[e0 + t] - a) * u0 + (q1[e0 + t] - b) * v0 + (q2[e0 + t] - cc) * s0
-            + (q0[e1 + t] - a) * u1 + (q1[e1 + t] - b) * v1 + (q2[e1 + t] - cc) * s1
-            + (q0[e2 + t] - a) * u2 + (q1[e2 + t] - b) * v2 + (q2[e2 + t] - cc) * s2
-            + (q0[e3 + t] - a) * u3 + (q1[e3 + t] - b) * v3 + (q2[e3 + t] - cc) * s3
-        )  # fmt: skip
-
-
 @njit(parallel=True)
 def _gradient_blocks(Tp, q, s, coef, conv_mode, blk, bg, tab, scratch):
     """The gradient pass (:func:`_gradient_pass`) on a frame's blocks of one class (:func:`_blocks`)."""
-    deltas, W, pair_p, pair_m, pair_w, Wc, int_d, int_w, int_n = tab[:9]
+    pair_p, pair_m, pair_w, Wc, int_d, int_w, int_n = tab[2:9]
     nz_n, nz_d, nz_w = tab[12], tab[13], tab[14]
-    m_r, rs, qrs, qis, lrs, lis, L, cen, interior = bg[0], bg[1], bg[2], bg[3], bg[4], bg[5], bg[6], bg[7], bg[8]
-    noff = len(deltas)
+    m_r, rs, qrs, qis, lrs, lis, cen, interior = bg[0], bg[1], bg[2], bg[3], bg[4], bg[5], bg[7], bg[8]
     npair = len(pair_p)
     nconv = Wc.shape[3]
     for b in prange(blk.shape[0]):
@@ -1154,8 +1167,9 @@ def _gradient_blocks(Tp, q, s, coef, conv_mode, blk, bg, tab, scratch):
                 for g in range(0, int_n[c], 4):
                     _scalar4(Tp, int_d[c], int_w[c], g, st, cen, n, acc[3 + c])
         else:
-            for g in range(0, noff, 4):
-                _dense4(Tp, deltas, W, cb, ca, L, g, st, cen, n, a0, a1, a2)
+            gd, gw = tab[16][cb, ca], tab[17][cb, ca]
+            for g in range(0, tab[15][cb, ca], 4):
+                _list4(Tp, gd, gw, g, st, cen, n, a0, a1, a2)
             for c in range(nconv):
                 nzd, nzw = nz_d[cb, ca, c], nz_w[cb, ca, c]
                 for g in range(0, nz_n[cb, ca, c], 4):
@@ -1184,9 +1198,8 @@ def _gradient_blocks(Tp, q, s, coef, conv_mode, blk, bg, tab, scratch):
 @njit(parallel=True)
 def _divergence_blocks(q, kc, s, has_s, out, blk, bg, tab, scratch):
     """The divergence pass (:func:`_divergence_pass`) on a frame's blocks of one class; q of the frame."""
-    deltas, W, cp, cm, cw = tab[0], tab[1], tab[9], tab[10], tab[11]
-    m_r, rs, lrs, lis, L, cen, interior = bg[0], bg[1], bg[4], bg[5], bg[6], bg[7], bg[8]
-    noff = len(deltas)
+    cp, cm, cw = tab[9], tab[10], tab[11]
+    m_r, rs, lrs, lis, cen, interior = bg[0], bg[1], bg[4], bg[5], bg[7], bg[8]
     npc = cp.shape[1]
     q0, q1, q2 = q[0], q[1], q[2]
     for b in prange(blk.shape[0]):
@@ -1203,8 +1216,13 @@ def _divergence_blocks(q, kc, s, has_s, out, blk, bg, tab, scratch):
             for g in range(0, npc, 8):
                 _anti8(q2, cp[2], cm[2], cw[2], g, st, n, acc)
         else:
-            for g in range(0, noff, 4):
-                _ddense4(q0, q1, q2, deltas, W, cb, ca, L, g, st, cen, n, acc)
+            cnt, dd, dw = tab[18][cb, ca], tab[19][cb, ca], tab[20][cb, ca]
+            for g in range(0, cnt[0], 4):
+                _scalar4(q0, dd[0], dw[0], g, st, cen, n, acc)
+            for g in range(0, cnt[1], 4):
+                _scalar4(q1, dd[1], dw[1], g, st, cen, n, acc)
+            for g in range(0, cnt[2], 4):
+                _scalar4(q2, dd[2], dw[2], g, st, cen, n, acc)
         for r in range(nr):
             lr = lb + r * lrs
             o = r * rs
@@ -1237,9 +1255,8 @@ def _sym4(T, P, M, w, g, st, cen, n, acc):
 @njit(parallel=True)
 def _sph_blocks(Tp, kc, coef, out, blk, bg, tab, scratch):
     """The one-pass schemes (:func:`_sph_pass`) on a frame's blocks of one class (:func:`_blocks`)."""
-    deltas, W, pair_p, pair_m, pair_w = tab[0], tab[1], tab[2], tab[3], tab[4]
-    m_r, rs, lrs, lis, L, cen, interior = bg[0], bg[1], bg[4], bg[5], bg[6], bg[7], bg[8]
-    noff = len(deltas)
+    W, pair_p, pair_m, pair_w = tab[1], tab[2], tab[3], tab[4]
+    m_r, rs, lrs, lis, cen, interior = bg[0], bg[1], bg[4], bg[5], bg[7], bg[8]
     npair = len(pair_p)
     ncol = W.shape[3]
     for b in prange(blk.shape[0]):
@@ -1257,9 +1274,9 @@ def _sph_blocks(Tp, kc, coef, out, blk, bg, tab, scratch):
                     _anti4(Tp, pair_p, pair_m, pair_w[:, c], g, st, n, acc[c])
         else:
             for c in range(ncol):
-                wcol = W[cb, ca, :, c, L]
-                for g in range(0, noff, 4):
-                    _scalar4(Tp, deltas, wcol, g, st, cen, n, acc[c])
+                ld, lw = tab[6][cb, ca, c], tab[7][cb, ca, c]
+                for g in range(0, tab[5][cb, ca, c], 4):
+                    _scalar4(Tp, ld, lw, g, st, cen, n, acc[c])
         for r in range(nr):
             lr = lb + r * lrs
             o = r * rs
