@@ -99,7 +99,7 @@ class System:
             if self.c is not None:
                 rows += self._s
         if self.source_fn is not None:
-            out[:n] += self.source_fn(t)
+            add_source(self.source_fn, out[:n], t)
         return out
 
     def apply_dirichlet(self, T, t):
@@ -330,16 +330,26 @@ class SeparableSource:
         self.buffer = np.empty(S.shape[1])
 
     def __call__(self, t):
-        coeffs = np.array([float(tau.fn(0.0, 0.0, 0.0, t)) for tau in self.taus])
-        _combine(self.S, coeffs, self.buffer)
+        _combine(self.S, self.coefficients(t), self.buffer, False)
         return self.buffer
+
+    def coefficients(self, t):
+        return np.array([float(tau.fn(0.0, 0.0, 0.0, t)) for tau in self.taus])
+
+
+def add_source(source_fn, out, t):
+    """out += source_fn(t); a :class:`SeparableSource` adds its terms in the same sweep (no buffer pass)."""
+    if isinstance(source_fn, SeparableSource):
+        _combine(source_fn.S, source_fn.coefficients(t), out, True)
+    else:
+        out += source_fn(t)
 
 
 @njit(parallel=True)
-def _combine(S, coeffs, out):
-    """out = sum_m coeffs[m] S[m] (one sweep)."""
+def _combine(S, coeffs, out, add):
+    """out = sum_m coeffs[m] S[m], or out += that when ``add`` (one sweep)."""
     for i in prange(S.shape[1]):
-        v = 0.0
+        v = out[i] if add else 0.0
         for m in range(S.shape[0]):
             v += coeffs[m] * S[m, i]
         out[i] = v

@@ -64,7 +64,7 @@ from .case import ONE_PASS, Case, CaseError
 from .config import njit
 from .kernels import SUPPORT
 from .particles import Particles
-from .schemes import System, _boundaries, _source, coefficient
+from .schemes import System, _boundaries, _source, add_source, coefficient
 
 U = np.uint64
 BLOCK_ROWS = 8  # rows per sweep of the x frame (:func:`_blocks`)
@@ -157,7 +157,7 @@ class StencilSystem:
                     _gather3(q, w["qz"], *g["gather_qz"])
                     _divergence_blocks(w["qz"], self.kc, s, has_s, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
         if self.source_fn is not None:
-            out += self.source_fn(t)
+            add_source(self.source_fn, out, t)
         return out
 
     @property
