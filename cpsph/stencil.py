@@ -127,11 +127,13 @@ class StencilSystem:
                 _sph_pass(Tp, kc, cf, out, fr, tb["tab"], w["scratch"])
             else:
                 _sph_blocks(Tp, kc, cf, out, g["blocks"], g["bgeo"], tb["tab"], bs)
-                _sph_pass(w["Tt"], kc, cf, out, g["frame_tv"], tb["tab_t"], w["scratch"])
                 _sph_blocks(w["Tt"], kc, cf, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
-                if g["frame_z"] is not None:
+                if g["frame_z"] is None:
+                    _sph_pass(w["Tt"], kc, cf, out, g["frame_tv"], tb["tab_t"], w["scratch"])
+                else:
                     _gather(T, w["Tz"], *g["gather_z"])
                     _sph_blocks(w["Tz"], kc, cf, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
+                    _corner_sph(Tp, kc, cf, out, g["corners"], tb["corner_w"])
         else:
             q, s, cf, cm, bs = w["q"], w["s"], self.coef, self.conv_mode, w.get("bscratch")
             has_s = cm > 0
@@ -139,11 +141,13 @@ class StencilSystem:
                 _gradient_pass(Tp, q, s, cf, cm, fr, tb["tab"], w["scratch"])
             else:  # x frame in blocks; t frame: its y-ends row by row, the rest in blocks
                 _gradient_blocks(Tp, q, s, cf, cm, g["blocks"], g["bgeo"], tb["tab"], bs)
-                _gradient_pass(w["Tt"], q, s, cf, cm, g["frame_tv"], tb["tab_t"], w["scratch"])
                 _gradient_blocks(w["Tt"], q, s, cf, cm, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
-                if g["frame_z"] is not None:
+                if g["frame_z"] is None:
+                    _gradient_pass(w["Tt"], q, s, cf, cm, g["frame_tv"], tb["tab_t"], w["scratch"])
+                else:
                     _gather(T, w["Tz"], *g["gather_z"])
                     _gradient_blocks(w["Tz"], q, s, cf, cm, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
+                    _corner_gradient(Tp, q, s, cf, cm, g["corners"], tb["corner_w"], tb["corner_wc"])
             if len(self.neumann_idx):
                 _project(w["neumann_pidx"], self.neumann_P, q)
             if ft is None:
@@ -151,11 +155,13 @@ class StencilSystem:
             else:
                 _divergence_blocks(q, self.kc, s, has_s, out, g["blocks"], g["bgeo"], tb["tab"], bs)
                 _transpose_ends(q, w["qt"], *g["ends"])
-                _divergence_pass(w["qt"], self.kc, s, has_s, out, g["frame_tv"], tb["tab_t"], w["scratch"])
                 _divergence_blocks(w["qt"], self.kc, s, has_s, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
-                if g["frame_z"] is not None:
+                if g["frame_z"] is None:
+                    _divergence_pass(w["qt"], self.kc, s, has_s, out, g["frame_tv"], tb["tab_t"], w["scratch"])
+                else:
                     _gather3(q, w["qz"], *g["gather_qz"])
                     _divergence_blocks(w["qz"], self.kc, s, has_s, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
+                    _corner_divergence(q, self.kc, s, has_s, out, g["corners"], tb["corner_w"])
         if self.source_fn is not None:
             add_source(self.source_fn, out, t)
         return out
@@ -657,6 +663,39 @@ def _edge_frame(system, offs, L, M, B):
         tb["tab_z"] += (Wcz, *tail)
     tb["tab_z"] += _lists(tb["tab_z"][1], deltas_z, L, cen_z, "Wc" in tb)
     g["npad_z"] = 2 * B * spx
+    _corners(system, L, M)
+
+
+def _corners(system, L, M):
+    """The 8 L^3 corner particles (class changes along every axis) with weights of their own, CSR-style.
+
+    The transposed frame swept them as 2 x L-particle row ends, one per (x end, z end) row and four offsets
+    per sweep: at 41^3 that was 18% of a right-hand side for 2.5% of the particles. Here each corner
+    particle sums over the offsets that carry weight, like the general path; the weights are taken from the
+    class tables, so their size (8 L^3 rows) does not grow with N.
+    """
+    g, tb = system.geo, system.tables
+    nx, ny, nz = (int(v) for v in system.shape)
+    sx, sy, cen = int(g["sx"]), int(g["sy"]), int(g["cen"])
+    ends = [np.concatenate([np.arange(L), np.arange(n - L, n)]) for n in (nx, ny, nz)]
+    Z, Y, X = np.meshgrid(ends[2], ends[1], ends[0], indexing="ij")
+    X, Y, Z = X.ravel(), Y.ravel(), Z.ravel()
+    cx, cy, cz = (np.where(c < L, c, c - (n - M)) for c, n in ((X, nx), (Y, ny), (Z, nz)))
+    W = tb["W"]
+    Wc = tb.get("Wc")
+    ncol = 3 if Wc is not None else W.shape[3]
+    rows = W[cz, cy, :, :ncol, cx]  # (ncorner, noff, ncol)
+    has_conv = Wc is not None and Wc.shape[3] > 0
+    conv = Wc[cz, cy, :, :, cx] if has_conv else np.zeros((len(X), W.shape[2], 0))
+    keep = (rows != 0).any(axis=2) | (conv != 0).any(axis=2)
+    r, o = np.nonzero(keep)
+    pc = (Z * sy + Y * sx + X + cen).astype(U)
+    ptr = np.zeros(len(X) + 1, dtype=np.int64)
+    np.cumsum(keep.sum(axis=1), out=ptr[1:])
+    col = (pc[r] - U(cen) + g["deltas"][o]).astype(U)
+    g["corners"] = (ptr, col, pc, ((Z * ny + Y) * nx + X).astype(U))
+    tb["corner_w"] = np.ascontiguousarray(rows[r, o])
+    tb["corner_wc"] = np.ascontiguousarray(conv[r, o])
 
 
 @njit
@@ -1286,3 +1325,61 @@ def _sph_blocks(Tp, kc, coef, out, blk, bg, tab, scratch):
                 for c in range(1, ncol):
                     v += coef[c - 1, m] * acc[c, o + i]
                 out[m] = v
+
+
+@njit(parallel=True)
+def _corner_gradient(Tp, q, s, coef, conv_mode, corners, w, wc):
+    """The gradient pass on the corner particles (:func:`_corners`): q_i and the convection sum s_i."""
+    ptr, col, pc, lat = corners
+    nconv = wc.shape[1]
+    for r in prange(len(pc)):
+        c, m = pc[r], lat[r]
+        tc = Tp[c]
+        gx = gy = gz = 0.0
+        for p in range(ptr[r], ptr[r + 1]):
+            d = Tp[col[p]] - tc
+            gx += d * w[p, 0]
+            gy += d * w[p, 1]
+            gz += d * w[p, 2]
+        q[0, c], q[1, c], q[2, c] = gx, gy, gz
+        if conv_mode == 1:
+            s[m] = coef[0, m] * gx + coef[1, m] * gy + coef[2, m] * gz
+        elif conv_mode == 2:
+            v = 0.0
+            for k in range(nconv):
+                a = 0.0
+                for p in range(ptr[r], ptr[r + 1]):
+                    a += (Tp[col[p]] - tc) * wc[p, k]
+                v += coef[k, m] * a
+            s[m] = v
+
+
+@njit(parallel=True)
+def _corner_divergence(q, kc, s, has_s, out, corners, w):
+    """The divergence pass on the corner particles."""
+    ptr, col, pc, lat = corners
+    for r in prange(len(pc)):
+        c, m = pc[r], lat[r]
+        qx, qy, qz = q[0, c], q[1, c], q[2, c]
+        acc = 0.0
+        for p in range(ptr[r], ptr[r + 1]):
+            j = col[p]
+            acc += (q[0, j] - qx) * w[p, 0] + (q[1, j] - qy) * w[p, 1] + (q[2, j] - qz) * w[p, 2]
+        out[m] = kc[m] * acc + (s[m] if has_s else 0.0)
+
+
+@njit(parallel=True)
+def _corner_sph(Tp, kc, coef, out, corners, w):
+    """The one-pass schemes on the corner particles."""
+    ptr, col, pc, lat = corners
+    ncol = w.shape[1]
+    for r in prange(len(pc)):
+        c, m = pc[r], lat[r]
+        tc = Tp[c]
+        v = 0.0
+        for k in range(ncol):
+            a = 0.0
+            for p in range(ptr[r], ptr[r + 1]):
+                a += (Tp[col[p]] - tc) * w[p, k]
+            v += (kc[m] if k == 0 else coef[k - 1, m]) * a
+        out[m] = v
