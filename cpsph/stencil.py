@@ -118,7 +118,7 @@ class StencilSystem:
         """out <- F(T, t) for all particles (Dirichlet rows as computed; the integrator resets them)."""
         g, tb, w = self.geo, self.tables, self.work
         Tp, fr, ft = w["Tp"], g["frame"], g["frame_t"]
-        _scatter(T, Tp, g["nx"], g["ny"], g["nz"], g["sx"], g["sy"], g["cen"])
+        _scatter(T, Tp, *g["scatter"])
         if ft is not None:
             _scatter_ends(T, w["Tt"], *g["ends"])
         if self.method in ONE_PASS:
@@ -133,7 +133,7 @@ class StencilSystem:
                 else:
                     _gather(T, w["Tz"], *g["gather_z"])
                     _sph_blocks(w["Tz"], kc, cf, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
-                    _corner_sph(Tp, kc, cf, out, g["corners"], tb["corner_w"])
+                    _corner_sph(T, kc, cf, out, g["corners"], tb["corner_w"])
         else:
             q, s, cf, cm, bs = w["q"], w["s"], self.coef, self.conv_mode, w.get("bscratch")
             has_s = cm > 0
@@ -147,13 +147,14 @@ class StencilSystem:
                 else:
                     _gather(T, w["Tz"], *g["gather_z"])
                     _gradient_blocks(w["Tz"], q, s, cf, cm, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
-                    _corner_gradient(Tp, q, s, cf, cm, g["corners"], tb["corner_w"], tb["corner_wc"])
+                    _corner_gradient(T, q, s, cf, cm, g["corners"], tb["corner_w"], tb["corner_wc"])
             if len(self.neumann_idx):
                 _project(w["neumann_pidx"], self.neumann_P, q)
             if ft is None:
                 _divergence_pass(q, self.kc, s, has_s, out, fr, tb["tab"], w["scratch"])
             else:
-                _divergence_blocks(q, self.kc, s, has_s, out, g["blocks"], g["bgeo"], tb["tab"], bs)
+                _gather_x(q, w["qc"], *g["gather_x"])
+                _divergence_blocks(w["qc"], self.kc, s, has_s, out, g["blocks"], g["bgeo"], tb["tab"], bs)
                 _transpose_ends(q, w["qt"], *g["ends"])
                 _divergence_blocks(w["qt"], self.kc, s, has_s, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
                 if g["frame_z"] is None:
@@ -340,6 +341,14 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     cen = R * sy + R * sx + R
     deltas = np.full(noff, cen, dtype=U)
     deltas[: len(offs)] = (offs[:, 2] + R) * sy + (offs[:, 1] + R) * sx + (offs[:, 0] + R)
+    # the x frame's own padded copy: with x ends, only the columns [L - R, nx - L + R) (its rows and their
+    # neighbours), so that a block's sweep crosses 2R pad columns between rows instead of 2L + 2R
+    xo = L if nx > M else 0  # column x sits at x - xo + R
+    sxc = nx - 2 * xo + 2 * R
+    syc = sxc * (ny + 2 * R)
+    cenc = R * syc + R * sxc + R
+    deltas_x = np.full(noff, cenc, dtype=U)
+    deltas_x[: len(offs)] = (offs[:, 2] + R) * syc + (offs[:, 1] + R) * sxc + (offs[:, 0] + R)
 
     def classes(n):
         i = np.arange(n)
@@ -357,6 +366,10 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     geo = dict(nx=U(nx), ny=U(ny), nz=U(nz), sx=U(sx), sy=U(sy), cen=U(cen), cls_y=cls_y, cls_z=cls_z)
     geo.update(seg_lo=np.array(seg[0], U), seg_hi=np.array(seg[1], U), seg_w=np.array(seg[2], U))
     geo.update(seg_const=np.array(seg[3], np.bool_), deltas=deltas, interior=U(L) if interior else U(M + 1))
+    x0, x1 = max(xo - R, 0), min(nx - xo + R, nx)
+    geo.update(deltas_x=deltas_x, cen_x=U(cenc), sxc=U(sxc), syc=U(syc), npad_x=syc * (nz + 2 * R))
+    geo["scatter"] = (U(nx), U(ny), U(nz), U(sxc), U(syc), U(cenc - xo), U(x0), U(x1))
+    geo["gather_x"] = (U(ny), U(nz), U(sx), U(sy), U(cen), U(sxc), U(syc), U(cenc - xo), U(x0), U(x1))
     system.geo = geo
 
     # interior pairs: w_{-o} = -w_o (gradient, kernel gradient), L_{-o} = L_o (Brookshaw)
@@ -373,24 +386,24 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     else:
         pw = np.zeros((len(half), W.shape[3]))
     npair = -(-len(half) // 4) * 4
-    pair_p, pair_m = np.full(npair, cen, dtype=U), np.full(npair, cen, dtype=U)
-    pair_p[: len(half)], pair_m[: len(half)] = deltas[half], deltas[neg]
+    pair_p, pair_m = np.full(npair, cenc, dtype=U), np.full(npair, cenc, dtype=U)
+    pair_p[: len(half)], pair_m[: len(half)] = deltas_x[half], deltas_x[neg]
     pair_w = np.zeros((npair, pw.shape[1]))
     pair_w[: len(half)] = pw
     tables["pairs"] = (pair_p, pair_m, pair_w)
     if case.method not in ONE_PASS:
-        tables["pairs_div"] = _component_pairs(pair_p[: len(half)], pair_m[: len(half)], pw, cen)
+        tables["pairs_div"] = _component_pairs(pair_p[: len(half)], pair_m[: len(half)], pw, cenc)
     if case.method not in ONE_PASS:
         Wc = tables["Wc"]
         ncol = Wc.shape[3]
         int_n = np.zeros(ncol, dtype=U)
-        int_d = np.full((ncol, noff), cen, dtype=U)
+        int_d = np.full((ncol, noff), cenc, dtype=U)
         int_w = np.zeros((ncol, noff))
         if interior:
             for col in range(ncol):
                 nz_ = np.flatnonzero(Wc[L, L, :, col, L])
                 int_n[col] = -(-len(nz_) // 4) * 4
-                int_d[col, : len(nz_)] = deltas[nz_]
+                int_d[col, : len(nz_)] = deltas_x[nz_]
                 int_w[col, : len(nz_)] = Wc[L, L, nz_, col, L]
         tables.update(int_d=int_d, int_w=int_w, int_n=int_n)
     system.tables = tables
@@ -404,7 +417,7 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     _source(system, case, x, rho_c)
     ncol_max = max(W.shape[3], 3 + (tables["Wc"].shape[3] if "Wc" in tables else 0))
     work = dict(
-        Tp=np.zeros(npad),
+        Tp=np.zeros(syc * (nz + 2 * R)),
         scratch=np.zeros((numba.config.NUMBA_NUM_THREADS, ncol_max, max(nx, ny))),
     )
     _frames(system, offs, seg, L, M, npad)
@@ -412,6 +425,7 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         work["q"] = np.zeros((3, npad))
         if system.geo["frame_t"] is not None:
             work["qt"] = np.zeros((3, system.geo["ends"][-1]))
+            work["qc"] = np.zeros((3, system.geo["npad_x"]))
         work["s"] = np.zeros(len(x) if system.conv_mode else 1)
         idx = system.neumann_idx
         i, j, kk = idx % nx, (idx // nx) % ny, idx // (nx * ny)
@@ -528,13 +542,14 @@ def _frames(system, offs, seg, L, M, npad):
     )  # fmt: skip
     W = tb["W"]
     empty = np.zeros(0, U)
+    dx, cx = g["deltas_x"], int(g["cen_x"])
     tail = (
-        (tb["Wc"], tb["int_d"], tb["int_w"], tb["int_n"], *tb["pairs_div"], *_nonzero(tb["Wc"], g["deltas"], L, cen))
+        (tb["Wc"], tb["int_d"], tb["int_w"], tb["int_n"], *tb["pairs_div"], *_nonzero(tb["Wc"], dx, L, cx))
         if "Wc" in tb
         else ()
     )
     two_pass = "Wc" in tb
-    tb["tab"] = (g["deltas"], W, *tb["pairs"], *tail, *_lists(W, g["deltas"], L, cen, two_pass))
+    tb["tab"] = (dx, W, *tb["pairs"], *tail, *_lists(W, dx, L, cx, two_pass))
     g["frame_t"] = None
     if not ends:
         return
@@ -663,10 +678,10 @@ def _edge_frame(system, offs, L, M, B):
         tb["tab_z"] += (Wcz, *tail)
     tb["tab_z"] += _lists(tb["tab_z"][1], deltas_z, L, cen_z, "Wc" in tb)
     g["npad_z"] = 2 * B * spx
-    _corners(system, L, M)
+    _corners(system, offs, L, M)
 
 
-def _corners(system, L, M):
+def _corners(system, offs, L, M):
     """The 8 L^3 corner particles (class changes along every axis) with weights of their own, CSR-style.
 
     The transposed frame swept them as 2 x L-particle row ends, one per (x end, z end) row and four offsets
@@ -688,12 +703,15 @@ def _corners(system, L, M):
     has_conv = Wc is not None and Wc.shape[3] > 0
     conv = Wc[cz, cy, :, :, cx] if has_conv else np.zeros((len(X), W.shape[2], 0))
     keep = (rows != 0).any(axis=2) | (conv != 0).any(axis=2)
+    keep[:, len(offs) :] = False  # the padding offsets (zero weights)
     r, o = np.nonzero(keep)
     pc = (Z * sy + Y * sx + X + cen).astype(U)
     ptr = np.zeros(len(X) + 1, dtype=np.int64)
     np.cumsum(keep.sum(axis=1), out=ptr[1:])
-    col = (pc[r] - U(cen) + g["deltas"][o]).astype(U)
-    g["corners"] = (ptr, col, pc, ((Z * ny + Y) * nx + X).astype(U))
+    lat = (Z * ny + Y) * nx + X
+    col = (lat[r] + (offs[o, 2] * ny + offs[o, 1]) * nx + offs[o, 0]).astype(U)  # kept offsets are inside
+    col_q = (pc[r] - U(cen) + g["deltas"][o]).astype(U)  # the same neighbours in the padded q
+    g["corners"] = (ptr, col, col_q, pc, lat.astype(U))
     tb["corner_w"] = np.ascontiguousarray(rows[r, o])
     tb["corner_wc"] = np.ascontiguousarray(conv[r, o])
 
@@ -719,16 +737,29 @@ def _gather3(src, dst, isrc, idst):
 
 
 @njit(parallel=True)
-def _scatter(T, Tp, nx, ny, nz, sx, sy, cen):
-    """Tp[padded(i)] = T[i] (the pad stays zero)."""
+def _scatter(T, Tp, nx, ny, nz, sx, sy, off, x0, x1):
+    """Tp[padded(i)] = T[i] for the columns [x0, x1) of the x frame's copy (the pad stays zero)."""
     for rr in prange(ny * nz):
         r = U(rr)
         k = r // ny
         j = r - k * ny
-        b = k * sy + j * sx + cen
+        b = k * sy + j * sx + off
         g = r * nx
-        for i in range(nx):
+        for i in range(x0, x1):
             Tp[b + i] = T[g + i]
+
+
+@njit(parallel=True)
+def _gather_x(q, qc, ny, nz, sx, sy, cen, sxc, syc, off, x0, x1):
+    """qc <- the columns [x0, x1) of the padded q (the x frame's divergence input)."""
+    for rr in prange(ny * nz):
+        r = U(rr)
+        k = r // ny
+        j = r - k * ny
+        b, bc = k * sy + j * sx + cen, k * syc + j * sxc + off
+        for a in range(3):
+            for i in range(x0, x1):
+                qc[a, bc + i] = q[a, b + i]
 
 
 @njit(parallel=True)
@@ -1093,6 +1124,7 @@ def _blocks(system, rows_max):
     g = system.geo
     nx, ny, nz = (int(v) for v in system.shape)
     sx, sy, cen = int(g["sx"]), int(g["sy"]), int(g["cen"])
+    sxc, syc, cenc = int(g["sxc"]), int(g["syc"]), int(g["cen_x"])
     L = 2 * system.R
     cls_y, cls_z = g["cls_y"], g["cls_z"]
     out = []
@@ -1102,11 +1134,12 @@ def _blocks(system, rows_max):
             j1 = j + 1
             while j1 < ny and j1 - j < rows_max and cls_y[j1] == cls_y[j]:
                 j1 += 1
-            st = k * sy + j * sx + L
-            out.append((st, j1 - j, int(cls_y[j]), int(cls_z[k]), st + cen, (k * ny + j) * nx + L))
+            st = k * syc + j * sxc  # the x frame's copy starts at x = L - R: (L, j, k) is at st + cenc
+            qb = k * sy + j * sx + L + cen
+            out.append((st, j1 - j, int(cls_y[j]), int(cls_z[k]), qb, (k * ny + j) * nx + L))
             j = j1
     g["blocks"] = np.array(out, dtype=U).reshape(-1, 6)
-    g["bgeo"] = np.array([nx - 2 * L, sx, sx, 1, nx, 1, L, cen, int(g["interior"])], dtype=U)
+    g["bgeo"] = np.array([nx - 2 * L, sxc, sx, 1, nx, 1, L, cenc, int(g["interior"])], dtype=U)
 
 
 @njit(inline="always")
@@ -1328,13 +1361,14 @@ def _sph_blocks(Tp, kc, coef, out, blk, bg, tab, scratch):
 
 
 @njit(parallel=True)
-def _corner_gradient(Tp, q, s, coef, conv_mode, corners, w, wc):
-    """The gradient pass on the corner particles (:func:`_corners`): q_i and the convection sum s_i."""
-    ptr, col, pc, lat = corners
+def _corner_gradient(T, q, s, coef, conv_mode, corners, w, wc):
+    """The gradient pass on the corner particles (:func:`_corners`): q_i and the convection sum s_i (T unpadded)."""
+    ptr, col, _, pc, lat = corners
     nconv = wc.shape[1]
+    Tp = T
     for r in prange(len(pc)):
         c, m = pc[r], lat[r]
-        tc = Tp[c]
+        tc = Tp[m]
         gx = gy = gz = 0.0
         for p in range(ptr[r], ptr[r + 1]):
             d = Tp[col[p]] - tc
@@ -1357,7 +1391,7 @@ def _corner_gradient(Tp, q, s, coef, conv_mode, corners, w, wc):
 @njit(parallel=True)
 def _corner_divergence(q, kc, s, has_s, out, corners, w):
     """The divergence pass on the corner particles."""
-    ptr, col, pc, lat = corners
+    ptr, _, col, pc, lat = corners
     for r in prange(len(pc)):
         c, m = pc[r], lat[r]
         qx, qy, qz = q[0, c], q[1, c], q[2, c]
@@ -1369,13 +1403,14 @@ def _corner_divergence(q, kc, s, has_s, out, corners, w):
 
 
 @njit(parallel=True)
-def _corner_sph(Tp, kc, coef, out, corners, w):
-    """The one-pass schemes on the corner particles."""
-    ptr, col, pc, lat = corners
+def _corner_sph(T, kc, coef, out, corners, w):
+    """The one-pass schemes on the corner particles (T unpadded)."""
+    ptr, col, _, pc, lat = corners
     ncol = w.shape[1]
+    Tp = T
     for r in prange(len(pc)):
-        c, m = pc[r], lat[r]
-        tc = Tp[c]
+        m = lat[r]
+        tc = Tp[m]
         v = 0.0
         for k in range(ncol):
             a = 0.0
