@@ -195,7 +195,8 @@ def step_bytes(system) -> int:
     reads indptr, indices, w (and c), T and writes q (and s); pass 2 reads indptr, indices, w, q and writes
     out; then ``out *= kc`` (and ``out += s``) read and write out. Stencil path: the copy of T into the
     padded field, then the same passes over the padded fields with the per-class tables instead of the
-    per-pair arrays. The integrator adds 10 vector sweeps of N doubles per step.
+    per-pair arrays (with x ends, the x frame's divergence reads a copy of q: written and read once more).
+    The integrator adds 6 vector sweeps of N doubles per step (two fused updates, 2 reads and 1 write each).
     """
     N, f8 = system.N, 8 * system.N
     src = 3 * f8 if system.source_fn is not None else 0
@@ -208,7 +209,7 @@ def step_bytes(system) -> int:
         else:
             conv = (coef + 2 * f8) if system.conv_mode else 0  # coefficients in, s out and back in
             rhs = 2 * f8 + w["Tp"].nbytes + w["q"].nbytes + tables + conv
-            rhs += w["q"].nbytes + tables + system.kc.nbytes + f8
+            rhs += w["q"].nbytes + tables + system.kc.nbytes + f8 + (2 * w["qc"].nbytes if "qc" in w else 0)
     else:
         csr = system.indptr.nbytes + system.indices.nbytes
         if system.method in ONE_PASS:
@@ -217,7 +218,7 @@ def step_bytes(system) -> int:
             c = system.c.nbytes + f8 if system.c is not None else 0
             rhs = (csr + system.w.nbytes + c + f8 + system._q.nbytes) + (csr + system.w.nbytes + system._q.nbytes + f8)
             rhs += 2 * f8 + system.kc.nbytes + (3 * f8 if system.c is not None else 0)
-    return int(2 * (rhs + src) + 10 * f8)
+    return int(2 * (rhs + src) + 6 * f8)
 
 
 def triad_gbs(nthreads: int, elements: int = TRIAD_ELEMENTS, repeats: int = 8) -> float:

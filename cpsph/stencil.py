@@ -899,6 +899,15 @@ def _div_vary4(q0, q1, q2, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, acc):
             )
 
 
+@njit(inline="always")
+def _row(r, ny, kmap, cls_y, cls_z, sy, irow):
+    """Row r of a frame: its plane k (through kmap), its row j in the plane, their classes and corner base."""
+    kk = r // ny
+    j = r - kk * ny
+    k = kmap[kk]
+    return k, j, cls_y[j], cls_z[k], k * sy + irow[j]
+
+
 @njit(parallel=True)
 def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
     """q_i = sum_o (T_{i+o} - T_i) w_o and the convection sum s_i (first pass of the two-pass schemes).
@@ -913,13 +922,8 @@ def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
     npair = len(pair_p)
     nconv = Wc.shape[3]
     for rr in prange(ny * len(kmap)):  # kmap: the planes this frame sweeps
-        r = U(rr)
+        k, j, cy, cz, base = _row(U(rr), ny, kmap, cls_y, cls_z, sy, irow)
         acc = scratch[numba.get_thread_id()]
-        kk = r // ny
-        j = r - kk * ny
-        k = kmap[kk]
-        cy, cz = cls_y[j], cls_z[k]
-        base = k * sy + irow[j]
         a0, a1, a2 = acc[0], acc[1], acc[2]
         for c in range(3 + nconv):
             acc[c, :] = 0.0
@@ -1009,13 +1013,8 @@ def _divergence_pass(q, kc, s, has_s, out, fr, tab, scratch):
     npc = cp.shape[1]
     q0, q1, q2 = q[0], q[1], q[2]
     for rr in prange(ny * len(kmap)):  # kmap: the planes this frame sweeps
-        r = U(rr)
+        k, j, cy, cz, base = _row(U(rr), ny, kmap, cls_y, cls_z, sy, irow)
         acc = scratch[numba.get_thread_id(), 0]
-        kk = r // ny
-        j = r - kk * ny
-        k = kmap[kk]
-        cy, cz = cls_y[j], cls_z[k]
-        base = k * sy + irow[j]
         acc[:] = 0.0
         inner = cy == interior and cz == interior
         for sg in range(len(seg_lo)):
@@ -1060,13 +1059,8 @@ def _sph_pass(Tp, kc, coef, out, fr, tab, scratch):
     npair = len(pair_p)
     ncol = W.shape[3]
     for rr in prange(ny * len(kmap)):  # kmap: the planes this frame sweeps
-        r = U(rr)
+        k, j, cy, cz, base = _row(U(rr), ny, kmap, cls_y, cls_z, sy, irow)
         acc = scratch[numba.get_thread_id()]
-        kk = r // ny
-        j = r - kk * ny
-        k = kmap[kk]
-        cy, cz = cls_y[j], cls_z[k]
-        base = k * sy + irow[j]
         bc = base + cen
         for c in range(ncol):
             acc[c, :] = 0.0
