@@ -712,8 +712,8 @@ def _corners(system, offs, L, M):
     col = (lat[r] + (offs[o, 2] * ny + offs[o, 1]) * nx + offs[o, 0]).astype(U)  # kept offsets are inside
     col_q = (pc[r] - U(cen) + g["deltas"][o]).astype(U)  # the same neighbours in the padded q
     g["corners"] = (ptr, col, col_q, pc, lat.astype(U))
-    tb["corner_w"] = np.ascontiguousarray(rows[r, o])
-    tb["corner_wc"] = np.ascontiguousarray(conv[r, o])
+    tb["corner_w"] = np.asfortranarray(rows[r, o])  # component by component, as the general path
+    tb["corner_wc"] = np.asfortranarray(conv[r, o])
 
 
 @njit
