@@ -46,8 +46,18 @@ interior rows an interior fast path over the antisymmetric pairs ``w_{-o} = -w_o
 
 with H one offset of each +-pair (the Brookshaw weights are symmetric: ``(T_{i+o} + T_{i-o} - 2T_i) L_o``);
 the divergence sums each component alpha over the 55 pairs with ``o_alpha != 0`` only (the others have
-round-off weights, see :func:`_component_pairs`). The particles near the x faces, whose class changes
-along x, are swept along y in a transposed copy of the x-end columns (:func:`_frames`).
+round-off weights, see :func:`_component_pairs`). Rows of other classes sum over the offsets that carry
+weight in their class (:func:`_lists`).
+
+Where a class changes along a row the row cannot be one sweep, so the particles are split by frame:
+
+- the x frame: x-interior particles, rows along x in blocks of consecutive rows of one class
+  (:func:`_blocks`), on a copy of the columns ``[L - R, nx - L + R)`` only;
+- the transposed frame: the 2L x-end columns, laid out [column][z][y] and swept along y in blocks of
+  consecutive z rows of one class (:func:`_frames`);
+- when y and z are long too: the z frame for the x-y edges, swept along z (:func:`_edge_frame`), and the
+  8 L^3 corners with weights of their own (:func:`_corners`); otherwise the transposed frame sweeps its
+  y ends row by row.
 """
 
 from __future__ import annotations
