@@ -139,7 +139,7 @@ class StencilSystem:
                 _sph_blocks(Tp, kc, cf, out, g["blocks"], g["bgeo"], tb["tab"], bs)
                 _sph_blocks(w["Tt"], kc, cf, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
                 if g["frame_z"] is None:
-                    _sph_pass(w["Tt"], kc, cf, out, g["frame_tv"], tb["tab_t"], w["scratch"])
+                    _sph_pass(w["Tt"], kc, cf, out, ft, tb["tab_t"], w["scratch"])
                 else:
                     _gather(T, w["Tz"], *g["gather_z"])
                     _sph_blocks(w["Tz"], kc, cf, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
@@ -153,7 +153,7 @@ class StencilSystem:
                 _gradient_blocks(Tp, q, s, cf, cm, g["blocks"], g["bgeo"], tb["tab"], bs)
                 _gradient_blocks(w["Tt"], q, s, cf, cm, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
                 if g["frame_z"] is None:
-                    _gradient_pass(w["Tt"], q, s, cf, cm, g["frame_tv"], tb["tab_t"], w["scratch"])
+                    _gradient_pass(w["Tt"], q, s, cf, cm, ft, tb["tab_t"], w["scratch"])
                 else:
                     _gather(T, w["Tz"], *g["gather_z"])
                     _gradient_blocks(w["Tz"], q, s, cf, cm, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
@@ -168,7 +168,7 @@ class StencilSystem:
                 _transpose_ends(q, w["qt"], *g["ends"])
                 _divergence_blocks(w["qt"], self.kc, s, has_s, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
                 if g["frame_z"] is None:
-                    _divergence_pass(w["qt"], self.kc, s, has_s, out, g["frame_tv"], tb["tab_t"], w["scratch"])
+                    _divergence_pass(w["qt"], self.kc, s, has_s, out, ft, tb["tab_t"], w["scratch"])
                 else:
                     _gather3(q, w["qz"], *g["gather_qz"])
                     _divergence_blocks(w["qz"], self.kc, s, has_s, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
@@ -548,7 +548,6 @@ def _frames(system, offs, seg, L, M, npad):
     g["frame"] = (
         U(nx), U(ny), U(nz), U(sx), U(sy), U(cen), g["cls_y"], g["cls_z"], g["interior"], *seg_x,
         j * U(sx), j * U(sx) + U(cen), j * U(nx), np.array([sy, 1, nx * ny, 1, lo_x, hi_x], U),
-        np.arange(nz, dtype=U),
     )  # fmt: skip
     W = tb["W"]
     empty = np.zeros(0, U)
@@ -575,22 +574,18 @@ def _frames(system, offs, seg, L, M, npad):
     cls_t = np.where(jt < L, jt, jt + 1).astype(U)  # x classes 0..L-1 and L+1..M-1
     prow = np.where(jt < L, jt, B + jt - L).astype(U)  # the padded column p of each transposed row
     irow = prow * U(spt)
-    seg_all = ([0, L, ny - L], [L, ny - L, ny], [0, L, L + 1], [False, True, False])
-    if ny > M:
-        seg_y, seg_v = seg_all, [a[::2] for a in seg_all]  # seg_v: the y-ends only (the rest in blocks)
+    if ny > M:  # the y ends row by row (the y interior in blocks)
+        seg_v = ([0, ny - L], [L, ny], [0, L + 1], [False, False])
     else:
-        seg_y = seg_v = ([0], [ny], [0], [False])
+        seg_v = ([0], [ny], [0], [False])
 
     def as_seg(seg):
         return tuple(np.array(a, dtype) for a, dtype in zip(seg, (U, U, U, np.bool_), strict=True))
 
     head = (U(ny), U(2 * L), U(nz), U(sxt), U(sxt), U(cen_t), cls_t, g["cls_z"], U(M + 1))
     tail_f = (irow, col.astype(U) + U(cen), col.astype(U), np.array([sy, sx, nx * ny, nx, 0, ny], U))
-    planes = np.arange(nz, dtype=U)
-    edges = ny > M and nz > M  # the x-y edges with an interior z class go to the z frame (_edge_frame)
-    ends_z = np.concatenate([planes[:L], planes[nz - L :]]) if edges else planes
-    g["frame_t"] = (*head, *as_seg(seg_y), *tail_f, planes)
-    g["frame_tv"] = (*head, *as_seg(seg_v), *tail_f, ends_z)
+    edges = ny > M and nz > M  # then the x-y edges and corners are swept apart (_edge_frame, _corners)
+    g["frame_t"] = (*head, *as_seg(seg_v), *tail_f)  # the rows it sweeps row by row (y ends), if not edges
     g["ends"] = (U(nx), U(ny), U(nz), U(sx), U(sy), U(cen), U(sxt), U(spt), U(R), U(L), U(B), npad_t)
 
     # blocks of the transposed frame: the y-interior segment of consecutive z rows of one column and z class
@@ -634,8 +629,8 @@ def _edge_frame(system, offs, L, M, B):
     By an x end and a y end at once the class changes along both x and y, so the transposed frame could
     only sweep them in runs of L = 6 (measured at 81^3: 13% of a right-hand side for 2% of the particles).
     Along z their class is constant, so they get a third padded copy (the 2L x 2L edge columns with R
-    neighbours on each side, z innermost) swept as single-row blocks of nz - 2L particles; the corners stay
-    with the transposed frame (its planes ``kmap`` are then the z ends only).
+    neighbours on each side, z innermost) swept as single-row blocks of nz - 2L particles; the corners
+    get weights of their own (:func:`_corners`).
     """
     g, tb = system.geo, system.tables
     nx, ny, nz = (int(v) for v in system.shape)
@@ -821,55 +816,6 @@ def _col_varying(F, W, cz, cy, o, col, d, cen, base, lo, hi, wlo, acc):
 
 
 @njit(inline="always")
-def _col_group4(F, d, w, g, base, cen, lo, hi, acc):
-    """acc[i] += sum_{e=g..g+3} (F_{i+o_e} - F_i) w_e on a row segment of one class (w: per-offset scalars)."""
-    C = F[base + cen :]
-    A0, A1, A2, A3 = F[base + d[g] :], F[base + d[g + 1] :], F[base + d[g + 2] :], F[base + d[g + 3] :]
-    w0, w1, w2, w3 = w[g], w[g + 1], w[g + 2], w[g + 3]
-    for i in range(lo, hi):
-        c = C[i]
-        acc[i] += (A0[i] - c) * w0 + (A1[i] - c) * w1 + (A2[i] - c) * w2 + (A3[i] - c) * w3
-
-
-@njit(inline="always")
-def _grad_group4(T, P, M, Wp, g, base, lo, hi, a0, a1, a2):
-    """Interior gradient: a += sum over 4 pairs of (T_{i+o} - T_{i-o}) w_o (P, M: corner offsets of +o, -o)."""
-    A0, B0 = T[base + P[g] :], T[base + M[g] :]
-    A1, B1 = T[base + P[g + 1] :], T[base + M[g + 1] :]
-    A2, B2 = T[base + P[g + 2] :], T[base + M[g + 2] :]
-    A3, B3 = T[base + P[g + 3] :], T[base + M[g + 3] :]
-    u0, u1, u2, u3 = Wp[g, 0], Wp[g + 1, 0], Wp[g + 2, 0], Wp[g + 3, 0]
-    v0, v1, v2, v3 = Wp[g, 1], Wp[g + 1, 1], Wp[g + 2, 1], Wp[g + 3, 1]
-    s0, s1, s2, s3 = Wp[g, 2], Wp[g + 1, 2], Wp[g + 2, 2], Wp[g + 3, 2]
-    for i in range(lo, hi):
-        d0, d1, d2, d3 = A0[i] - B0[i], A1[i] - B1[i], A2[i] - B2[i], A3[i] - B3[i]
-        a0[i] += d0 * u0 + d1 * u1 + d2 * u2 + d3 * u3
-        a1[i] += d0 * v0 + d1 * v1 + d2 * v2 + d3 * v3
-        a2[i] += d0 * s0 + d1 * s1 + d2 * s2 + d3 * s3
-
-
-@njit(inline="always")
-def _grad_dense4(T, deltas, W, cz, cy, wc, g, base, cen, lo, hi, a0, a1, a2):
-    """Gradient on a row segment of one class: a += sum over 4 offsets of (T_{i+o} - T_i) w_o."""
-    C = T[base + cen :]
-    A0, A1, A2, A3 = (
-        T[base + deltas[g] :],
-        T[base + deltas[g + 1] :],
-        T[base + deltas[g + 2] :],
-        T[base + deltas[g + 3] :],
-    )
-    u0, u1, u2, u3 = W[cz, cy, g, 0, wc], W[cz, cy, g + 1, 0, wc], W[cz, cy, g + 2, 0, wc], W[cz, cy, g + 3, 0, wc]
-    v0, v1, v2, v3 = W[cz, cy, g, 1, wc], W[cz, cy, g + 1, 1, wc], W[cz, cy, g + 2, 1, wc], W[cz, cy, g + 3, 1, wc]
-    s0, s1, s2, s3 = W[cz, cy, g, 2, wc], W[cz, cy, g + 1, 2, wc], W[cz, cy, g + 2, 2, wc], W[cz, cy, g + 3, 2, wc]
-    for i in range(lo, hi):
-        c = C[i]
-        d0, d1, d2, d3 = A0[i] - c, A1[i] - c, A2[i] - c, A3[i] - c
-        a0[i] += d0 * u0 + d1 * u1 + d2 * u2 + d3 * u3
-        a1[i] += d0 * v0 + d1 * v1 + d2 * v2 + d3 * v3
-        a2[i] += d0 * s0 + d1 * s1 + d2 * s2 + d3 * s3
-
-
-@njit(inline="always")
 def _grad_vary4(T, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, a0, a1, a2):
     """Gradient on a row segment whose class changes with i (the x-ends): 4 offsets per sweep.
 
@@ -910,11 +856,10 @@ def _div_vary4(q0, q1, q2, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, acc):
 
 
 @njit(inline="always")
-def _row(r, ny, kmap, cls_y, cls_z, sy, irow):
-    """Row r of a frame: its plane k (through kmap), its row j in the plane, their classes and corner base."""
-    kk = r // ny
-    j = r - kk * ny
-    k = kmap[kk]
+def _row(r, ny, cls_y, cls_z, sy, irow):
+    """Row r of a frame: its plane k, its row j in the plane, their classes and its corner base."""
+    k = r // ny
+    j = r - k * ny
     return k, j, cls_y[j], cls_z[k], k * sy + irow[j]
 
 
@@ -925,54 +870,38 @@ def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
     ``fr`` is one frame (:func:`_frame`: the rows, their x segments, where each row's results go), ``Tp`` the
     padded field of that frame and ``tab`` its tables; q and s are the x-fastest arrays of the lattice.
     """
-    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap, kmap = fr
-    deltas, W, pair_p, pair_m, pair_w, Wc, int_d, int_w, int_n = tab[:9]
+    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
+    deltas, W, Wc = tab[0], tab[1], tab[5]
     osy, os, gz, gs = omap[0], omap[1], omap[2], omap[3]
     noff = len(deltas)
-    npair = len(pair_p)
     nconv = Wc.shape[3]
-    for rr in prange(ny * len(kmap)):  # kmap: the planes this frame sweeps
-        k, j, cy, cz, base = _row(U(rr), ny, kmap, cls_y, cls_z, sy, irow)
+    for rr in prange(ny * nz):
+        k, j, cy, cz, base = _row(U(rr), ny, cls_y, cls_z, sy, irow)
         acc = scratch[numba.get_thread_id()]
         a0, a1, a2 = acc[0], acc[1], acc[2]
         for c in range(3 + nconv):
             acc[c, :] = 0.0
-        inner = cy == interior and cz == interior
         for sg in range(len(seg_lo)):
-            lo, hi, wlo, const = seg_lo[sg], seg_hi[sg], seg_w[sg], seg_const[sg]
-            if const and inner:
-                for g in range(0, npair, 4):
-                    _grad_group4(Tp, pair_p, pair_m, pair_w, g, base, lo, hi, a0, a1, a2)
+            lo, hi, wlo = seg_lo[sg], seg_hi[sg], seg_w[sg]
+            for g in range(0, noff, 4):
+                _grad_vary4(Tp, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, a0, a1, a2)
+            for o in range(noff):
                 for c in range(nconv):
-                    for g in range(0, int_n[c], 4):
-                        _col_group4(Tp, int_d[c], int_w[c], g, base, cen, lo, hi, acc[3 + c])
-            elif const:
-                for g in range(0, noff, 4):
-                    _grad_dense4(Tp, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, a0, a1, a2)
-                for c in range(nconv):  # a row segment of one class has in-row class L (_nonzero)
-                    nzd, nzw = tab[13][cz, cy, c], tab[14][cz, cy, c]
-                    for g in range(0, tab[12][cz, cy, c], 4):
-                        _col_group4(Tp, nzd, nzw, g, base, cen, lo, hi, acc[3 + c])
-            else:
-                for g in range(0, noff, 4):
-                    _grad_vary4(Tp, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, a0, a1, a2)
-                for o in range(noff):
-                    for c in range(nconv):
-                        _col_varying(Tp, Wc, cz, cy, o, c, deltas[o], cen, base, lo, hi, wlo, acc[3 + c])
+                    _col_varying(Tp, Wc, cz, cy, o, c, deltas[o], cen, base, lo, hi, wlo, acc[3 + c])
         pb = k * osy + orow[j]
         g = k * gz + grow[j]
-        for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+        for sg in range(len(seg_lo)):  # the segments swept (frame_t: the y ends only)
             for i in range(seg_lo[sg], seg_hi[sg]):
                 q[0, pb + i * os] = a0[i]
                 q[1, pb + i * os] = a1[i]
                 q[2, pb + i * os] = a2[i]
         if conv_mode == 1:  # central: a_i . q_i (before the Neumann projection, as the general path)
-            for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+            for sg in range(len(seg_lo)):  # the segments swept (frame_t: the y ends only)
                 for i in range(seg_lo[sg], seg_hi[sg]):
                     m = g + i * gs
                     s[m] = coef[0, m] * a0[i] + coef[1, m] * a1[i] + coef[2, m] * a2[i]
         elif conv_mode == 2:
-            for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+            for sg in range(len(seg_lo)):  # the segments swept (frame_t: the y ends only)
                 for i in range(seg_lo[sg], seg_hi[sg]):
                     m = g + i * gs
                     v = 0.0
@@ -981,75 +910,30 @@ def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
                     s[m] = v
 
 
-@njit(inline="always")
-def _anti_group4(F, P, M, w, g, base, lo, hi, acc):
-    """Interior, one component: acc += sum over 4 pairs of (F_{i+o} - F_{i-o}) w_o (P, M: corner offsets)."""
-    A0, B0, A1, B1 = F[base + P[g] :], F[base + M[g] :], F[base + P[g + 1] :], F[base + M[g + 1] :]
-    A2, B2, A3, B3 = F[base + P[g + 2] :], F[base + M[g + 2] :], F[base + P[g + 3] :], F[base + M[g + 3] :]
-    w0, w1, w2, w3 = w[g], w[g + 1], w[g + 2], w[g + 3]
-    for i in range(lo, hi):
-        acc[i] += (A0[i] - B0[i]) * w0 + (A1[i] - B1[i]) * w1 + (A2[i] - B2[i]) * w2 + (A3[i] - B3[i]) * w3
-
-
-@njit(inline="always")
-def _div_dense4(q0, q1, q2, deltas, W, cz, cy, wc, g, base, cen, lo, hi, acc):
-    """Divergence on a row segment of one class: acc += sum over 4 offsets of (q_{i+o} - q_i) . w_o."""
-    cx_, cy_, cz_ = q0[base + cen :], q1[base + cen :], q2[base + cen :]
-    d0, d1, d2, d3 = deltas[g], deltas[g + 1], deltas[g + 2], deltas[g + 3]
-    X0, Y0, Z0 = q0[base + d0 :], q1[base + d0 :], q2[base + d0 :]
-    X1, Y1, Z1 = q0[base + d1 :], q1[base + d1 :], q2[base + d1 :]
-    X2, Y2, Z2 = q0[base + d2 :], q1[base + d2 :], q2[base + d2 :]
-    X3, Y3, Z3 = q0[base + d3 :], q1[base + d3 :], q2[base + d3 :]
-    u0, u1, u2, u3 = W[cz, cy, g, 0, wc], W[cz, cy, g + 1, 0, wc], W[cz, cy, g + 2, 0, wc], W[cz, cy, g + 3, 0, wc]
-    v0, v1, v2, v3 = W[cz, cy, g, 1, wc], W[cz, cy, g + 1, 1, wc], W[cz, cy, g + 2, 1, wc], W[cz, cy, g + 3, 1, wc]
-    s0, s1, s2, s3 = W[cz, cy, g, 2, wc], W[cz, cy, g + 1, 2, wc], W[cz, cy, g + 2, 2, wc], W[cz, cy, g + 3, 2, wc]
-    for i in range(lo, hi):
-        a, b, c = cx_[i], cy_[i], cz_[i]
-        acc[i] += (
-            (X0[i] - a) * u0 + (Y0[i] - b) * v0 + (Z0[i] - c) * s0
-            + (X1[i] - a) * u1 + (Y1[i] - b) * v1 + (Z1[i] - c) * s1
-            + (X2[i] - a) * u2 + (Y2[i] - b) * v2 + (Z2[i] - c) * s2
-            + (X3[i] - a) * u3 + (Y3[i] - b) * v3 + (Z3[i] - c) * s3
-        )  # fmt: skip
-
-
 @njit(parallel=True)
 def _divergence_pass(q, kc, s, has_s, out, fr, tab, scratch):
     """out_i = kc_i sum_o (q_{i+o} - q_i) . w_o + s_i (second pass of the two-pass Laplacian); q of the frame."""
-    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap, kmap = fr
-    deltas, W, cp, cm, cw = tab[0], tab[1], tab[9], tab[10], tab[11]
+    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
+    deltas, W = tab[0], tab[1]
     gz, gs = omap[2], omap[3]
     noff = len(deltas)
-    npc = cp.shape[1]
     q0, q1, q2 = q[0], q[1], q[2]
-    for rr in prange(ny * len(kmap)):  # kmap: the planes this frame sweeps
-        k, j, cy, cz, base = _row(U(rr), ny, kmap, cls_y, cls_z, sy, irow)
+    for rr in prange(ny * nz):
+        k, j, cy, cz, base = _row(U(rr), ny, cls_y, cls_z, sy, irow)
         acc = scratch[numba.get_thread_id(), 0]
         acc[:] = 0.0
-        inner = cy == interior and cz == interior
         for sg in range(len(seg_lo)):
-            lo, hi, wlo, const = seg_lo[sg], seg_hi[sg], seg_w[sg], seg_const[sg]
-            if const and inner:
-                for g in range(0, npc, 4):
-                    _anti_group4(q0, cp[0], cm[0], cw[0], g, base, lo, hi, acc)
-                for g in range(0, npc, 4):
-                    _anti_group4(q1, cp[1], cm[1], cw[1], g, base, lo, hi, acc)
-                for g in range(0, npc, 4):
-                    _anti_group4(q2, cp[2], cm[2], cw[2], g, base, lo, hi, acc)
-            elif const:
-                for g in range(0, noff, 4):
-                    _div_dense4(q0, q1, q2, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, acc)
-            else:
-                for g in range(0, noff, 4):
-                    _div_vary4(q0, q1, q2, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, acc)
+            lo, hi, wlo = seg_lo[sg], seg_hi[sg], seg_w[sg]
+            for g in range(0, noff, 4):
+                _div_vary4(q0, q1, q2, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, acc)
         g = k * gz + grow[j]
         if has_s:
-            for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+            for sg in range(len(seg_lo)):  # the segments swept (frame_t: the y ends only)
                 for i in range(seg_lo[sg], seg_hi[sg]):
                     m = g + i * gs
                     out[m] = kc[m] * acc[i] + s[m]
         else:
-            for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+            for sg in range(len(seg_lo)):  # the segments swept (frame_t: the y ends only)
                 for i in range(seg_lo[sg], seg_hi[sg]):
                     m = g + i * gs
                     out[m] = kc[m] * acc[i]
@@ -1062,44 +946,24 @@ def _sph_pass(Tp, kc, coef, out, fr, tab, scratch):
     Any number of columns: ``tab[1]`` (the "sph" table W) has column 0 symmetric on the interior (the
     Brookshaw weight, scaled by kc) and columns 1.. antisymmetric there (scaled by ``coef[c - 1]``).
     """
-    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap, kmap = fr
-    deltas, W, pair_p, pair_m, pair_w = tab[0], tab[1], tab[2], tab[3], tab[4]
+    nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
+    deltas, W = tab[0], tab[1]
     gz, gs = omap[2], omap[3]
     noff = len(deltas)
-    npair = len(pair_p)
     ncol = W.shape[3]
-    for rr in prange(ny * len(kmap)):  # kmap: the planes this frame sweeps
-        k, j, cy, cz, base = _row(U(rr), ny, kmap, cls_y, cls_z, sy, irow)
+    for rr in prange(ny * nz):
+        k, j, cy, cz, base = _row(U(rr), ny, cls_y, cls_z, sy, irow)
         acc = scratch[numba.get_thread_id()]
-        bc = base + cen
         for c in range(ncol):
             acc[c, :] = 0.0
         a0 = acc[0]
-        inner = cy == interior and cz == interior
         for sg in range(len(seg_lo)):
-            lo, hi, wlo, const = seg_lo[sg], seg_hi[sg], seg_w[sg], seg_const[sg]
-            if const and inner:
-                for p in range(npair):
-                    bp, bm = base + pair_p[p], base + pair_m[p]
-                    w = pair_w[p, 0]
-                    for i in range(lo, hi):
-                        a0[i] += (Tp[bp + i] + Tp[bm + i] - 2.0 * Tp[bc + i]) * w
-                    for c in range(1, ncol):
-                        ac = acc[c]
-                        w = pair_w[p, c]
-                        for i in range(lo, hi):
-                            ac[i] += (Tp[bp + i] - Tp[bm + i]) * w
-            elif const:
+            lo, hi, wlo = seg_lo[sg], seg_hi[sg], seg_w[sg]
+            for o in range(noff):
                 for c in range(ncol):
-                    wcol = W[cz, cy, :, c, wlo]
-                    for g in range(0, noff, 4):
-                        _col_group4(Tp, deltas, wcol, g, base, cen, lo, hi, acc[c])
-            else:
-                for o in range(noff):
-                    for c in range(ncol):
-                        _col_varying(Tp, W, cz, cy, o, c, deltas[o], cen, base, lo, hi, wlo, acc[c])
+                    _col_varying(Tp, W, cz, cy, o, c, deltas[o], cen, base, lo, hi, wlo, acc[c])
         g = k * gz + grow[j]
-        for sg in range(len(seg_lo)):  # the segments swept (frame_tv: the y-ends only)
+        for sg in range(len(seg_lo)):  # the segments swept (frame_t: the y ends only)
             for i in range(seg_lo[sg], seg_hi[sg]):
                 m = g + i * gs
                 v = kc[m] * a0[i]
