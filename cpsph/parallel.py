@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -188,6 +189,11 @@ class Context:
         return None
 
 
+# Abort kills every rank at once, and mpiexec's proxy may go before it has forwarded the line just written
+# to stderr (seen once under load: the failing-rank test got an empty stderr); a moment's grace lets it through.
+ABORT_GRACE_S = 0.3
+
+
 def world():
     """COMM_WORLD with an excepthook that ends every rank when one fails (never a hang)."""
     from mpi4py import MPI
@@ -197,6 +203,7 @@ def world():
 
         def abort_all(kind, value, tb):
             print(f"cpsph: error: rank {comm.rank}: {kind.__name__}: {value}", file=sys.stderr, flush=True)
+            time.sleep(ABORT_GRACE_S)
             comm.Abort(1)
             os._exit(1)
 
@@ -207,6 +214,7 @@ def world():
 def abort(comm, code: int, message: str):
     """One rank found bad input or failed: say so in one line and end the whole job."""
     print(message, file=sys.stderr, flush=True)
+    time.sleep(ABORT_GRACE_S)
     comm.Abort(code)
 
 
