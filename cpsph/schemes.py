@@ -74,7 +74,7 @@ class System:
             self.n_rows = self.N
 
     def rhs(self, T, t, out):
-        """out <- F(T, t) on the rows; Dirichlet rows are left as computed (the integrator resets them)."""
+        """out <- F(T, t) on the rows; 0 on the Dirichlet rows (the integrator sets those particles itself)."""
         n = self.n_rows
         if self.exchange is not None:
             self.exchange(T)
@@ -100,6 +100,7 @@ class System:
                 rows += self._s
         if self.source_fn is not None:
             add_source(self.source_fn, out[:n], t)
+        zero_dirichlet(self, out)
         return out
 
     def apply_dirichlet(self, T, t):
@@ -321,35 +322,59 @@ class SeparableSource:
     """``t -> sum_m tau_m(t) S_m`` with the spatial fields ``S_m = s_m(x) / (rho c)`` evaluated once.
 
     The general form evaluates f on every particle at every stage (at 81^3 a ``cos(10 t)`` broadcast to
-    531,441 particles: 18 ms of a 0.17 s step on one thread); here a stage costs one fused sweep. Returns
-    the same buffer on every call (read it before the next call).
+    531,441 particles: 18 ms of a 0.17 s step on one thread); here a stage costs one fused sweep. A field
+    that is the same on every particle (``10 cos(10 t)`` with rho c constant) is kept as one number, so the
+    sweep reads only the fields that vary. Returns the same buffer on every call (read it before the next call).
     """
 
     def __init__(self, S, taus):
-        self.S, self.taus = S, taus
+        S = np.asarray(S, dtype=float)
+        uniform = np.array([bool(np.all(row == row[0])) for row in S]) if S.shape[1] else np.ones(len(S), bool)
+        self.S = np.ascontiguousarray(S[~uniform])  # (K, n) the fields that vary
+        self.taus = [tau for tau, u in zip(taus, uniform, strict=True) if not u]
+        self.uniform = S[uniform, 0] if S.shape[1] else np.zeros(0)
+        self.utaus = [tau for tau, u in zip(taus, uniform, strict=True) if u]
         self.buffer = np.empty(S.shape[1])
 
     def __call__(self, t):
-        _combine(self.S, self.coefficients(t), self.buffer, False)
+        _combine(self.S, self.coefficients(t), self.constant(t), self.buffer, False)
         return self.buffer
 
     def coefficients(self, t):
-        return np.array([float(tau.fn(0.0, 0.0, 0.0, t)) for tau in self.taus])
+        """tau_m(t) of the fields that vary."""
+        return np.array([float(tau.fn(0.0, 0.0, 0.0, t)) for tau in self.taus], dtype=float)
+
+    def constant(self, t) -> float:
+        """The uniform part, sum over the uniform fields of tau_m(t) S_m."""
+        return float(sum(u * float(tau.fn(0.0, 0.0, 0.0, t)) for u, tau in zip(self.uniform, self.utaus)))
+
+    def parts(self, t):
+        """(S, tau(t), constant): what a kernel needs to add the source in its own sweep."""
+        return self.S, self.coefficients(t), self.constant(t)
+
+
+NO_SOURCE = (np.zeros((0, 1)), np.zeros(0), 0.0)  # the ``parts`` of no source
 
 
 def add_source(source_fn, out, t):
     """out += source_fn(t); a :class:`SeparableSource` adds its terms in the same sweep (no buffer pass)."""
     if isinstance(source_fn, SeparableSource):
-        _combine(source_fn.S, source_fn.coefficients(t), out, True)
+        _combine(source_fn.S, source_fn.coefficients(t), source_fn.constant(t), out, True)
     else:
         out += source_fn(t)
 
 
+def zero_dirichlet(system, out):
+    """F = 0 on the Dirichlet rows: their values are set, not integrated (the class-stencil path skips them)."""
+    for idx, *_ in system.dirichlet:
+        out[idx] = 0.0
+
+
 @njit(parallel=True)
-def _combine(S, coeffs, out, add):
-    """out = sum_m coeffs[m] S[m], or out += that when ``add`` (one sweep)."""
-    for i in prange(S.shape[1]):
-        v = out[i] if add else 0.0
+def _combine(S, coeffs, c0, out, add):
+    """out = c0 + sum_m coeffs[m] S[m], or out += that when ``add`` (one sweep)."""
+    for i in prange(len(out)):
+        v = (out[i] if add else 0.0) + c0
         for m in range(S.shape[0]):
             v += coeffs[m] * S[m, i]
         out[i] = v

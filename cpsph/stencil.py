@@ -74,7 +74,7 @@ from .case import ONE_PASS, Case, CaseError
 from .config import njit
 from .kernels import SUPPORT
 from .particles import Particles
-from .schemes import System, _boundaries, _source, add_source, coefficient
+from .schemes import NO_SOURCE, SeparableSource, System, _boundaries, _source, add_source, coefficient, zero_dirichlet
 
 U = np.uint64
 BLOCK_ROWS = 8  # rows per sweep of the x frame (:func:`_blocks`)
@@ -125,8 +125,11 @@ class StencilSystem:
     homogeneous = System.homogeneous
 
     def rhs(self, T, t, out):
-        """out <- F(T, t) for all particles (Dirichlet rows as computed; the integrator resets them)."""
+        """out <- F(T, t) for all particles; 0 on the Dirichlet rows, whose sums are skipped where a block holds
+        only Dirichlet particles. A separable source is added in the passes' own sweeps."""
         g, tb, w = self.geo, self.tables, self.work
+        fused = self.source_fn is None or isinstance(self.source_fn, SeparableSource)
+        src = NO_SOURCE if self.source_fn is None or not fused else self.source_fn.parts(t)
         Tp, fr, ft = w["Tp"], g["frame"], g["frame_t"]
         _scatter(T, Tp, *g["scatter"])
         if ft is not None:
@@ -134,16 +137,16 @@ class StencilSystem:
         if self.method in ONE_PASS:
             kc, cf, bs = self.kc, self.coef, w.get("bscratch")
             if ft is None:
-                _sph_pass(Tp, kc, cf, out, fr, tb["tab"], w["scratch"])
+                _sph_pass(Tp, kc, cf, src, out, fr, tb["tab"], w["scratch"])
             else:
-                _sph_blocks(Tp, kc, cf, out, g["blocks"], g["bgeo"], tb["tab"], bs)
-                _sph_blocks(w["Tt"], kc, cf, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
+                _sph_blocks(Tp, kc, cf, src, out, g["blocks"], g["bgeo"], tb["tab"], bs)
+                _sph_blocks(w["Tt"], kc, cf, src, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
                 if g["frame_z"] is None:
-                    _sph_pass(w["Tt"], kc, cf, out, ft, tb["tab_t"], w["scratch"])
+                    _sph_pass(w["Tt"], kc, cf, src, out, ft, tb["tab_t"], w["scratch"])
                 else:
                     _gather(T, w["Tz"], *g["gather_z"])
-                    _sph_blocks(w["Tz"], kc, cf, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
-                    _corner_sph(T, kc, cf, out, g["corners"], tb["corner_w"])
+                    _sph_blocks(w["Tz"], kc, cf, src, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
+                    _corner_sph(T, kc, cf, src, out, g["corners"], tb["corner_w"])
         else:
             q, s, cf, cm, bs = w["q"], w["s"], self.coef, self.conv_mode, w.get("bscratch")
             has_s = cm > 0
@@ -160,21 +163,23 @@ class StencilSystem:
                     _corner_gradient(T, q, s, cf, cm, g["corners"], tb["corner_w"], tb["corner_wc"])
             if len(self.neumann_idx):
                 _project(w["neumann_pidx"], self.neumann_P, q)
+            kc = self.kc
             if ft is None:
-                _divergence_pass(q, self.kc, s, has_s, out, fr, tb["tab"], w["scratch"])
+                _divergence_pass(q, kc, s, has_s, src, out, fr, tb["tab"], w["scratch"])
             else:
                 _gather_x(q, w["qc"], *g["gather_x"])
-                _divergence_blocks(w["qc"], self.kc, s, has_s, out, g["blocks"], g["bgeo"], tb["tab"], bs)
+                _divergence_blocks(w["qc"], kc, s, has_s, src, out, g["blocks"], g["bgeo"], tb["tab"], bs)
                 _transpose_ends(q, w["qt"], *g["ends"])
-                _divergence_blocks(w["qt"], self.kc, s, has_s, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
+                _divergence_blocks(w["qt"], kc, s, has_s, src, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
                 if g["frame_z"] is None:
-                    _divergence_pass(w["qt"], self.kc, s, has_s, out, ft, tb["tab_t"], w["scratch"])
+                    _divergence_pass(w["qt"], kc, s, has_s, src, out, ft, tb["tab_t"], w["scratch"])
                 else:
                     _gather3(q, w["qz"], *g["gather_qz"])
-                    _divergence_blocks(w["qz"], self.kc, s, has_s, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
-                    _corner_divergence(q, self.kc, s, has_s, out, g["corners"], tb["corner_w"])
-        if self.source_fn is not None:
+                    _divergence_blocks(w["qz"], kc, s, has_s, src, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
+                    _corner_divergence(q, kc, s, has_s, src, out, g["corners"], tb["corner_w"])
+        if not fused:
             add_source(self.source_fn, out, t)
+        zero_dirichlet(self, out)
         return out
 
     @property
@@ -342,6 +347,7 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
                         col = np.where(ok_side[row], w_side[:, ax], wm[:, ax])
                     conv_cols.append(col)
                     coefs.append(np.where(mask, a[:, ax], 0.0))
+            conv_cols, coefs = _fold_columns(conv_cols, coefs)
         system.coef = np.ascontiguousarray(np.array(coefs)) if coefs else np.zeros((0, 1))
         tables["Wc"] = dense(np.column_stack(conv_cols)) if conv_cols else np.zeros((1, 1, 1, 0, 1))
 
@@ -448,10 +454,57 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         if geo["frame_z"] is not None:
             work["Tz"], work["qz"] = np.zeros(geo["npad_z"]), np.zeros((3, geo["npad_z"]))
             sweeps.append((geo["blocks_z"], geo["bgeo_z"]))
+        for key, bgk in (("blocks", "bgeo"), ("blocks_t", "bgeo_t"), ("blocks_z", "bgeo_z")):
+            if key in geo:
+                geo[key] = _mark_dirichlet(geo[key], geo[bgk], system.free)
+        sweeps = [(geo[b], bg) for b, (_, bg) in zip(("blocks", "blocks_t", "blocks_z"), sweeps)]
         longest = max(int(((b[:, 1] - 1) * bg[1] + bg[0]).max()) for b, bg in sweeps if len(b))
         work["bscratch"] = np.zeros((numba.config.NUMBA_NUM_THREADS, ncol_max, longest))
     system.work = work
     return system
+
+
+def _fold_columns(cols, coefs):
+    """One convection column instead of several when their coefficients are proportional on every particle.
+
+    The upwind term is ``sum_c a_c(x_i) sum_j w^c_ij (T_j - T_i)``, one column per axis and sign of ``a``.
+    When ``a = grad k / (rho c)`` keeps one direction, ``a(x) = alpha(x) (r_1, r_2, r_3)`` (k linear in x,
+    as in the paper's pyramid and FGM cases, with any rho c), the columns fold into one with weights
+    ``sum_c r_c w^c``: the per-pair form of the general path, and one sum over the union of the one-sided
+    sets (119 of 146 offsets in the interior) instead of three over 56 each. Kept apart otherwise.
+    """
+    if len(cols) < 2:
+        return cols, coefs
+    C = np.array(coefs)
+    j = int(np.argmax(np.abs(C[0])))
+    if C[0, j] == 0.0:
+        return cols, coefs
+    r = C[:, j] / C[0, j]
+    if not np.all(np.abs(C - r[:, None] * C[0]) <= 4 * np.finfo(float).eps * np.abs(C)):
+        return cols, coefs
+    return [sum(rc * col for rc, col in zip(r, cols, strict=True))], [C[0]]
+
+
+def _mark_dirichlet(blk, bg, free, chunk=2048):
+    """The blocks with a 7th column: 1 where every particle of the block is a Dirichlet particle.
+
+    Their F is not integrated (the integrator sets those particles), so the divergence and the one-pass
+    sums skip them; the gradient pass still computes their q, which their neighbours read. On a box with
+    Dirichlet faces these are the face rows: 14% of the particles at 41^3, 7% at 81^3.
+    """
+    m_r, lrs, lis = int(bg[0]), int(bg[4]), int(bg[5])
+    flags = np.zeros(len(blk), dtype=U)
+    if len(blk) and m_r:
+        nr_max = int(blk[:, 1].max())
+        r, i = np.arange(nr_max), np.arange(m_r)
+        off = r[:, None] * lrs + i[None, :] * lis
+        for c0 in range(0, len(blk), chunk):
+            b = blk[c0 : c0 + chunk]
+            idx = b[:, 5].astype(np.int64)[:, None, None] + off[None]
+            inside = r[None, :, None] < b[:, 1].astype(np.int64)[:, None, None]
+            live = (free[np.where(inside, idx, 0)] & inside).any(axis=(1, 2))
+            flags[c0 : c0 + chunk] = ~live
+    return np.ascontiguousarray(np.column_stack([blk, flags]).astype(U))
 
 
 def _component_pairs(pair_p, pair_m, pw, cen, rtol=1e-12):
@@ -716,7 +769,8 @@ def _corners(system, offs, L, M):
     lat = (Z * ny + Y) * nx + X
     col = (lat[r] + (offs[o, 2] * ny + offs[o, 1]) * nx + offs[o, 0]).astype(U)  # kept offsets are inside
     col_q = (pc[r] - U(cen) + g["deltas"][o]).astype(U)  # the same neighbours in the padded q
-    g["corners"] = (ptr, col, col_q, pc, lat.astype(U))
+    live = np.flatnonzero(system.free[lat]).astype(U)  # the divergence skips the Dirichlet corner particles
+    g["corners"] = (ptr, col, col_q, pc, lat.astype(U), live)
     tb["corner_w"] = np.asfortranarray(rows[r, o])  # component by component, as the general path
     tb["corner_wc"] = np.asfortranarray(conv[r, o])
 
@@ -856,6 +910,28 @@ def _div_vary4(q0, q1, q2, deltas, W, cz, cy, wlo, g, base, cen, lo, hi, acc):
 
 
 @njit(inline="always")
+def _source_at(src, m):
+    """The separable source at particle m: ``c0 + sum_k tau_k S_k[m]`` (``src`` = S, tau, c0)."""
+    S, tau, v = src
+    for k in range(S.shape[0]):
+        v += tau[k] * S[k, m]
+    return v
+
+
+@njit(inline="always")
+def _add_source_run(src, out, lr, lis, n):
+    """out[lr + i lis] += c0 + sum_k tau_k S_k[.] for i in [0, n): field by field, so that the loops vectorise."""
+    S, tau, c0 = src
+    for i in range(n):
+        out[lr + i * lis] += c0
+    for k in range(S.shape[0]):
+        t, Sk = tau[k], S[k]
+        for i in range(n):
+            m = lr + i * lis
+            out[m] += t * Sk[m]
+
+
+@njit(inline="always")
 def _row(r, ny, cls_y, cls_z, sy, irow):
     """Row r of a frame: its plane k, its row j in the plane, their classes and its corner base."""
     k = r // ny
@@ -911,8 +987,11 @@ def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
 
 
 @njit(parallel=True)
-def _divergence_pass(q, kc, s, has_s, out, fr, tab, scratch):
-    """out_i = kc_i sum_o (q_{i+o} - q_i) . w_o + s_i (second pass of the two-pass Laplacian); q of the frame."""
+def _divergence_pass(q, kc, s, has_s, src, out, fr, tab, scratch):
+    """out_i = kc_i sum_o (q_{i+o} - q_i) . w_o + s_i + f_i (second pass of the two-pass Laplacian); q of the frame.
+
+    ``src`` is a separable source's ``parts`` (:class:`cpsph.schemes.SeparableSource`), added here.
+    """
     nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
     deltas, W = tab[0], tab[1]
     gz, gs = omap[2], omap[3]
@@ -931,16 +1010,16 @@ def _divergence_pass(q, kc, s, has_s, out, fr, tab, scratch):
             for sg in range(len(seg_lo)):  # the segments swept (frame_t: the y ends only)
                 for i in range(seg_lo[sg], seg_hi[sg]):
                     m = g + i * gs
-                    out[m] = kc[m] * acc[i] + s[m]
+                    out[m] = kc[m] * acc[i] + s[m] + _source_at(src, m)
         else:
             for sg in range(len(seg_lo)):  # the segments swept (frame_t: the y ends only)
                 for i in range(seg_lo[sg], seg_hi[sg]):
                     m = g + i * gs
-                    out[m] = kc[m] * acc[i]
+                    out[m] = kc[m] * acc[i] + _source_at(src, m)
 
 
 @njit(parallel=True)
-def _sph_pass(Tp, kc, coef, out, fr, tab, scratch):
+def _sph_pass(Tp, kc, coef, src, out, fr, tab, scratch):
     """out_i = kc_i sum_o (T_{i+o} - T_i) L_o + sum_c coef[c-1]_i sum_o (T_{i+o} - T_i) W_c,o (one pass: sph, taylor2, taylor4).
 
     Any number of columns: ``tab[1]`` (the "sph" table W) has column 0 symmetric on the interior (the
@@ -969,7 +1048,7 @@ def _sph_pass(Tp, kc, coef, out, fr, tab, scratch):
                 v = kc[m] * a0[i]
                 for c in range(1, ncol):
                     v += coef[c - 1, m] * acc[c, i]
-                out[m] = v
+                out[m] = v + _source_at(src, m)
 
 
 # ---- the x frame in blocks ------------------------------------------------------------------------------
@@ -1094,23 +1173,25 @@ def _gradient_blocks(Tp, q, s, coef, conv_mode, blk, bg, tab, scratch):
     nconv = Wc.shape[3]
     for b in prange(blk.shape[0]):
         st, nr, ca, cb, qb, lb = blk[b, 0], blk[b, 1], blk[b, 2], blk[b, 3], blk[b, 4], blk[b, 5]
+        live = blk[b, 6] == U(0)  # not all Dirichlet: the divergence reads its convection sum
+        ncv = nconv if live else 0
         acc = scratch[numba.get_thread_id()]
         n = (nr - U(1)) * rs + m_r
-        for c in range(3 + nconv):
+        for c in range(3 + ncv):
             for t in range(n):
                 acc[c, t] = 0.0
         a0, a1, a2 = acc[0], acc[1], acc[2]
         if ca == interior and cb == interior:
             for g in range(0, npair, 4):
                 _pairs4(Tp, pair_p, pair_m, pair_w, g, st, n, a0, a1, a2)
-            for c in range(nconv):
+            for c in range(ncv):
                 for g in range(0, int_n[c], 4):
                     _scalar4(Tp, int_d[c], int_w[c], g, st, cen, n, acc[3 + c])
         else:
             gd, gw = tab[16][cb, ca], tab[17][cb, ca]
             for g in range(0, tab[15][cb, ca], 4):
                 _list4(Tp, gd, gw, g, st, cen, n, a0, a1, a2)
-            for c in range(nconv):
+            for c in range(ncv):
                 nzd, nzw = nz_d[cb, ca, c], nz_w[cb, ca, c]
                 for g in range(0, nz_n[cb, ca, c], 4):
                     _scalar4(Tp, nzd, nzw, g, st, cen, n, acc[3 + c])
@@ -1122,6 +1203,8 @@ def _gradient_blocks(Tp, q, s, coef, conv_mode, blk, bg, tab, scratch):
                 q[0, pb + i * qis] = a0[o + i]
                 q[1, pb + i * qis] = a1[o + i]
                 q[2, pb + i * qis] = a2[o + i]
+            if not live:
+                continue
             if conv_mode == 1:
                 for i in range(m_r):
                     m = lr + i * lis
@@ -1136,13 +1219,18 @@ def _gradient_blocks(Tp, q, s, coef, conv_mode, blk, bg, tab, scratch):
 
 
 @njit(parallel=True)
-def _divergence_blocks(q, kc, s, has_s, out, blk, bg, tab, scratch):
-    """The divergence pass (:func:`_divergence_pass`) on a frame's blocks of one class; q of the frame."""
+def _divergence_blocks(q, kc, s, has_s, src, out, blk, bg, tab, scratch):
+    """The divergence pass (:func:`_divergence_pass`) on a frame's blocks of one class; q of the frame.
+
+    Blocks of Dirichlet particles only are skipped (their rows of F are zeroed after the passes).
+    """
     cp, cm, cw = tab[9], tab[10], tab[11]
     m_r, rs, lrs, lis, cen, interior = bg[0], bg[1], bg[4], bg[5], bg[7], bg[8]
     npc = cp.shape[1]
     q0, q1, q2 = q[0], q[1], q[2]
     for b in prange(blk.shape[0]):
+        if blk[b, 6] != U(0):
+            continue
         st, nr, ca, cb, lb = blk[b, 0], blk[b, 1], blk[b, 2], blk[b, 3], blk[b, 5]
         acc = scratch[numba.get_thread_id(), 0]
         n = (nr - U(1)) * rs + m_r
@@ -1174,6 +1262,7 @@ def _divergence_blocks(q, kc, s, has_s, out, blk, bg, tab, scratch):
                 for i in range(m_r):
                     m = lr + i * lis
                     out[m] = kc[m] * acc[o + i]
+            _add_source_run(src, out, lr, lis, m_r)
 
 
 @njit(inline="always")
@@ -1193,13 +1282,15 @@ def _sym4(T, P, M, w, g, st, cen, n, acc):
 
 
 @njit(parallel=True)
-def _sph_blocks(Tp, kc, coef, out, blk, bg, tab, scratch):
+def _sph_blocks(Tp, kc, coef, src, out, blk, bg, tab, scratch):
     """The one-pass schemes (:func:`_sph_pass`) on a frame's blocks of one class (:func:`_blocks`)."""
     W, pair_p, pair_m, pair_w = tab[1], tab[2], tab[3], tab[4]
     m_r, rs, lrs, lis, cen, interior = bg[0], bg[1], bg[4], bg[5], bg[7], bg[8]
     npair = len(pair_p)
     ncol = W.shape[3]
     for b in prange(blk.shape[0]):
+        if blk[b, 6] != U(0):  # Dirichlet particles only
+            continue
         st, nr, ca, cb, lb = blk[b, 0], blk[b, 1], blk[b, 2], blk[b, 3], blk[b, 5]
         acc = scratch[numba.get_thread_id()]
         n = (nr - U(1)) * rs + m_r
@@ -1226,12 +1317,13 @@ def _sph_blocks(Tp, kc, coef, out, blk, bg, tab, scratch):
                 for c in range(1, ncol):
                     v += coef[c - 1, m] * acc[c, o + i]
                 out[m] = v
+            _add_source_run(src, out, lr, lis, m_r)
 
 
 @njit(parallel=True)
 def _corner_gradient(T, q, s, coef, conv_mode, corners, w, wc):
     """The gradient pass on the corner particles (:func:`_corners`): q_i and the convection sum s_i (T unpadded)."""
-    ptr, col, _, pc, lat = corners
+    ptr, col, _, pc, lat, _ = corners
     nconv = wc.shape[1]
     Tp = T
     for r in prange(len(pc)):
@@ -1257,26 +1349,28 @@ def _corner_gradient(T, q, s, coef, conv_mode, corners, w, wc):
 
 
 @njit(parallel=True)
-def _corner_divergence(q, kc, s, has_s, out, corners, w):
-    """The divergence pass on the corner particles."""
-    ptr, _, col, pc, lat = corners
-    for r in prange(len(pc)):
+def _corner_divergence(q, kc, s, has_s, src, out, corners, w):
+    """The divergence pass on the corner particles that are not Dirichlet particles."""
+    ptr, _, col, pc, lat, live = corners
+    for rr in prange(len(live)):
+        r = live[rr]
         c, m = pc[r], lat[r]
         qx, qy, qz = q[0, c], q[1, c], q[2, c]
         acc = 0.0
         for p in range(ptr[r], ptr[r + 1]):
             j = col[p]
             acc += (q[0, j] - qx) * w[p, 0] + (q[1, j] - qy) * w[p, 1] + (q[2, j] - qz) * w[p, 2]
-        out[m] = kc[m] * acc + (s[m] if has_s else 0.0)
+        out[m] = kc[m] * acc + (s[m] if has_s else 0.0) + _source_at(src, m)
 
 
 @njit(parallel=True)
-def _corner_sph(T, kc, coef, out, corners, w):
-    """The one-pass schemes on the corner particles (T unpadded)."""
-    ptr, col, _, pc, lat = corners
+def _corner_sph(T, kc, coef, src, out, corners, w):
+    """The one-pass schemes on the corner particles that are not Dirichlet particles (T unpadded)."""
+    ptr, col, _, pc, lat, live = corners
     ncol = w.shape[1]
     Tp = T
-    for r in prange(len(pc)):
+    for rr in prange(len(live)):
+        r = live[rr]
         m = lat[r]
         tc = Tp[m]
         v = 0.0
@@ -1285,4 +1379,4 @@ def _corner_sph(T, kc, coef, out, corners, w):
             for p in range(ptr[r], ptr[r + 1]):
                 a += (Tp[col[p]] - tc) * w[p, k]
             v += (kc[m] if k == 0 else coef[k - 1, m]) * a
-        out[m] = v
+        out[m] = v + _source_at(src, m)

@@ -161,3 +161,26 @@ def test_dirichlet_values_separated_in_time_equal_the_expression(name):
                 expected[on] = bc.T.fn(x[on, 0], x[on, 1], x[on, 2], t)
         assert np.array_equal(np.isnan(T), np.isnan(expected)) and not np.isnan(T).all()
         np.testing.assert_allclose(T[~np.isnan(T)], expected[~np.isnan(T)], rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("c", ["1", "2 + sin(z)"])
+def test_separable_source_equals_the_expression(c):
+    """The source f / (rho c) as fields computed once, the uniform ones (``10 cos(10 t)`` with rho c = 1)
+    kept as numbers: equal to the whole expression at every time, alone and added in a sweep."""
+    from cpsph.expr import parse
+    from cpsph.particles import make_particles
+    from cpsph.schemes import SeparableSource, add_source, make_system
+
+    case = cpsph.load_case("dirichlet-variable", n=9).replace(c=parse(c))
+    x = make_particles(case).x
+    system = make_system(case, make_particles(case))
+    src = system.source_fn
+    assert isinstance(src, SeparableSource)
+    assert (len(src.S), len(src.uniform)) == ((1, 1) if c == "1" else (2, 0))
+    rho_c = case.c.fn(x[:, 0], x[:, 1], x[:, 2]) * case.rho.fn(x[:, 0], x[:, 1], x[:, 2])
+    for t in (0.0, 0.137, 2.5):
+        expected = case.f.fn(x[:, 0], x[:, 1], x[:, 2], t) / rho_c
+        np.testing.assert_allclose(src(t), expected, rtol=1e-13, atol=1e-13)
+        out = np.ones(len(x))
+        add_source(src, out, t)
+        np.testing.assert_allclose(out, 1.0 + expected, rtol=1e-13, atol=1e-13)

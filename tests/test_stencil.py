@@ -11,6 +11,7 @@ import pytest
 import cpsph
 from cpsph.bench import KEYS
 from cpsph.case import CaseError, from_dict
+from cpsph.expr import parse
 from cpsph.integrate import INTEGRATORS
 from cpsph.particles import make_particles
 from cpsph.schemes import System, build_system, make_system
@@ -129,6 +130,42 @@ def test_stencil_equals_general_all_axes_long(method):
     if method != "taylor4":
         assert system.geo["frame_z"] is not None and len(system.geo["blocks_z"]) == 144
     _check(case)
+
+
+def test_convection_columns_fold_when_grad_k_keeps_one_direction():
+    """k linear (grad k constant) with a varying rho c: a = grad k / (rho c) keeps one direction, and the three
+    upwind columns fold into one (:func:`cpsph.stencil._fold_columns`); with mixed signs they stay apart."""
+    case = cpsph.load_case("dirichlet-variable", n=17).replace(c=parse("2 + sin(z)"))
+    particles, _, stencil = _pair(case)
+    assert stencil.tables["Wc"].shape[3] == 1 and stencil.coef.shape == (1, stencil.N)
+    np.testing.assert_allclose(stencil.coef[0], 1.0 / (2 + np.sin(particles.x[:, 2])), rtol=1e-15)
+    _check(case)
+    mixed = build_stencil_system(from_dict(tomllib.loads(MIXED)), make_particles(from_dict(tomllib.loads(MIXED))))
+    assert mixed.tables["Wc"].shape[3] == 4  # a_x > 0, a_y < 0 and a_z of both signs: not one direction
+
+
+@pytest.mark.parametrize("method", ["cpsph-consistent", "sph"])
+def test_dirichlet_rows_are_zero_and_skipped(method):
+    """F is 0 on the Dirichlet rows on both paths; the stencil path skips the blocks that hold only
+    Dirichlet particles (and never one that holds a free particle)."""
+    case = from_dict(tomllib.loads(MIXED.replace("upper = [1.0, 0.5, 0.875]", "upper = [1.0, 1.125, 0.875]")))
+    particles, general, stencil = _pair(case.replace(**METHODS[method]))
+    T = 1.0 + np.sin(3 * particles.x[:, 0]) * particles.x[:, 1]
+    for system in (general, stencil):
+        F = system.rhs(T, 0.2, np.full(system.N, np.nan))
+        assert np.all(F[~system.free] == 0.0) and np.all(np.isfinite(F[system.free]))
+        assert np.any(F[system.free] != 0.0)
+    g = stencil.geo
+    skipped = 0
+    for key, bg in (("blocks", "bgeo"), ("blocks_t", "bgeo_t"), ("blocks_z", "bgeo_z")):
+        m_r, lrs, lis = (int(v) for v in g[bg][[0, 4, 5]])
+        for st, nr, *_, lb, dead in g[key].astype(np.int64):
+            idx = lb + np.arange(nr)[:, None] * lrs + np.arange(m_r)[None, :] * lis
+            assert dead == (not stencil.free[idx].any())
+            skipped += dead
+    assert skipped > 0
+    lat, live = g["corners"][4].astype(np.int64), g["corners"][5].astype(np.int64)
+    np.testing.assert_array_equal(lat[live], lat[stencil.free[lat]])
 
 
 def test_lattice_volume_option():
