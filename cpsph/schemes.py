@@ -105,7 +105,12 @@ class System:
 
     def apply_dirichlet(self, T, t):
         for idx, values, value_at, _ in self.dirichlet:
-            T[idx] = values if values is not None else value_at(t)
+            if values is not None:
+                T[idx] = values
+            elif isinstance(value_at, SeparableSource):
+                value_at.assign(T, idx, t)
+            else:
+                T[idx] = value_at(t)
         return T
 
     def homogeneous(self, v, out):
@@ -245,16 +250,20 @@ def _boundaries(system: System, case: Case, particles: Particles, local=None):
     x = particles.x[local]
     faces = {face: particles.faces[face][local] for face in case.domain.faces}
     dirichlet = np.zeros(len(local), dtype=bool)
+    groups: dict = {}  # one group per distinct expression (faces that share one, as boundary.default, merge)
     for face in case.domain.faces:
         bc = case.boundary[face]
         if bc.type != "dirichlet":
             continue
         on = faces[face] & ~dirichlet  # a particle on two Dirichlet faces: the first
         dirichlet |= on
+        expr, group = groups.setdefault(bc.T.sym, (bc.T, np.zeros(len(local), dtype=bool)))
+        group |= on
+    for expr, on in groups.values():
         idx = np.flatnonzero(on[:n_rows])
         xyz = (x[idx, 0], x[idx, 1], x[idx, 2])
-        values = bc.T.fn(*xyz, 0.0) if "t" not in bc.T.variables else None
-        system.dirichlet.append((idx, values, _boundary_values(bc.T, xyz, len(idx)), xyz))
+        values = expr.fn(*xyz, 0.0) if "t" not in expr.variables else None
+        system.dirichlet.append((idx, values, _boundary_values(expr, xyz, len(idx)), xyz))
     system.free = ~dirichlet
     neumann = np.zeros(n_rows, dtype=bool)
     for face in case.domain.faces:
@@ -334,6 +343,8 @@ class SeparableSource:
         self.taus = [tau for tau, u in zip(taus, uniform, strict=True) if not u]
         self.uniform = S[uniform, 0] if S.shape[1] else np.zeros(0)
         self.utaus = [tau for tau, u in zip(taus, uniform, strict=True) if u]
+        self._tau = [_scalar_in_t(tau) for tau in self.taus]
+        self._utau = [_scalar_in_t(tau) for tau in self.utaus]
         self.buffer = np.empty(S.shape[1])
 
     def __call__(self, t):
@@ -342,11 +353,15 @@ class SeparableSource:
 
     def coefficients(self, t):
         """tau_m(t) of the fields that vary."""
-        return np.array([float(tau.fn(0.0, 0.0, 0.0, t)) for tau in self.taus], dtype=float)
+        return np.array([tau(t) for tau in self._tau], dtype=float)
 
     def constant(self, t) -> float:
         """The uniform part, sum over the uniform fields of tau_m(t) S_m."""
-        return float(sum(u * float(tau.fn(0.0, 0.0, 0.0, t)) for u, tau in zip(self.uniform, self.utaus)))
+        return float(sum(u * tau(t) for u, tau in zip(self.uniform, self._utau)))
+
+    def assign(self, T, idx, t):
+        """T[idx] = the values at t, in one sweep (the Dirichlet particles of one group)."""
+        _assign(T, idx, self.S, self.coefficients(t), self.constant(t))
 
     def parts(self, t):
         """(S, tau(t), constant): what a kernel needs to add the source in its own sweep."""
@@ -354,6 +369,21 @@ class SeparableSource:
 
 
 NO_SOURCE = (np.zeros((0, 1)), np.zeros(0), 0.0)  # the ``parts`` of no source
+
+
+def _scalar_in_t(tau: Expr):
+    """``t -> float(tau(t))`` through the math module (0.1 us a call against 13 us for numpy's broadcast,
+    which at six Dirichlet groups and a few terms was 5% of a step at 41^3); numpy where math refuses."""
+    t_sym = next((v for v in tau.sym.free_symbols if v.name == "t"), sympy.Symbol("t"))
+    fn = sympy.lambdify([t_sym], tau.sym, modules="math")
+
+    def value(t):
+        try:
+            return float(fn(t))
+        except (ValueError, OverflowError, ZeroDivisionError):  # numpy's inf / nan, as the whole expression
+            return float(tau.fn(0.0, 0.0, 0.0, t))
+
+    return value
 
 
 def add_source(source_fn, out, t):
@@ -367,7 +397,24 @@ def add_source(source_fn, out, t):
 def zero_dirichlet(system, out):
     """F = 0 on the Dirichlet rows: their values are set, not integrated (the class-stencil path skips them)."""
     for idx, *_ in system.dirichlet:
-        out[idx] = 0.0
+        _zero(out, idx)
+
+
+@njit(parallel=True)
+def _zero(out, idx):
+    """out[idx] = 0 (a numpy fancy assignment is serial: 50 us at 41^3)."""
+    for m in prange(len(idx)):
+        out[idx[m]] = 0.0
+
+
+@njit(parallel=True)
+def _assign(T, idx, S, coeffs, c0):
+    """T[idx[m]] = c0 + sum_k coeffs[k] S[k, m]."""
+    for m in prange(len(idx)):
+        v = c0
+        for k in range(S.shape[0]):
+            v += coeffs[k] * S[k, m]
+        T[idx[m]] = v
 
 
 @njit(parallel=True)

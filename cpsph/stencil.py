@@ -450,15 +450,13 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         work["Tt"] = np.zeros(system.geo["ends"][-1])
         _blocks(system, BLOCK_ROWS)
         geo = system.geo
-        sweeps = [(geo["blocks"], geo["bgeo"]), (geo["blocks_t"], geo["bgeo_t"])]
+        frames = [("blocks", "bgeo"), ("blocks_t", "bgeo_t")]
         if geo["frame_z"] is not None:
             work["Tz"], work["qz"] = np.zeros(geo["npad_z"]), np.zeros((3, geo["npad_z"]))
-            sweeps.append((geo["blocks_z"], geo["bgeo_z"]))
-        for key, bgk in (("blocks", "bgeo"), ("blocks_t", "bgeo_t"), ("blocks_z", "bgeo_z")):
-            if key in geo:
-                geo[key] = _mark_dirichlet(geo[key], geo[bgk], system.free)
-        sweeps = [(geo[b], bg) for b, (_, bg) in zip(("blocks", "blocks_t", "blocks_z"), sweeps)]
-        longest = max(int(((b[:, 1] - 1) * bg[1] + bg[0]).max()) for b, bg in sweeps if len(b))
+            frames.append(("blocks_z", "bgeo_z"))
+        for b, bg in frames:
+            geo[b] = _mark_dirichlet(geo[b], geo[bg], system.free)
+        longest = max(int(((geo[b][:, 1] - 1) * geo[bg][1] + geo[bg][0]).max()) for b, bg in frames if len(geo[b]))
         work["bscratch"] = np.zeros((numba.config.NUMBA_NUM_THREADS, ncol_max, longest))
     system.work = work
     return system
@@ -471,7 +469,7 @@ def _fold_columns(cols, coefs):
     When ``a = grad k / (rho c)`` keeps one direction, ``a(x) = alpha(x) (r_1, r_2, r_3)`` (k linear in x,
     as in the paper's pyramid and FGM cases, with any rho c), the columns fold into one with weights
     ``sum_c r_c w^c``: the per-pair form of the general path, and one sum over the union of the one-sided
-    sets (119 of 146 offsets in the interior) instead of three over 56 each. Kept apart otherwise.
+    sets (112 offsets in the interior, padded to groups of 4) instead of three over 56 each. Kept apart otherwise.
     """
     if len(cols) < 2:
         return cols, coefs
@@ -775,19 +773,19 @@ def _corners(system, offs, L, M):
     tb["corner_wc"] = np.asfortranarray(conv[r, o])
 
 
-@njit
+@njit(parallel=True)
 def _gather(src, dst, isrc, idst):
     """dst[idst] = src[isrc]."""
-    for m in range(len(isrc)):
+    for m in prange(len(isrc)):
         dst[idst[m]] = src[isrc[m]]
 
 
-@njit
+@njit(parallel=True)
 def _gather3(src, dst, isrc, idst):
     """dst[:, idst] = src[:, isrc] (the three components of q)."""
-    for a in range(3):
-        for m in range(len(isrc)):
-            dst[a, idst[m]] = src[a, isrc[m]]
+    for m in prange(len(isrc)):
+        i, j = isrc[m], idst[m]
+        dst[0, j], dst[1, j], dst[2, j] = src[0, i], src[1, i], src[2, i]
 
 
 # ---- the passes ---------------------------------------------------------------------------------------

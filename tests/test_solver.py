@@ -151,6 +151,10 @@ def test_dirichlet_values_separated_in_time_equal_the_expression(name):
     particles = make_particles(case)
     system = make_system(case, particles)
     x = particles.x
+    # faces that share one expression (boundary.default) form one group
+    assert len(system.dirichlet) == len(
+        {case.boundary[f].T.sym for f in case.domain.faces if case.boundary[f].type == "dirichlet"}
+    )
     for t in (0.0, 0.137, 2.5):
         T = system.apply_dirichlet(np.full(system.N, np.nan), t)
         expected = np.full(system.N, np.nan)

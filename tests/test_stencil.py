@@ -159,7 +159,7 @@ def test_dirichlet_rows_are_zero_and_skipped(method):
     skipped = 0
     for key, bg in (("blocks", "bgeo"), ("blocks_t", "bgeo_t"), ("blocks_z", "bgeo_z")):
         m_r, lrs, lis = (int(v) for v in g[bg][[0, 4, 5]])
-        for st, nr, *_, lb, dead in g[key].astype(np.int64):
+        for _, nr, *_, lb, dead in g[key].astype(np.int64):
             idx = lb + np.arange(nr)[:, None] * lrs + np.arange(m_r)[None, :] * lis
             assert dead == (not stencil.free[idx].any())
             skipped += dead
