@@ -200,28 +200,69 @@ def corrected_gradient_weights(x, nb: Neighbours, V, h):
 def convection_weights(x, nb: Neighbours, V, h, w, a, mode: int):
     """c_ij with (a . grad T)_i = sum_j (T_j - T_i) c_ij; ``mode`` is CENTRAL, CONSISTENT or LITERAL.
 
-    ``x`` holds every point the rows may see (rows first); ``a`` has one row per row of ``nb``.
+    ``x`` holds every point the rows may see (rows first); ``a`` has one row per row of ``nb``. One pass
+    over the pairs that builds each row's one-sided A itself and writes only c: at 81^3 the numpy form
+    (three one-sided (nnz, 3) weight arrays and their temporaries) took 28 s and 8.9 GB.
     """
     c = np.zeros(nb.nnz)
-    row = np.repeat(np.arange(len(nb.indptr) - 1), np.diff(nb.indptr))
-    x_ji = x[nb.indices] - x[row]
-    eps = 1e-9 * h
-    for axis in range(3):
-        a_i = a[:, axis]
-        if not np.any(a_i != 0.0):
-            continue
-        if mode == CENTRAL:
-            c += a_i[row] * w[:, axis]
-            continue
-        sign = np.sign(a_i)
-        upwind = sign[row] * x_ji[:, axis] > eps
-        if mode == LITERAL:
-            c += np.where(upwind, a_i[row] * w[:, axis], 0.0)
-            continue
-        w_side, ok = _corrected_weights(nb.indptr, nb.indices, x, V, h, axis, sign)
-        use_side = ok[row]  # degenerate one-sided set: central weight for this axis
-        c += a_i[row] * np.where(use_side, w_side[:, axis], w[:, axis])
+    a = np.ascontiguousarray(a, dtype=float)
+    _convection_weights(nb.indptr, nb.indices, x, V, h, w, a, mode, c)
     return c
+
+
+@njit(parallel=True)
+def _convection_weights(indptr, indices, x, V, h, w, a, mode, c):
+    """c_ij += a_i^alpha w^alpha_ij per axis alpha, w^alpha central (CENTRAL), central on the upwind
+    neighbours only (LITERAL), or the one-sided corrected weight (CONSISTENT: A_i from the neighbours with
+    sign(a_i^alpha) x_ji^alpha > 0, as :func:`_corrected_weights`; the central weight where that A_i is singular)."""
+    eps = 1e-9 * h
+    for i in prange(len(indptr) - 1):
+        lo, hi = indptr[i], indptr[i + 1]
+        for axis in range(3):
+            ai = a[i, axis]
+            if ai == 0.0:
+                continue
+            if mode == CENTRAL:
+                for p in range(lo, hi):
+                    c[p] += ai * w[p, axis]
+                continue
+            s = 1.0 if ai > 0.0 else -1.0
+            if mode == LITERAL:
+                for p in range(lo, hi):
+                    if s * (x[indices[p], axis] - x[i, axis]) > eps:
+                        c[p] += ai * w[p, axis]
+                continue
+            a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+            for p in range(lo, hi):
+                j = indices[p]
+                if s * (x[j, axis] - x[i, axis]) <= eps:
+                    continue
+                dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+                vw = V[j] * quintic_w(np.sqrt(dx * dx + dy * dy + dz * dz), h)
+                a00 += vw * dx * dx
+                a01 += vw * dx * dy
+                a02 += vw * dx * dz
+                a11 += vw * dy * dy
+                a12 += vw * dy * dz
+                a22 += vw * dz * dz
+            b00, b01, b02, b11, b12, b22, good = _inverse3(a00, a01, a02, a11, a12, a22)
+            if not good:  # degenerate one-sided set: the central weight for this axis
+                for p in range(lo, hi):
+                    c[p] += ai * w[p, axis]
+                continue
+            if axis == 0:
+                r0, r1, r2 = b00, b01, b02
+            elif axis == 1:
+                r0, r1, r2 = b01, b11, b12
+            else:
+                r0, r1, r2 = b02, b12, b22
+            for p in range(lo, hi):
+                j = indices[p]
+                if s * (x[j, axis] - x[i, axis]) <= eps:
+                    continue
+                dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+                vw = V[j] * quintic_w(np.sqrt(dx * dx + dy * dy + dz * dz), h)
+                c[p] += ai * (vw * (r0 * dx + r1 * dy + r2 * dz))
 
 
 def sph_weights(x, nb: Neighbours, V, h, kc, a):

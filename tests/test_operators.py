@@ -28,6 +28,31 @@ def test_convection_is_exact_for_linear_fields(layout, mode):
     np.testing.assert_allclose(layout.apply(c, linear(layout.x)), a @ G, atol=1e-9)
 
 
+@pytest.mark.parametrize("mode", [op.CENTRAL, op.CONSISTENT, op.LITERAL])
+def test_convection_weights_equal_the_per_axis_construction(layout, mode):
+    """The one-pass kernel against the construction it replaced: per axis, the one-sided corrected weights
+    of :func:`cpsph.operators._corrected_weights` (central where the one-sided A is singular)."""
+    x, nb = layout.x, layout.nb
+    rng = np.random.default_rng(2)
+    a = rng.uniform(-2, 2, (len(x), 3))
+    a[rng.random(a.shape) < 0.2] = 0.0
+    row = np.repeat(np.arange(len(x)), np.diff(nb.indptr))
+    up = x[nb.indices] - x[row]
+    expected = np.zeros(nb.nnz)
+    for axis in range(3):
+        sign = np.sign(a[:, axis])
+        upwind = sign[row] * up[:, axis] > 1e-9 * layout.h
+        if mode == op.CENTRAL:
+            expected += a[row, axis] * layout.w[:, axis]
+        elif mode == op.LITERAL:
+            expected += np.where(upwind, a[row, axis] * layout.w[:, axis], 0.0)
+        else:
+            w_side, ok = op._corrected_weights(nb.indptr, nb.indices, x, layout.V, layout.h, axis, sign)
+            expected += a[row, axis] * np.where(ok[row], w_side[:, axis], layout.w[:, axis])
+    c = op.convection_weights(x, nb, layout.V, layout.h, layout.w, a, mode)
+    np.testing.assert_allclose(c, expected, rtol=1e-13, atol=1e-13 * np.abs(expected).max())
+
+
 def test_consistent_upwind_uses_only_the_upwind_side(layout):
     x, nb = layout.x, layout.nb
     a = np.zeros((len(x), 3))
