@@ -160,7 +160,7 @@ class StencilSystem:
                 else:
                     _gather(T, w["Tz"], *g["gather_z"])
                     _gradient_blocks(w["Tz"], q, s, cf, cm, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
-                    _corner_gradient(T, q, s, cf, cm, g["corners"], tb["corner_w"], tb["corner_wc"])
+                    _corner_gradient(T, q, s, cf, cm, g["corners"], g["corner_conv"], tb["corner_w"], tb["corner_wc"])
             if len(self.neumann_idx):
                 _project(w["neumann_pidx"], self.neumann_P, q)
             kc = self.kc
@@ -744,33 +744,52 @@ def _corners(system, offs, L, M):
     per sweep: at 41^3 that was 18% of a right-hand side for 2.5% of the particles. Here each corner
     particle sums over the offsets that carry weight, like the general path; the weights are taken from the
     class tables, so their size (8 L^3 rows) does not grow with N.
+
+    The two-pass schemes keep the gradient's and the convection columns' weights in two CSR sets, each over
+    its own nonzero offsets (one set over the union summed the gradient over the upwind columns' offsets
+    too: 1.5x slower on the corners at 81^3 with convection). Reading the first corner's weights for all eight through the
+    mirror symmetry of the box (``w_{S o}^alpha = s_alpha w_o^alpha``, the class tables agree to 3e-15)
+    streams 8x fewer weight bytes, but the offset indirection made the sweeps 1.1-1.4x slower (measured
+    at 41^3), so each corner particle has its own rows. Rows run corner by corner, ``r = c L^3 + (k L + j) L + i``.
     """
     g, tb = system.geo, system.tables
     nx, ny, nz = (int(v) for v in system.shape)
     sx, sy, cen = int(g["sx"]), int(g["sy"]), int(g["cen"])
-    ends = [np.concatenate([np.arange(L), np.arange(n - L, n)]) for n in (nx, ny, nz)]
-    Z, Y, X = np.meshgrid(ends[2], ends[1], ends[0], indexing="ij")
-    X, Y, Z = X.ravel(), Y.ravel(), Z.ravel()
+    signs = np.array([(ax, ay, az) for az in (1, -1) for ay in (1, -1) for ax in (1, -1)])  # corner c's S
+    k0, j0, i0 = (a.ravel() for a in np.meshgrid(np.arange(L), np.arange(L), np.arange(L), indexing="ij"))
+
+    def mirror(i, n, s):
+        return np.where(s > 0, i, n - 1 - i)
+
+    X = np.concatenate([mirror(i0, nx, S[0]) for S in signs])
+    Y = np.concatenate([mirror(j0, ny, S[1]) for S in signs])
+    Z = np.concatenate([mirror(k0, nz, S[2]) for S in signs])
     cx, cy, cz = (np.where(c < L, c, c - (n - M)) for c, n in ((X, nx), (Y, ny), (Z, nz)))
-    W = tb["W"]
-    Wc = tb.get("Wc")
-    ncol = 3 if Wc is not None else W.shape[3]
-    rows = W[cz, cy, :, :ncol, cx]  # (ncorner, noff, ncol)
-    has_conv = Wc is not None and Wc.shape[3] > 0
-    conv = Wc[cz, cy, :, :, cx] if has_conv else np.zeros((len(X), W.shape[2], 0))
-    keep = (rows != 0).any(axis=2) | (conv != 0).any(axis=2)
-    keep[:, len(offs) :] = False  # the padding offsets (zero weights)
-    r, o = np.nonzero(keep)
-    pc = (Z * sy + Y * sx + X + cen).astype(U)
-    ptr = np.zeros(len(X) + 1, dtype=np.int64)
-    np.cumsum(keep.sum(axis=1), out=ptr[1:])
     lat = (Z * ny + Y) * nx + X
-    col = (lat[r] + (offs[o, 2] * ny + offs[o, 1]) * nx + offs[o, 0]).astype(U)  # kept offsets are inside
-    col_q = (pc[r] - U(cen) + g["deltas"][o]).astype(U)  # the same neighbours in the padded q
-    live = np.flatnonzero(system.free[lat]).astype(U)  # the divergence skips the Dirichlet corner particles
-    g["corners"] = (ptr, col, col_q, pc, lat.astype(U), live)
-    tb["corner_w"] = np.asfortranarray(rows[r, o])  # component by component, as the general path
-    tb["corner_wc"] = np.asfortranarray(conv[r, o])
+    pc = Z * sy + Y * sx + X + cen
+    live = np.flatnonzero(system.free[lat])  # the divergence skips the Dirichlet corner particles
+
+    def csr(rows):
+        """(nrows, noff, ncol) per-row weights -> CSR over the offsets with a nonzero weight: ptr, the
+        neighbours in T (unpadded) and in the padded q, the weights component by component."""
+        keep = (rows != 0).any(axis=2)
+        keep[:, len(offs) :] = False  # the padding offsets (zero weights)
+        r, o = np.nonzero(keep)
+        ptr = np.zeros(len(rows) + 1, dtype=np.int64)
+        np.cumsum(keep.sum(axis=1), out=ptr[1:])
+        col = lat[r] + (offs[o, 2] * ny + offs[o, 1]) * nx + offs[o, 0]  # kept offsets are inside
+        col_q = pc[r] + (offs[o, 2] * sy + offs[o, 1] * sx + offs[o, 0])
+        return ptr, col.astype(U), col_q.astype(U), np.asfortranarray(rows[r, o])
+
+    W, Wc = tb["W"], tb.get("Wc")
+    ptr, col, col_q, w = csr(W[cz, cy, :, :, cx] if Wc is None else W[cz, cy, :, :3, cx])
+    g["corners"] = (ptr, col, col_q, pc.astype(U), lat.astype(U), live.astype(U))  # one pass: every column
+    tb["corner_w"] = w
+    if Wc is not None:  # the convection columns apart, over their own offsets
+        conv = Wc[cz, cy, :, :, cx] if Wc.shape[3] else np.zeros((len(X), W.shape[2], 0))
+        cptr, ccol, _, wc = csr(conv)
+        g["corner_conv"] = (cptr, ccol)
+        tb["corner_wc"] = wc
 
 
 @njit(parallel=True)
@@ -1319,29 +1338,30 @@ def _sph_blocks(Tp, kc, coef, src, out, blk, bg, tab, scratch):
 
 
 @njit(parallel=True)
-def _corner_gradient(T, q, s, coef, conv_mode, corners, w, wc):
+def _corner_gradient(T, q, s, coef, conv_mode, corners, conv, w, wc):
     """The gradient pass on the corner particles (:func:`_corners`): q_i and the convection sum s_i (T unpadded)."""
     ptr, col, _, pc, lat, _ = corners
+    cptr, ccol = conv
     nconv = wc.shape[1]
-    Tp = T
-    for r in prange(len(pc)):
-        c, m = pc[r], lat[r]
-        tc = Tp[m]
+    for r in prange(len(lat)):
+        m = lat[r]
+        tc = T[m]
         gx = gy = gz = 0.0
         for p in range(ptr[r], ptr[r + 1]):
-            d = Tp[col[p]] - tc
+            d = T[col[p]] - tc
             gx += d * w[p, 0]
             gy += d * w[p, 1]
             gz += d * w[p, 2]
-        q[0, c], q[1, c], q[2, c] = gx, gy, gz
+        i = pc[r]
+        q[0, i], q[1, i], q[2, i] = gx, gy, gz
         if conv_mode == 1:
             s[m] = coef[0, m] * gx + coef[1, m] * gy + coef[2, m] * gz
         elif conv_mode == 2:
             v = 0.0
             for k in range(nconv):
                 a = 0.0
-                for p in range(ptr[r], ptr[r + 1]):
-                    a += (Tp[col[p]] - tc) * wc[p, k]
+                for p in range(cptr[r], cptr[r + 1]):
+                    a += (T[ccol[p]] - tc) * wc[p, k]
                 v += coef[k, m] * a
             s[m] = v
 
@@ -1364,17 +1384,16 @@ def _corner_divergence(q, kc, s, has_s, src, out, corners, w):
 @njit(parallel=True)
 def _corner_sph(T, kc, coef, src, out, corners, w):
     """The one-pass schemes on the corner particles that are not Dirichlet particles (T unpadded)."""
-    ptr, col, _, pc, lat, live = corners
+    ptr, col, _, _, lat, live = corners
     ncol = w.shape[1]
-    Tp = T
     for rr in prange(len(live)):
         r = live[rr]
         m = lat[r]
-        tc = Tp[m]
+        tc = T[m]
         v = 0.0
         for k in range(ncol):
             a = 0.0
             for p in range(ptr[r], ptr[r + 1]):
-                a += (Tp[col[p]] - tc) * w[p, k]
+                a += (T[col[p]] - tc) * w[p, k]
             v += (kc[m] if k == 0 else coef[k - 1, m]) * a
         out[m] = v + _source_at(src, m)

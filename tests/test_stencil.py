@@ -164,7 +164,7 @@ def test_dirichlet_rows_are_zero_and_skipped(method):
             assert dead == (not stencil.free[idx].any())
             skipped += dead
     assert skipped > 0
-    lat, live = g["corners"][4].astype(np.int64), g["corners"][5].astype(np.int64)
+    lat, live = g["corners"][4], g["corners"][5]
     np.testing.assert_array_equal(lat[live], lat[stencil.free[lat]])
 
 
