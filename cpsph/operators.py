@@ -143,6 +143,26 @@ def _inverse3(a00, a01, a02, a11, a12, a22):
     return c00 * inv, c01 * inv, c02 * inv, c11 * inv, c12 * inv, c22 * inv, ok
 
 
+@njit(inline="always")
+def _moment_inverse(lo, hi, indices, x, V, h, i, side_axis, s, eps):
+    """A_i^-1 (6 entries) and its flag, A_i = sum_j V_j W_ij x_ji x_ji^T over the neighbours lo..hi, or over
+    the one-sided set ``s * x_ji[side_axis] > eps`` when ``side_axis >= 0``."""
+    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+    for p in range(lo, hi):
+        j = indices[p]
+        if side_axis >= 0 and s * (x[j, side_axis] - x[i, side_axis]) <= eps:
+            continue
+        dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+        vw = V[j] * quintic_w(np.sqrt(dx * dx + dy * dy + dz * dz), h)
+        a00 += vw * dx * dx
+        a01 += vw * dx * dy
+        a02 += vw * dx * dz
+        a11 += vw * dy * dy
+        a12 += vw * dy * dz
+        a22 += vw * dz * dz
+    return _inverse3(a00, a01, a02, a11, a12, a22)
+
+
 @njit(parallel=True)
 def _corrected_weights(indptr, indices, x, V, h, side_axis, side_sign):
     """w_ij = A_i^-1 V_j W_ij x_ji over all neighbours, or over the one-sided set side_sign * x_ji[side_axis] > 0.
@@ -160,20 +180,9 @@ def _corrected_weights(indptr, indices, x, V, h, side_axis, side_sign):
         s = side_sign[i] if side_axis >= 0 else 1.0
         if s == 0.0:
             continue
-        a00 = a01 = a02 = a11 = a12 = a22 = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
-            if side_axis >= 0 and s * (x[j, side_axis] - x[i, side_axis]) <= eps:
-                continue
-            vw = V[j] * quintic_w(np.sqrt(dx * dx + dy * dy + dz * dz), h)
-            a00 += vw * dx * dx
-            a01 += vw * dx * dy
-            a02 += vw * dx * dz
-            a11 += vw * dy * dy
-            a12 += vw * dy * dz
-            a22 += vw * dz * dz
-        b00, b01, b02, b11, b12, b22, good = _inverse3(a00, a01, a02, a11, a12, a22)
+        b00, b01, b02, b11, b12, b22, good = _moment_inverse(
+            indptr[i], indptr[i + 1], indices, x, V, h, i, side_axis, s, eps
+        )
         ok[i] = good
         if not good:
             continue
@@ -232,20 +241,7 @@ def _convection_weights(indptr, indices, x, V, h, w, a, mode, c):
                     if s * (x[indices[p], axis] - x[i, axis]) > eps:
                         c[p] += ai * w[p, axis]
                 continue
-            a00 = a01 = a02 = a11 = a12 = a22 = 0.0
-            for p in range(lo, hi):
-                j = indices[p]
-                if s * (x[j, axis] - x[i, axis]) <= eps:
-                    continue
-                dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
-                vw = V[j] * quintic_w(np.sqrt(dx * dx + dy * dy + dz * dz), h)
-                a00 += vw * dx * dx
-                a01 += vw * dx * dy
-                a02 += vw * dx * dz
-                a11 += vw * dy * dy
-                a12 += vw * dy * dz
-                a22 += vw * dz * dz
-            b00, b01, b02, b11, b12, b22, good = _inverse3(a00, a01, a02, a11, a12, a22)
+            b00, b01, b02, b11, b12, b22, good = _moment_inverse(lo, hi, indices, x, V, h, i, axis, s, eps)
             if not good:  # degenerate one-sided set: the central weight for this axis
                 for p in range(lo, hi):
                     c[p] += ai * w[p, axis]
