@@ -380,7 +380,7 @@ def _scalar_in_t(tau: Expr):
     def value(t):
         try:
             return float(fn(t))
-        except (ValueError, OverflowError, ZeroDivisionError):  # numpy's inf / nan, as the whole expression
+        except Exception:  # a domain error (numpy gives inf / nan) or a function math lacks (sign, Heaviside)
             return float(tau.fn(0.0, 0.0, 0.0, t))
 
     return value

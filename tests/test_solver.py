@@ -188,3 +188,16 @@ def test_separable_source_equals_the_expression(c):
         out = np.ones(len(x))
         add_source(src, out, t)
         np.testing.assert_allclose(out, 1.0 + expected, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("text", ["exp(-0.1*pi**2*t)", "sin(10*t) + t**2", "log(t)", "exp(1000*t)", "1/t", "3"])
+def test_time_factors_through_math_equal_numpy(text):
+    """The time factors of separable data are evaluated through the math module, and through numpy where
+    math refuses (log(0), overflow, 1/0): the same values as the expression, inf included."""
+    from cpsph.expr import parse
+    from cpsph.schemes import _scalar_in_t
+
+    expr = parse(text)
+    value = _scalar_in_t(expr)
+    for t in (0.0, 0.3, 2.0):
+        np.testing.assert_allclose(value(t), float(expr.fn(0.0, 0.0, 0.0, t)), rtol=1e-15)
