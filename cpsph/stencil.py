@@ -47,7 +47,9 @@ interior rows an interior fast path over the antisymmetric pairs ``w_{-o} = -w_o
 with H one offset of each +-pair (the Brookshaw weights are symmetric: ``(T_{i+o} + T_{i-o} - 2T_i) L_o``);
 the divergence sums each component alpha over the 55 pairs with ``o_alpha != 0`` only (the others have
 round-off weights, see :func:`_component_pairs`). Rows of other classes sum over the offsets that carry
-weight in their class (:func:`_lists`).
+weight in their class (:func:`_lists`); in the two-pass schemes' blocks, which sweep along an axis where
+their class is interior, over the offsets paired with their mirror image across that axis instead
+(:func:`_mirror`: the axis component odd, the other two even, every term still a difference).
 
 Where a class changes along a row the row cannot be one sweep, so the particles are split by frame:
 
@@ -574,6 +576,96 @@ def _lists(W, deltas, L, cen, two_pass):
     return (cnt, d, w, *_nonzero(W, deltas, L, cen, rtol=1e-12))
 
 
+def _mirror(W, deltas, offs, axis, L, cen, rtol=1e-12):
+    """Per class of a frame's blocks, the offsets paired with their mirror image across the sweep axis.
+
+    A block sweeps along an axis on which its class is interior, so its weights are symmetric under
+    ``o -> o'`` (``o`` with the sweep component negated): the component of the corrected gradient along
+    the axis is odd, the other two are even (the volumes of ``i + o`` and ``i + o'`` agree, ``A_i`` has no
+    cross terms with the axis). With ``A = (w_o - w_o') / 2`` and ``S = (w_o + w_o') / 2`` the identity
+
+        ``w_o (T_{i+o} - T_i) + w_o' (T_{i+o'} - T_i) = A (T_{i+o} - T_{i+o'}) + S (T_{i+o} + T_{i+o'} - 2 T_i)``
+
+    is exact, and the parts that vanish by symmetry (``S`` of the axis component, ``A`` of the others,
+    the axis component on offsets with no sweep component: ``|.| < 1e-16 max|w|``) are dropped below
+    ``rtol`` as in :func:`_lists`. The gradient then needs one FMA per pair and component instead of two,
+    and the divergence sums the axis component of q over ``(q_{i+o} - q_{i+o'})`` and the others over
+    ``(q_{i+o} + q_{i+o'} - 2 q_i)``, every term still a difference (a constant field gives zero exactly).
+    A class where a dropped part is larger than ``rtol`` keeps the lists (``ok`` is 0 there).
+
+    Returns, per class (A, B): ok; the gradient's pairs (count, P, M, weights (A_axis, S_1, S_2)) and its
+    offsets on the mirror plane (count, offsets, weights of the two other components); the divergence's
+    axis pairs (count, P, M, A) and per other component its pairs (count, P, M, S) and plane offsets
+    (count, offsets, w). Counts are padded to whole groups of 4 (zero weight, the centre as offset).
+    """
+    nA, nB, noff = W.shape[:3]
+    n = len(offs)
+    R = int(np.abs(offs).max())
+    lut = -np.ones((2 * R + 1,) * 3, dtype=np.int64)
+    lut[offs[:, 0] + R, offs[:, 1] + R, offs[:, 2] + R] = np.arange(n)
+    flip = offs.copy()
+    flip[:, axis] *= -1
+    mir = lut[flip[:, 0] + R, flip[:, 1] + R, flip[:, 2] + R]
+    pos, plane = np.flatnonzero(offs[:, axis] > 0), np.flatnonzero(offs[:, axis] == 0)
+    neg = mir[pos]
+    others = [c for c in range(3) if c != axis]
+    npr, npl = -(-len(pos) // 4) * 4, -(-len(plane) // 4) * 4
+
+    def arrays(*lead, width=None):
+        shape = (nA, nB, *lead)
+        d = np.full(shape, cen, dtype=U)
+        return d, np.zeros(shape if width is None else (*shape, width))
+
+    ok = np.zeros((nA, nB), dtype=U)
+    g_cnt, s_cnt, a_cnt = (np.zeros((nA, nB), dtype=U) for _ in range(3))
+    y_cnt, z_cnt = np.zeros((nA, nB, 2), dtype=U), np.zeros((nA, nB, 2), dtype=U)
+    g_P, g_w = arrays(npr, width=3)
+    g_M = g_P.copy()
+    s_d, s_w = arrays(npl, width=2)
+    a_P, a_w = arrays(npr)
+    a_M = a_P.copy()
+    y_P, y_w = arrays(2, npr)
+    y_M = y_P.copy()
+    z_d, z_w = arrays(2, npl)
+    if W.shape[4] <= L:
+        return (ok, g_cnt, g_P, g_M, g_w, s_cnt, s_d, s_w, a_cnt, a_P, a_M, a_w, y_cnt, y_P, y_M, y_w, z_cnt, z_d, z_w)
+
+    def put(at, cnt, P, M, w, keep, cols):
+        """Row ``at`` of a list: the kept pairs (M given) or plane offsets, their weights ``cols[keep]``."""
+        k = len(keep)
+        cnt[at] = -(-k // 4) * 4
+        P[at][:k] = deltas[pos[keep]] if M is not None else deltas[plane[keep]]
+        if M is not None:
+            M[at][:k] = deltas[neg[keep]]
+        w[at][:k] = cols[keep]
+
+    for a in range(nA):
+        for b in range(nB):
+            w = W[a, b, :n, :3, L]
+            tol = rtol * np.abs(w).max(axis=0)
+            if not np.any(tol):
+                continue
+            Aw, Sw = 0.5 * (w[pos] - w[neg]), 0.5 * (w[pos] + w[neg])
+            if (
+                np.any(np.abs(Sw[:, axis]) > tol[axis])
+                or any(np.any(np.abs(Aw[:, c]) > tol[c]) for c in others)
+                or np.any(np.abs(w[plane, axis]) > tol[axis])
+            ):
+                continue
+            ok[a, b] = 1
+            big_a = np.abs(Aw[:, axis]) > tol[axis]
+            big_s = [np.abs(Sw[:, c]) > tol[c] for c in others]
+            big_z = [np.abs(w[plane, c]) > tol[c] for c in others]
+            grad_cols = np.column_stack([Aw[:, axis], Sw[:, others[0]], Sw[:, others[1]]])
+            put((a, b), g_cnt, g_P, g_M, g_w, np.flatnonzero(big_a | big_s[0] | big_s[1]), grad_cols)
+            put((a, b), s_cnt, s_d, None, s_w, np.flatnonzero(big_z[0] | big_z[1]), w[plane][:, others])
+            put((a, b), a_cnt, a_P, a_M, a_w, np.flatnonzero(big_a), Aw[:, axis])
+            for k, c in enumerate(others):
+                put((a, b, k), y_cnt, y_P, y_M, y_w, np.flatnonzero(big_s[k]), Sw[:, c])
+                put((a, b, k), z_cnt, z_d, None, z_w, np.flatnonzero(big_z[k]), w[plane, c])
+    return (ok, g_cnt, g_P, g_M, g_w, s_cnt, s_d, s_w, a_cnt, a_P, a_M, a_w, y_cnt, y_P, y_M, y_w, z_cnt, z_d, z_w)
+
+
 def _frames(system, offs, seg, L, M, npad):
     """The two frames the passes sweep: x rows (x innermost) and, when x has ends, the x-end columns along y.
 
@@ -610,6 +702,8 @@ def _frames(system, offs, seg, L, M, npad):
     )
     two_pass = "Wc" in tb
     tb["tab"] = (dx, W, *tb["pairs"], *tail, *_lists(W, dx, L, cx, two_pass))
+    if two_pass:
+        tb["tab"] += _mirror(W, dx, offs, 0, L, cx)
     g["frame_t"] = None
     if not ends:
         return
@@ -655,7 +749,7 @@ def _frames(system, offs, seg, L, M, npad):
                 blocks_t.append((st, k1 - k, int(cx), int(cls_z[k]), qb, lb))
                 k = k1
     g["blocks_t"] = np.array(blocks_t, dtype=U).reshape(-1, 6)
-    g["bgeo_t"] = np.array([max(ny - 2 * L, 0), sxt, sy, sx, nx * ny, nx, L, cen_t, M + 1], dtype=U)
+    g["bgeo_t"] = np.array([max(ny - 2 * L, 0), sxt, sy, sx, nx * ny, nx, L, cen_t, M + 1, 1, 0, 2], dtype=U)
 
     def transposed(a):
         return np.ascontiguousarray(a.transpose(0, 4, 2, 3, 1))  # [cz, cy, o, col, cx] -> [cz, cx, o, col, cy]
@@ -669,6 +763,8 @@ def _frames(system, offs, seg, L, M, npad):
     pairs_t = (empty, empty, np.zeros((0, W.shape[3])))  # no interior rows in this frame
     Wt = transposed(W)
     tb["tab_t"] = (deltas_t, Wt, *pairs_t, *tail_t, *_lists(Wt, deltas_t, L, cen_t, two_pass))
+    if two_pass:  # y innermost: the blocks' mirror is across y
+        tb["tab_t"] += _mirror(Wt, deltas_t, offs, 1, L, cen_t)
     g["frame_z"] = None
     if edges:
         _edge_frame(system, offs, L, M, B)
@@ -718,7 +814,7 @@ def _edge_frame(system, offs, L, M, B):
                 (st, 1, int(cx), int(cy), L * sy + int(y) * sx + int(x) + cen, L * nx * ny + int(y) * nx + int(x))
             )
     g["blocks_z"] = np.array(blocks, dtype=U)
-    g["bgeo_z"] = np.array([nz - 2 * L, spy, sy, sy, nx * ny, nx * ny, L, cen_z, M + 1], dtype=U)
+    g["bgeo_z"] = np.array([nz - 2 * L, spy, sy, sy, nx * ny, nx * ny, L, cen_z, M + 1, 2, 0, 1], dtype=U)
     g["frame_z"] = True
 
     def to_z(a):
@@ -733,6 +829,8 @@ def _edge_frame(system, offs, L, M, B):
         tail = (empty.reshape(0, 0), np.zeros((0, 0)), empty, *no_pairs, *_nonzero(Wcz, deltas_z, L, cen_z))
         tb["tab_z"] += (Wcz, *tail)
     tb["tab_z"] += _lists(tb["tab_z"][1], deltas_z, L, cen_z, "Wc" in tb)
+    if "Wc" in tb:  # z innermost: the blocks' mirror is across z
+        tb["tab_z"] += _mirror(tb["tab_z"][1], deltas_z, offs, 2, L, cen_z)
     g["npad_z"] = 2 * B * spx
     _corners(system, offs, L, M)
 
@@ -1103,7 +1201,7 @@ def _blocks(system, rows_max):
             out.append((st, j1 - j, int(cls_y[j]), int(cls_z[k]), qb, (k * ny + j) * nx + L))
             j = j1
     g["blocks"] = np.array(out, dtype=U).reshape(-1, 6)
-    g["bgeo"] = np.array([nx - 2 * L, sxc, sx, 1, nx, 1, L, cenc, int(g["interior"])], dtype=U)
+    g["bgeo"] = np.array([nx - 2 * L, sxc, sx, 1, nx, 1, L, cenc, int(g["interior"]), 0, 1, 2], dtype=U)
 
 
 @njit(inline="always")
@@ -1180,6 +1278,40 @@ def _anti8(F, P, M, w, g, st, n, acc):
         )
 
 
+@njit(inline="always")
+def _mirror4(T, P, M, w, g, st, cen, n, a_s, a_1, a_2):
+    """Over 4 mirror pairs (:func:`_mirror`): a_s += A (T_{t+o} - T_{t+o'}), a_1, a_2 += S (T_{t+o} + T_{t+o'} - 2 T_t)."""
+    c = st + cen
+    p0, p1, p2, p3 = st + P[g], st + P[g + 1], st + P[g + 2], st + P[g + 3]
+    m0, m1, m2, m3 = st + M[g], st + M[g + 1], st + M[g + 2], st + M[g + 3]
+    u0, u1, u2, u3 = w[g, 0], w[g + 1, 0], w[g + 2, 0], w[g + 3, 0]
+    v0, v1, v2, v3 = w[g, 1], w[g + 1, 1], w[g + 2, 1], w[g + 3, 1]
+    s0, s1, s2, s3 = w[g, 2], w[g + 1, 2], w[g + 2, 2], w[g + 3, 2]
+    for t in range(n):
+        tc2 = 2.0 * T[c + t]
+        x0, y0, x1, y1 = T[p0 + t], T[m0 + t], T[p1 + t], T[m1 + t]
+        x2, y2, x3, y3 = T[p2 + t], T[m2 + t], T[p3 + t], T[m3 + t]
+        d0, d1, d2, d3 = x0 - y0, x1 - y1, x2 - y2, x3 - y3
+        e0, e1, e2, e3 = x0 + y0 - tc2, x1 + y1 - tc2, x2 + y2 - tc2, x3 + y3 - tc2
+        a_s[t] += d0 * u0 + d1 * u1 + d2 * u2 + d3 * u3
+        a_1[t] += e0 * v0 + e1 * v1 + e2 * v2 + e3 * v3
+        a_2[t] += e0 * s0 + e1 * s1 + e2 * s2 + e3 * s3
+
+
+@njit(inline="always")
+def _list2(T, d, w, g, st, cen, n, a_1, a_2):
+    """a_1, a_2 += sum over 4 listed offsets of (T_{t+o} - T_t) w_o (w: (noff, 2) weights)."""
+    c = st + cen
+    e0, e1, e2, e3 = st + d[g], st + d[g + 1], st + d[g + 2], st + d[g + 3]
+    v0, v1, v2, v3 = w[g, 0], w[g + 1, 0], w[g + 2, 0], w[g + 3, 0]
+    s0, s1, s2, s3 = w[g, 1], w[g + 1, 1], w[g + 2, 1], w[g + 3, 1]
+    for t in range(n):
+        tc = T[c + t]
+        d0, d1, d2, d3 = T[e0 + t] - tc, T[e1 + t] - tc, T[e2 + t] - tc, T[e3 + t] - tc
+        a_1[t] += d0 * v0 + d1 * v1 + d2 * v2 + d3 * v3
+        a_2[t] += d0 * s0 + d1 * s1 + d2 * s2 + d3 * s3
+
+
 @njit(parallel=True)
 def _gradient_blocks(Tp, q, s, coef, conv_mode, blk, bg, tab, scratch):
     """The gradient pass (:func:`_gradient_pass`) on a frame's blocks of one class (:func:`_blocks`)."""
@@ -1204,10 +1336,19 @@ def _gradient_blocks(Tp, q, s, coef, conv_mode, blk, bg, tab, scratch):
             for c in range(ncv):
                 for g in range(0, int_n[c], 4):
                     _scalar4(Tp, int_d[c], int_w[c], g, st, cen, n, acc[3 + c])
+        elif tab[21][cb, ca] != U(0):  # the sweep axis's mirror pairs (_mirror)
+            a_s, a_1, a_2 = acc[bg[9]], acc[bg[10]], acc[bg[11]]
+            mp, mm, mw = tab[23][cb, ca], tab[24][cb, ca], tab[25][cb, ca]
+            for g in range(0, tab[22][cb, ca], 4):
+                _mirror4(Tp, mp, mm, mw, g, st, cen, n, a_s, a_1, a_2)
+            sd, sw = tab[27][cb, ca], tab[28][cb, ca]
+            for g in range(0, tab[26][cb, ca], 4):
+                _list2(Tp, sd, sw, g, st, cen, n, a_1, a_2)
         else:
             gd, gw = tab[16][cb, ca], tab[17][cb, ca]
             for g in range(0, tab[15][cb, ca], 4):
                 _list4(Tp, gd, gw, g, st, cen, n, a0, a1, a2)
+        if ca != interior or cb != interior:
             for c in range(ncv):
                 nzd, nzw = nz_d[cb, ca, c], nz_w[cb, ca, c]
                 for g in range(0, nz_n[cb, ca, c], 4):
@@ -1260,6 +1401,18 @@ def _divergence_blocks(q, kc, s, has_s, src, out, blk, bg, tab, scratch):
                 _anti8(q1, cp[1], cm[1], cw[1], g, st, n, acc)
             for g in range(0, npc, 8):
                 _anti8(q2, cp[2], cm[2], cw[2], g, st, n, acc)
+        elif tab[21][cb, ca] != U(0):  # the sweep axis's mirror pairs (_mirror)
+            ap, am, aw = tab[30][cb, ca], tab[31][cb, ca], tab[32][cb, ca]
+            for g in range(0, tab[29][cb, ca], 4):
+                _anti4(q[bg[9]], ap, am, aw, g, st, n, acc)
+            for k in range(2):
+                qk = q[bg[10 + k]]
+                yp, ym, yw = tab[34][cb, ca, k], tab[35][cb, ca, k], tab[36][cb, ca, k]
+                for g in range(0, tab[33][cb, ca, k], 4):
+                    _sym4(qk, yp, ym, yw, g, st, cen, n, acc)
+                zd, zw = tab[38][cb, ca, k], tab[39][cb, ca, k]
+                for g in range(0, tab[37][cb, ca, k], 4):
+                    _scalar4(qk, zd, zw, g, st, cen, n, acc)
         else:
             cnt, dd, dw = tab[18][cb, ca], tab[19][cb, ca], tab[20][cb, ca]
             for g in range(0, cnt[0], 4):

@@ -144,6 +144,61 @@ def test_convection_columns_fold_when_grad_k_keeps_one_direction():
     assert mixed.tables["Wc"].shape[3] == 4  # a_x > 0, a_y < 0 and a_z of both signs: not one direction
 
 
+def _unfold(entries, ncomp):
+    """{offset: weights} from (P, M, weights, signs) pair lists and (d, None, weights, None) plane lists."""
+    out = {}
+    for P, M, w, signs in entries:
+        for i in range(len(P)):
+            for d, sign in ((P[i], 1.0), (M[i], -1.0)) if M is not None else ((P[i], 1.0),):
+                v = out.setdefault(int(d), np.zeros(ncomp))
+                v += w[i] if signs is None or M is None else w[i] * np.where(signs, sign, 1.0)
+    return out
+
+
+@pytest.mark.parametrize("method", ["fo-ssph", "cpsph-consistent"])
+def test_blocks_sum_mirror_pairs_on_every_boundary_class(method):
+    """Every block sweeps along an axis on which its class is interior, so its weights pair with their mirror
+    image across that axis (:func:`cpsph.stencil._mirror`): every class a block of the three frames uses passes
+    the symmetry check (none falls back to the lists), and the gradient's pairs and plane offsets, and the
+    divergence's per-component lists, give back the class's weight on every offset (odd along the axis, even
+    across it)."""
+    case = cpsph.load_case("dirichlet-variable", n=17, **METHODS[method])
+    _, _, stencil = _pair(case)
+    g, tb = stencil.geo, stencil.tables
+    interior = int(g["interior"])
+    for key, bg, tab in (("blocks", "bgeo", "tab"), ("blocks_t", "bgeo_t", "tab_t"), ("blocks_z", "bgeo_z", "tab_z")):
+        t = tb[tab]
+        axis, o1, o2 = (int(v) for v in g[bg][9:12])
+        used = {(int(cb), int(ca)) for _, _, ca, cb, *_ in g[key].astype(np.int64) if not ca == cb == interior}
+        assert used and all(t[21][cb, ca] == 1 for cb, ca in used)
+        for cb, ca in used:
+            n = int(t[15][cb, ca])
+            listed = {int(d): w for d, w in zip(t[16][cb, ca][:n], t[17][cb, ca][:n], strict=True)}
+            order = [axis, o1, o2]  # the mirror tables' columns
+            odd = np.array([True, False, False])
+            np_, ns = int(t[22][cb, ca]), int(t[26][cb, ca])
+            pairs = (t[23][cb, ca][:np_], t[24][cb, ca][:np_], t[25][cb, ca][:np_], odd)
+            plane = (t[27][cb, ca][:ns], None, np.column_stack([np.zeros(ns), t[28][cb, ca][:ns]]), None)
+            got = _unfold([pairs, plane], 3)
+            na, div = int(t[29][cb, ca]), {}
+            div[axis] = _unfold([(t[30][cb, ca][:na], t[31][cb, ca][:na], t[32][cb, ca][:na, None], odd[:1])], 1)
+            for k, c in enumerate((o1, o2)):
+                ny_, nz_ = int(t[33][cb, ca, k]), int(t[37][cb, ca, k])
+                sym = (t[34][cb, ca, k][:ny_], t[35][cb, ca, k][:ny_], t[36][cb, ca, k][:ny_, None], odd[1:2])
+                div[c] = _unfold([sym, (t[38][cb, ca, k][:nz_], None, t[39][cb, ca, k][:nz_, None], None)], 1)
+            scale = np.abs(t[17][cb, ca][:n]).max(axis=0)
+            centre = int(g[bg][7])
+            for d in set(listed) | set(got):
+                want = listed.get(d, np.zeros(3))
+                if d == centre:
+                    continue  # padding entries
+                have = got.get(d, np.zeros(3))[np.argsort(order)]
+                np.testing.assert_allclose(have, want, rtol=0, atol=1e-12 * scale.max())
+                for c in range(3):
+                    assert abs(div[c].get(d, np.zeros(1))[0] - want[c]) <= 1e-12 * scale[c]
+    _check(case)
+
+
 @pytest.mark.parametrize("method", ["cpsph-consistent", "sph"])
 def test_dirichlet_rows_are_zero_and_skipped(method):
     """F is 0 on the Dirichlet rows on both paths; the stencil path skips the blocks that hold only
