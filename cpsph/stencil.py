@@ -708,7 +708,11 @@ def _frames(system, offs, seg, L, M, npad):
     if not ends:
         return
     B = L + 2 * R  # columns of one x-end block: x' in [-R, L + R) on the left, [nx - L - R, nx + R) on the right
-    sxt = ny + 2 * R  # stride of z in the transposed copy (y innermost, then z, then the column p)
+    edges = ny > M and nz > M  # then the x-y edges and corners are swept apart (_edge_frame, _corners)
+    # with the edges apart the copy holds only y in [L - R, ny - L + R): the blocks' rows and their
+    # neighbours, so that a block's sweep crosses no pad between its z rows (as the x frame's copy)
+    yo = L if edges else 0  # lattice y sits at y - yo + R in the copy
+    sxt = ny - 2 * yo + 2 * R  # stride of z in the transposed copy (y innermost, then z, then the column p)
     spt = (nz + 2 * R) * sxt  # stride of p
     npad_t = 2 * B * spt
     cen_t = R * spt + R * sxt + R
@@ -729,9 +733,8 @@ def _frames(system, offs, seg, L, M, npad):
 
     head = (U(ny), U(2 * L), U(nz), U(sxt), U(sxt), U(cen_t), cls_t, g["cls_z"], U(M + 1))
     tail_f = (irow, col.astype(U) + U(cen), col.astype(U), np.array([sy, sx, nx * ny, nx, 0, ny], U))
-    edges = ny > M and nz > M  # then the x-y edges and corners are swept apart (_edge_frame, _corners)
     g["frame_t"] = (*head, *as_seg(seg_v), *tail_f)  # the rows it sweeps row by row (y ends), if not edges
-    g["ends"] = (U(nx), U(ny), U(nz), U(sx), U(sy), U(cen), U(sxt), U(spt), U(R), U(L), U(B), npad_t)
+    g["ends"] = (U(nx), U(ny), U(nz), U(sx), U(sy), U(cen), U(sxt), U(spt), U(R), U(L), U(B), U(yo), npad_t)
 
     # blocks of the transposed frame: the y-interior segment of consecutive z rows of one column and z class
     blocks_t = []
@@ -743,7 +746,7 @@ def _frames(system, offs, seg, L, M, npad):
                 k1 = k + 1
                 while k1 < nz and k1 - k < BLOCK_ROWS and cls_z[k1] == cls_z[k]:
                     k1 += 1
-                st = int(p_) * spt + k * sxt + L
+                st = int(p_) * spt + k * sxt + L - yo
                 qb = k * sy + L * sx + int(x_) + cen
                 lb = k * nx * ny + L * nx + int(x_)
                 blocks_t.append((st, k1 - k, int(cx), int(cls_z[k]), qb, lb))
@@ -937,33 +940,39 @@ def _gather_x(q, qc, ny, nz, sx, sy, cen, sxc, syc, off, x0, x1):
 
 
 @njit(parallel=True)
-def _scatter_ends(T, Tt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, npad_t):
-    """Tt <- the x-end columns of T, y innermost (:func:`_frames`; pad columns and planes stay zero)."""
+def _scatter_ends(T, Tt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, yo, npad_t):
+    """Tt <- the x-end columns of T, y innermost, y in [yo - R, ny - yo + R) (:func:`_frames`; pads stay zero)."""
+    j0 = max(np.int64(yo) - np.int64(R), 0)
+    j1 = min(np.int64(ny) + np.int64(R) - np.int64(yo), np.int64(ny))
+    off = U(np.int64(R) + j0 - np.int64(yo))
     for kk in prange(nz):
         k = U(kk)
         for p in range(2 * B):
             xs = np.int64(p) - np.int64(R) if p < B else np.int64(nx - L - R) + np.int64(p - B)
             if xs < 0 or xs >= np.int64(nx):
                 continue
-            src = k * nx * ny + U(xs)
-            dst = U(p) * spt + (k + R) * sxt + R
-            for j in range(ny):
+            src = k * nx * ny + U(xs) + U(j0) * nx
+            dst = U(p) * spt + (k + R) * sxt + off
+            for j in range(j1 - j0):
                 Tt[dst + j] = T[src + j * nx]
 
 
 @njit(parallel=True)
-def _transpose_ends(q, qt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, npad_t):
+def _transpose_ends(q, qt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, yo, npad_t):
     """qt <- the x-end columns of the padded q, y innermost (the divergence's input in the transposed frame)."""
+    j0 = max(np.int64(yo) - np.int64(R), 0)
+    j1 = min(np.int64(ny) + np.int64(R) - np.int64(yo), np.int64(ny))
+    off = U(np.int64(R) + j0 - np.int64(yo))
     for kk in prange(nz):
         k = U(kk)
         for p in range(2 * B):
             xs = np.int64(p) - np.int64(R) if p < B else np.int64(nx - L - R) + np.int64(p - B)
             if xs < 0 or xs >= np.int64(nx):
                 continue
-            src = k * sy + U(xs) + cen
-            dst = U(p) * spt + (k + R) * sxt + R
+            src = k * sy + U(xs) + cen + U(j0) * sx
+            dst = U(p) * spt + (k + R) * sxt + off
             for a in range(3):
-                for j in range(ny):
+                for j in range(j1 - j0):
                     qt[a, dst + j] = q[a, src + j * sx]
 
 
