@@ -436,7 +436,7 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     ncol_max = max(W.shape[3], 3 + (tables["Wc"].shape[3] if "Wc" in tables else 0))
     work = dict(
         Tp=np.zeros(syc * (nz + 2 * R)),
-        scratch=np.zeros((numba.config.NUMBA_NUM_THREADS, ncol_max, max(nx, ny))),
+        scratch=_scratch(numba.config.NUMBA_NUM_THREADS, ncol_max, max(nx, ny)),
     )
     _frames(system, offs, seg, L, M, npad)
     if case.method not in ONE_PASS:
@@ -459,7 +459,7 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         for b, bg in frames:
             geo[b] = _mark_dirichlet(geo[b], geo[bg], system.free)
         longest = max(int(((geo[b][:, 1] - 1) * geo[bg][1] + geo[bg][0]).max()) for b, bg in frames if len(geo[b]))
-        work["bscratch"] = np.zeros((numba.config.NUMBA_NUM_THREADS, ncol_max, longest))
+        work["bscratch"] = _scratch(numba.config.NUMBA_NUM_THREADS, ncol_max, longest)
     system.work = work
     return system
 
@@ -574,6 +574,29 @@ def _lists(W, deltas, L, cen, two_pass):
                 d[a, b, : len(keep)] = deltas[keep]
                 w[a, b, : len(keep)] = blk[keep]
     return (cnt, d, w, *_nonzero(W, deltas, L, cen, rtol=1e-12))
+
+
+def _scratch(nthreads, nrows, n, line=64, page=4096, apart=1024):
+    """Per-thread accumulator rows ``(nthreads, nrows, m)``, ``m >= n``, laid out for the sweeps' stores.
+
+    A sweep adds into ``nrows`` rows at once while it loads the field. Rows packed end to end cost up to
+    1.4x on the interior gradient (measured, 41^3 and 81^3): a thread's last row shared a cache line with
+    the next thread's first (the rows were not whole lines), and rows whose starts fall within a few
+    hundred bytes modulo 4 KiB make the loads wait on unrelated stores (4K aliasing). So every row is
+    whole cache lines starting on one, a line of slack ends it, and its length is chosen so that the
+    starts of any two rows of a thread lie at least ``apart`` bytes (or 4 KiB / nrows) apart modulo 4 KiB.
+    """
+    per = line // 8
+    apart = min(apart, page // max(nrows, 1) // line * line)  # as far apart as nrows rows can be
+    m = -(-(n + per) // per) * per
+    for _ in range(page // line):
+        if all(min((c * m * 8) % page, page - (c * m * 8) % page) >= apart for c in range(1, nrows)):
+            break
+        m += per
+    size = nthreads * nrows * m
+    buf = np.zeros(size + per)
+    start = (-(buf.ctypes.data // 8)) % per  # the first row on a cache line
+    return buf[start : start + size].reshape(nthreads, nrows, m)
 
 
 def _mirror(W, deltas, offs, axis, L, cen, rtol=1e-12):
