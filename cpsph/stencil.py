@@ -968,6 +968,7 @@ def _scatter_ends(T, Tt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, yo, npad_t)
     j0 = max(np.int64(yo) - np.int64(R), 0)
     j1 = min(np.int64(ny) + np.int64(R) - np.int64(yo), np.int64(ny))
     off = U(np.int64(R) + j0 - np.int64(yo))
+    cnt = U(j1 - j0)  # unsigned loop indices: no wraparound checks in the copy loops
     for kk in prange(nz):
         k = U(kk)
         for p in range(2 * B):
@@ -976,7 +977,7 @@ def _scatter_ends(T, Tt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, yo, npad_t)
                 continue
             src = k * nx * ny + U(xs) + U(j0) * nx
             dst = U(p) * spt + (k + R) * sxt + off
-            for j in range(j1 - j0):
+            for j in range(cnt):
                 Tt[dst + j] = T[src + j * nx]
 
 
@@ -986,6 +987,7 @@ def _transpose_ends(q, qt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, yo, npad_
     j0 = max(np.int64(yo) - np.int64(R), 0)
     j1 = min(np.int64(ny) + np.int64(R) - np.int64(yo), np.int64(ny))
     off = U(np.int64(R) + j0 - np.int64(yo))
+    cnt = U(j1 - j0)  # unsigned loop indices: no wraparound checks in the copy loops
     for kk in prange(nz):
         k = U(kk)
         for p in range(2 * B):
@@ -995,7 +997,7 @@ def _transpose_ends(q, qt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, yo, npad_
             src = k * sy + U(xs) + cen + U(j0) * sx
             dst = U(p) * spt + (k + R) * sxt + off
             for a in range(3):
-                for j in range(j1 - j0):
+                for j in range(cnt):
                     qt[a, dst + j] = q[a, src + j * sx]
 
 
