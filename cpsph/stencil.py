@@ -899,7 +899,7 @@ def _corners(system, offs, L, M):
         keep = (rows != 0).any(axis=2)
         keep[:, len(offs) :] = False  # the padding offsets (zero weights)
         r, o = np.nonzero(keep)
-        ptr = np.zeros(len(rows) + 1, dtype=np.int64)
+        ptr = np.zeros(len(rows) + 1, dtype=U)  # unsigned: no wraparound checks in the sweeps over a row
         np.cumsum(keep.sum(axis=1), out=ptr[1:])
         col = lat[r] + (offs[o, 2] * ny + offs[o, 1]) * nx + offs[o, 0]  # kept offsets are inside
         col_q = pc[r] + (offs[o, 2] * sy + offs[o, 1] * sx + offs[o, 0])
