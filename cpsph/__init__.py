@@ -14,4 +14,4 @@ from .case import Case, CaseError, builtin_names, load_case
 from .solver import Result, run
 
 __all__ = ["Case", "CaseError", "Result", "builtin_names", "load_case", "run"]
-__version__ = "0.2.2"
+__version__ = "0.2.3"
