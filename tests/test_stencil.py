@@ -275,3 +275,22 @@ def test_bench_smoke_json():
         assert set(KEYS) <= set(r)
         assert r["n"] == 15 and r["particles"] == 15**3 and r["finite"]
         assert r["bytes_per_step"] > 0 and r["triad_gbs"] > 0
+
+
+@pytest.mark.parametrize("nrows", [1, 3, 4, 6])
+@pytest.mark.parametrize("n", [29, 274, 594, 1000])
+def test_accumulator_rows_are_whole_lines_with_slack_and_apart(n, nrows):
+    """The sweeps' per-thread accumulator rows (:func:`cpsph.stencil._scratch`): each starts on a cache line,
+    is whole lines with at least one line of slack beyond the n entries a sweep uses (so two threads never
+    share a line), and the starts of a thread's rows lie >= min(1 KiB, 4 KiB / nrows rounded to lines) apart
+    modulo 4 KiB (no 4K aliasing between the rows one sweep stores to)."""
+    from cpsph.stencil import _scratch
+
+    a = _scratch(2, nrows, n)
+    m = a.shape[2]
+    assert a.shape[:2] == (2, nrows) and a.flags.c_contiguous and not a.any()
+    assert a.ctypes.data % 64 == 0 and (m * 8) % 64 == 0 and m >= n + 8
+    apart = min(1024, 4096 // nrows // 64 * 64)
+    for c in range(1, nrows):
+        d = (c * m * 8) % 4096
+        assert min(d, 4096 - d) >= apart
