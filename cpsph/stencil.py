@@ -962,13 +962,19 @@ def _gather_x(q, qc, ny, nz, sx, sy, cen, sxc, syc, off, x0, x1):
                 qc[a, bc + i] = q[a, b + i]
 
 
+@njit(inline="always")
+def _end_span(ny, R, yo):
+    """The y rows the transposed copy holds, [yo - R, ny - yo + R) within the lattice: the first, where it
+    sits in a copy row, and how many (unsigned, so that the copy loops carry no wraparound checks)."""
+    j0 = max(np.int64(yo) - np.int64(R), 0)
+    j1 = min(np.int64(ny) + np.int64(R) - np.int64(yo), np.int64(ny))
+    return j0, U(np.int64(R) + j0 - np.int64(yo)), U(j1 - j0)
+
+
 @njit(parallel=True)
 def _scatter_ends(T, Tt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, yo, npad_t):
     """Tt <- the x-end columns of T, y innermost, y in [yo - R, ny - yo + R) (:func:`_frames`; pads stay zero)."""
-    j0 = max(np.int64(yo) - np.int64(R), 0)
-    j1 = min(np.int64(ny) + np.int64(R) - np.int64(yo), np.int64(ny))
-    off = U(np.int64(R) + j0 - np.int64(yo))
-    cnt = U(j1 - j0)  # unsigned loop indices: no wraparound checks in the copy loops
+    j0, off, cnt = _end_span(ny, R, yo)
     for kk in prange(nz):
         k = U(kk)
         for p in range(2 * B):
@@ -984,10 +990,7 @@ def _scatter_ends(T, Tt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, yo, npad_t)
 @njit(parallel=True)
 def _transpose_ends(q, qt, nx, ny, nz, sx, sy, cen, sxt, spt, R, L, B, yo, npad_t):
     """qt <- the x-end columns of the padded q, y innermost (the divergence's input in the transposed frame)."""
-    j0 = max(np.int64(yo) - np.int64(R), 0)
-    j1 = min(np.int64(ny) + np.int64(R) - np.int64(yo), np.int64(ny))
-    off = U(np.int64(R) + j0 - np.int64(yo))
-    cnt = U(j1 - j0)  # unsigned loop indices: no wraparound checks in the copy loops
+    j0, off, cnt = _end_span(ny, R, yo)
     for kk in prange(nz):
         k = U(kk)
         for p in range(2 * B):
