@@ -10,8 +10,10 @@ two-pass Laplacian, upwind convection for the grad-k term. The public API::
 Importing cpsph loads no optional dependency (pyvista, meshio, mpi4py).
 """
 
-from .case import Case, CaseError, builtin_names, load_case
-from .solver import Result, run
+from .errors import CaseError
+from .problem.case import Case, builtin_names, load_case
+from .runner.result import Result
+from .runner.solver import run
+from .version import __version__
 
-__all__ = ["Case", "CaseError", "Result", "builtin_names", "load_case", "run"]
-__version__ = "0.2.3"
+__all__ = ["Case", "CaseError", "Result", "__version__", "builtin_names", "load_case", "run"]

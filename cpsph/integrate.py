@@ -189,3 +189,47 @@ def crank_nicolson(system, rtol: float = 1e-10):
 
 
 INTEGRATORS = {"pc": predictor_corrector, "rkc": rkc, "cn": crank_nicolson}
+
+
+def spectral_radius(system, ctx, N_total: int, iterations: int = 40, seed: int = 0) -> float:
+    """Estimate max |lambda| of the homogeneous operator by power iteration (a lower bound, close after ~30).
+
+    ``ctx`` is the run's parallel context (:mod:`cpsph.runner.parallel`): the start vector is the one of
+    ``N_total`` random numbers restricted to the context's ``local`` points, and the norms are reductions
+    over the owned rows, so every number of ranks estimates the same radius.
+    """
+    rng = np.random.default_rng(seed)
+    start = rng.standard_normal(N_total)
+    v = np.where(system.free, start[ctx.local], 0.0)
+    out = np.zeros(system.N)
+    n = system.n_rows
+
+    def norm_of(a):
+        return math.sqrt(ctx.sum(float(np.dot(a[:n], a[:n]))))
+
+    estimates = []
+    for _ in range(iterations):
+        norm = norm_of(v)
+        if norm == 0.0 or not np.isfinite(norm):
+            break
+        v /= norm
+        system.homogeneous(v, out)
+        estimates.append(norm_of(out))
+        v, out = out, v
+    return max(estimates[-10:]) if estimates else 0.0
+
+
+def choose_dt(case, rho: float | None) -> float:
+    """The time step of ``case``: its number, or for ``dt = "auto"`` the fraction ``safety`` of the explicit
+    limit ``2 / rho`` times the integrator's factor (``AUTO_FACTOR``), at most ``t_end``."""
+    if case.dt != "auto":
+        return float(case.dt)
+    explicit = STABILITY_RADIUS["pc"] / rho if rho > 0 else case.t_end
+    return min(case.t_end, case.safety * explicit * AUTO_FACTOR[case.integrator])
+
+
+def make_integrator(case, system, rho: float | None):
+    """The closure ``advance(T, t, dt)`` of ``case.integrator`` on ``system`` (``rho``: its spectral radius)."""
+    if case.integrator == "rkc":
+        return INTEGRATORS["rkc"](system, rho * 1.05)  # power iteration approaches rho from below
+    return INTEGRATORS[case.integrator](system)

@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -25,12 +25,12 @@
 # Table 1 the centre error beside the paper's, with the best scheme of notebook 07 (`taylor4`) beside it.
 #
 # **Size**: `CPSPH_SIZE` = `tiny` (tests), `quick` (the gallery default) or `paper` (the paper's
-# resolutions). Runs are cached on disk (`cpsph.cache`): a second run redraws without recomputing.
+# resolutions). Runs are cached on disk (`cpsph.runner.cache`): a second run redraws without recomputing.
 # `dt = "auto"` (half the explicit stability limit) replaces the paper's $10^{-4}$ at every size.
 
 # %%
 import cpsph
-from cpsph.cache import cached_run
+from cpsph.runner.cache import cached_run
 from cpsph.viz import curves, gallery, render
 
 print(gallery.case_text("dirichlet-constant"))
@@ -130,7 +130,7 @@ gallery.record(
     comparison=(
         "fitted orders "
         + ", ".join(f"{o:.2f} (t = {t:g})" for t, o in orders.items())
-        + f"; E2 at t = 0.1, n = {finest.n}: {finest.errors[1]['e2']:.2e} (METHOD.md: 6.6e-4 at n = 41). The paper "
+        + f"; E2 at t = 0.1, n = {finest.n}: {finest.errors[1]['e2']:.2e} (docs/method.md: 6.6e-4 at n = 41). The paper "
         "shows E2 falling with n at every time, as here; the order rises towards 2 as the start-up transient fades."
     ),
     numbers={"orders": orders, "e2_finest": [o["e2"] for o in finest.errors]},

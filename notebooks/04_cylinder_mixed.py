@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -27,7 +27,7 @@
 
 # %%
 import cpsph
-from cpsph.cache import cached_run
+from cpsph.runner.cache import cached_run
 from cpsph.viz import curves, gallery, render
 from cpsph.viz.sample import ring_profile
 

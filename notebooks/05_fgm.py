@@ -30,7 +30,7 @@
 from matplotlib.figure import Figure
 
 import cpsph
-from cpsph.cache import cached_run
+from cpsph.runner.cache import cached_run
 from cpsph.viz import curves, gallery, render
 
 print(gallery.case_text("fgm"))

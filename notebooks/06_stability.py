@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -21,7 +21,7 @@
 # $t = 20$ for the long runs.
 #
 # **Methods**: `sph`, `fo-ssph` (central convection), `cpsph` (consistent upwind), and the two-pass
-# schemes with the stabilising blend `sigma = 0.03` (`cpsph.compact`: a compact corrected Laplacian).
+# schemes with the stabilising blend `sigma = 0.03` (`cpsph.discretise.compact`: a compact corrected Laplacian).
 #
 # **Figure** `gallery/stability.png`: (a) the rightmost eigenvalue of the assembled operator against n,
 # scaled by $(k/c)_{max}/d_0^2$; (b) the map over $k/c$ and $dt$: bounded to $t = 1$, or the time of
@@ -36,9 +36,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import cpsph
-from cpsph import spectrum
-from cpsph.cache import cache_dir, cached_run
-from cpsph.expr import parse
+from cpsph.tools import spectrum
+from cpsph.runner.cache import cache_dir, cached_run
+from cpsph.problem.expr import parse
 from cpsph.viz import gallery
 
 SIZE = gallery.size()

@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -20,10 +20,10 @@
 # (E2 and the max error against the exact or 1-D reference solution); `dirichlet-constant` at $t = 0.5$ for
 # the equal-accuracy race ($E_2 \le 10^{-4}$).
 #
-# **Methods**: `sph`, `fo-ssph`, `cpsph` (the paper's), `taylor2`, `taylor4` (`cpsph.taylor`), each with the
+# **Methods**: `sph`, `fo-ssph`, `cpsph` (the paper's), `taylor2`, `taylor4` (`cpsph.discretise.taylor`), each with the
 # integrators `pc` (the paper's explicit predictor-corrector, dt = half the explicit limit), `rkc`
 # (Runge-Kutta-Chebyshev) and `cn` (Crank-Nicolson) at `dt = "auto"`. Beside them scikit-fem Q1 and Q2 on
-# hexahedra through the same nodes (`cpsph.fem`: Crank-Nicolson; CG with a Jacobi preconditioner for the
+# hexahedra through the same nodes (`cpsph.tools.fem`: Crank-Nicolson; CG with a Jacobi preconditioner for the
 # chart, the fastest of its solvers here; direct, CG-AMG and CG-Jacobi in the race), from the optional
 # `compare` extra.
 #
@@ -45,8 +45,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import cpsph
-from cpsph.cache import cache_dir, cached_run
-from cpsph.cache import key as cache_key
+from cpsph.runner.cache import cache_dir, cached_run
+from cpsph.runner.cache import key as cache_key
 from cpsph.viz import gallery
 from cpsph.viz.curves import pareto_front
 
@@ -72,7 +72,7 @@ FIGURE = {
     "finer step) in black; the Pareto front in grey.",
 }
 try:
-    from cpsph import fem
+    from cpsph.tools import fem
 
     fem._require("skfem", "compare")
     HAVE_FEM = True
@@ -103,9 +103,9 @@ runs, fem_runs = {}, {}
 
 
 def cached_fem(name, n, order, solver="cg-jacobi", t=T, own_dt=False):
-    """cpsph.fem.solve, cached as JSON beside the run cache (keyed by the case and the code version).
+    """cpsph.tools.fem.solve, cached as JSON beside the run cache (keyed by the case and the code version).
 
-    Q1 takes cpsph.fem's default step (its Crank-Nicolson error a tenth of its spatial error). Q2 takes the
+    Q1 takes cpsph.tools.fem's default step (its Crank-Nicolson error a tenth of its spatial error). Q2 takes the
     Q1 step at the same n, or with ``own_dt`` its own rule, a tenth of its far smaller spatial error, which
     needs 20-100x more steps (on dirichlet-variable, where both are exact in space, that buys time accuracy).
     """

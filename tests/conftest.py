@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 import cpsph
-from cpsph import operators as op
-from cpsph.kernels import SUPPORT
-from cpsph.particles import make_particles
+from cpsph.discretise import operators as op
+from cpsph.discretise.kernels import SUPPORT
+from cpsph.discretise.particles import make_particles
 
 
 class Layout:

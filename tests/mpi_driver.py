@@ -5,7 +5,7 @@ import sys
 import numpy as np
 
 import cpsph
-from cpsph.parallel import world
+from cpsph.runner.parallel import world
 
 out, name, n, steps = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 method = sys.argv[5] if len(sys.argv) > 5 else None

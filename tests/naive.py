@@ -1,6 +1,6 @@
 """Slow, plain references: an O(N^2) neighbour search and a loop per particle, written from the formulas.
 
-They share nothing with cpsph.operators but the kernel's formula, which is rewritten here too.
+They share nothing with cpsph.discretise.operators but the kernel's formula, which is rewritten here too.
 """
 
 import numpy as np

@@ -3,8 +3,8 @@ import textwrap
 import pytest
 
 import cpsph
-from cpsph.case import CaseError, load_case
-from cpsph.particles import make_particles
+from cpsph.problem.case import CaseError, load_case
+from cpsph.discretise.particles import make_particles
 
 SCHEMA_EXAMPLE = """
 name = "my-case"

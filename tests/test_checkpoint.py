@@ -20,7 +20,11 @@ pytest.importorskip("meshio")
 pytest.importorskip("h5py")
 
 BIN = Path(sys.executable).parent
-CPSPH = [sys.executable, "-m", "cpsph.cli"]
+HERE = Path(__file__).parent
+sys.path.insert(0, str(HERE))
+from fault_driver import SignalAt  # noqa: E402 (the tests' own fault injection)
+
+CPSPH = [sys.executable, "-m", "cpsph"]
 MPIEXEC = shutil.which("mpiexec", path=str(BIN)) or shutil.which("mpiexec")
 CASE = ["dirichlet-constant", "--n", "9", "--t-end", "0.1", "--outputs", "0.02,0.05,0.1", "--dt", "1e-3"]
 
@@ -28,24 +32,28 @@ CASE = ["dirichlet-constant", "--n", "9", "--t-end", "0.1", "--outputs", "0.02,0
 @pytest.fixture
 def cli(capsys, monkeypatch):
     """``cpsph`` in this process (no start-up cost): a CompletedProcess-like result."""
-    from cpsph.cli import main
+    from cpsph.tools.cli import main
 
-    def call(*args, env=None, mpi=0):
+    def call(*args, env=None, mpi=0, signal_at=None, signal_rank=0, memory=None):
         if mpi:
-            return run_cli(*args, env=env, mpi=mpi)
+            return run_cli(*args, env=env, mpi=mpi, signal_at=signal_at, signal_rank=signal_rank)
+        observers = [SignalAt(signal_at, signal_rank)] if signal_at is not None else []
         with monkeypatch.context() as m:
             for k, v in (env or {}).items():
                 m.setenv(k, v)
             capsys.readouterr()
-            code = main([str(a) for a in args])
+            code = main([str(a) for a in args], observers=observers, memory_available=memory)
             out, err = capsys.readouterr()
         return subprocess.CompletedProcess(args, code, out, err)
 
     return call
 
 
-def run_cli(*args, env=None, timeout=120, mpi=0):
-    cmd = [*([MPIEXEC, "-n", str(mpi)] if mpi else []), *CPSPH, *map(str, args)]
+def run_cli(*args, env=None, timeout=120, mpi=0, signal_at=None, signal_rank=0):
+    """``cpsph`` as a subprocess (under mpiexec with ``mpi`` ranks); a SIGTERM after step ``signal_at``."""
+    faults = ["--signal-at", signal_at, "--signal-rank", signal_rank] if signal_at is not None else []
+    driver = [sys.executable, str(HERE / "fault_driver.py"), *map(str, faults), "--"]
+    cmd = [*([MPIEXEC, "-n", str(mpi)] if mpi else []), *driver, *map(str, args)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env={**os.environ, **(env or {})})
 
 
@@ -57,7 +65,7 @@ def reference():
 
 
 def read(out):
-    from cpsph.io import read_run
+    from cpsph.runner.io import read_run
 
     return read_run(Path(out) / "dirichlet-constant.xdmf")
 
@@ -84,7 +92,7 @@ def assert_interrupted(proc, out, code=143, mpi=0):
 @pytest.mark.parametrize("at", [37, 70])  # inside the second segment, and just after the second output
 def test_restart_is_bit_for_bit(reference, tmp_path, at, cli):
     out = tmp_path / "run"
-    proc = cli("run", *CASE, "--out", out, "--json", "--quiet", env={"CPSPH_TEST_SIGNAL_AT_STEP": str(at)})
+    proc = cli("run", *CASE, "--out", out, "--json", "--quiet", signal_at=at)
     assert_interrupted(proc, out)
     assert len(read(out)["times"]) == (1 if at < 50 else 2)  # the outputs reached are on disk already
     proc = cli("run", "--restart", out, "--json", "--quiet")  # the case and options come from the checkpoint
@@ -96,7 +104,7 @@ def test_checkpoint_every_then_restart_from_the_last(reference, tmp_path, cli):
     out = tmp_path / "run"
     proc = cli("run", *CASE, "--out", out, "--checkpoint-every", 30, "--quiet", "--json")
     assert proc.returncode == 0, proc.stderr
-    from cpsph import checkpoint
+    from cpsph.runner import checkpoint
 
     state = checkpoint.load(out)
     assert state["step"] == 90 and state["every"] == 30 and len(state["times"]) == 2
@@ -110,7 +118,7 @@ def test_checkpoint_seconds_then_restart(reference, tmp_path, cli):
     out = tmp_path / "run"
     proc = cli("run", *CASE, "--out", out, "--checkpoint-seconds", 1e-6, "--quiet", "--json")
     assert proc.returncode == 0, proc.stderr
-    from cpsph import checkpoint
+    from cpsph.runner import checkpoint
 
     state = checkpoint.load(out)
     assert state["step"] == 99  # the last step before the final output
@@ -124,8 +132,7 @@ def test_checkpoint_seconds_then_restart(reference, tmp_path, cli):
 def test_restart_on_two_ranks_is_bit_for_bit(reference, tmp_path, cli):
     # the signal reaches rank 1 only: the ranks agree (a max reduction per step) and stop after the same step
     out = tmp_path / "run"
-    env = {"CPSPH_TEST_SIGNAL_AT_STEP": "43", "CPSPH_TEST_SIGNAL_RANK": "1"}
-    proc = cli("run", *CASE, "--out", out, "--json", "--quiet", env=env, mpi=2)
+    proc = cli("run", *CASE, "--out", out, "--json", "--quiet", mpi=2, signal_at=43, signal_rank=1)
     assert_interrupted(proc, out, mpi=2)
     assert checkpoint_step(out) == 43
     proc = cli("run", "--restart", out, "--json", "--quiet", mpi=2)
@@ -134,7 +141,7 @@ def test_restart_on_two_ranks_is_bit_for_bit(reference, tmp_path, cli):
 
 
 def checkpoint_step(out):
-    from cpsph import checkpoint
+    from cpsph.runner import checkpoint
 
     return checkpoint.load(out)["step"]
 
@@ -166,7 +173,7 @@ def test_sigterm_leaves_a_checkpoint_and_readable_outputs(tmp_path, cli):
 
 def test_kill9_during_output_leaves_what_was_reported_readable(tmp_path):
     """kill -9 at random moments of a run that writes an output every few milliseconds, four times."""
-    from cpsph.io import read_run
+    from cpsph.runner.io import read_run
 
     outputs = [round(0.002 * (k + 1), 6) for k in range(50)]
     args = [
@@ -210,7 +217,7 @@ def test_kill9_during_output_leaves_what_was_reported_readable(tmp_path):
 
 def test_restart_of_another_case_is_an_error_unless_forced(tmp_path, cli):
     out = tmp_path / "run"
-    proc = cli("run", *CASE, "--out", out, "--quiet", env={"CPSPH_TEST_SIGNAL_AT_STEP": "20"})
+    proc = cli("run", *CASE, "--out", out, "--quiet", signal_at=20)
     assert proc.returncode == 143
     proc = cli("run", "dirichlet-constant", "--n", "9", "--dt", "2e-3", "--restart", out, "--quiet")
     assert proc.returncode == 2 and "cpsph: error: --restart:" in proc.stderr and "--force" in proc.stderr
@@ -248,13 +255,13 @@ def test_memory_guard_refuses_with_a_smaller_n(cli):
         "general",
         "--t-end",
         0.01,
-        env={"CPSPH_MEMORY_AVAILABLE": str(400 * 2**20)},
+        memory=400 * 2**20,
     )
     assert proc.returncode == 2, proc.stderr
     (line,) = proc.stderr.strip().splitlines()
     assert line.startswith("cpsph: error: particles.n:") and "n <=" in line and "MPI ranks" in line
-    from cpsph.case import CaseError
-    from cpsph.checkpoint import guard_memory
+    from cpsph.errors import CaseError
+    from cpsph.runner.guards import guard_memory
 
     with pytest.raises(CaseError, match="particles.n"):  # 8e12 particles: more than any machine here
         guard_memory(cpsph.load_case("dirichlet-constant", n=20001))

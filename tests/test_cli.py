@@ -8,7 +8,7 @@ import textwrap
 import pytest
 from test_case import SCHEMA_EXAMPLE
 
-CPSPH = [sys.executable, "-m", "cpsph.cli"]
+CPSPH = [sys.executable, "-m", "cpsph"]
 KEYS = {
     "case",
     "method",
@@ -116,7 +116,7 @@ def test_bad_arguments(args, field):
 
 
 def test_unstable_exits_3_and_keeps_outputs():
-    # central convection on the FGM case blows up before t = 1 (paper section 5; METHOD.md section 5)
+    # central convection on the FGM case blows up before t = 1 (paper section 5; docs/method.md section 5)
     proc = cpsph(
         "run", "fgm", "--n", 11, "--method", "fo-ssph", "--json", "--quiet", "--outputs", "0.1,1.0", "--t-end", 1.0
     )

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from cpsph.expr import ExprError, parse
+from cpsph.problem.expr import ExprError, parse
 
 
 @pytest.mark.parametrize(

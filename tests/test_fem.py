@@ -1,4 +1,4 @@
-"""The finite-element comparison solver (cpsph.fem): its nodes, its convergence orders, its errors."""
+"""The finite-element comparison solver (cpsph.tools.fem): its nodes, its convergence orders, its errors."""
 
 import json
 import math
@@ -8,10 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from cpsph import CaseError, fem, load_case
-from cpsph.particles import box_lattice
+from cpsph import CaseError, load_case
+from cpsph.tools import fem
+from cpsph.discretise.particles import box_lattice
 
-pytest.importorskip("skfem")  # cpsph.fem itself imports scikit-fem only when it solves
+pytest.importorskip("skfem")  # cpsph.tools.fem itself imports scikit-fem only when it solves
 
 
 def observed_order(case_name, order, ns, t_end, **kw):
@@ -124,14 +125,14 @@ def test_a_missing_package_names_the_extra(monkeypatch):
 
 
 def test_import_cpsph_loads_neither_skfem_nor_pyamg():
-    code = "import sys, cpsph, cpsph.fem; print(sorted({'skfem', 'pyamg'} & set(sys.modules)))"
+    code = "import sys, cpsph, cpsph.tools.fem; print(sorted({'skfem', 'pyamg'} & set(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 
 
 def fem_command(*args):
     return subprocess.run(
-        [sys.executable, "-m", "cpsph.fem", *map(str, args)], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "cpsph.tools.fem", *map(str, args)], capture_output=True, text=True, timeout=120
     )
 
 
@@ -159,4 +160,4 @@ def test_command_bad_input_is_one_line_and_exit_2(args, field):
     proc = fem_command(*args)
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("cpsph.fem: error:") and field in lines[0], proc.stderr
+    assert len(lines) == 1 and lines[0].startswith("cpsph.tools.fem: error:") and field in lines[0], proc.stderr

@@ -13,8 +13,8 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from test_case import SCHEMA_EXAMPLE  # noqa: E402
 
-from cpsph.case import KNOWN, CaseError, from_dict, load_case  # noqa: E402
-from cpsph.expr import ExprError, parse  # noqa: E402
+from cpsph.problem.case import KNOWN, CaseError, from_dict, load_case  # noqa: E402
+from cpsph.problem.expr import ExprError, parse  # noqa: E402
 
 FUZZ = settings(
     derandomize=True,  # a fixed seed: the same examples on every run
@@ -153,7 +153,7 @@ def mutated(draw):
 def test_case_documents_load_or_give_one_line(doc):
     def go():
         case = from_dict(doc)
-        from cpsph.case import validate
+        from cpsph.problem.case import validate
 
         validate(case)
 
@@ -171,7 +171,7 @@ def test_case_files_with_broken_text_load_or_give_one_line(tmp_path_factory, at,
 
 def test_hostile_case_files_through_the_command_line(tmp_path, monkeypatch, capsys):
     """The command line: exit 2, one line on stderr, no traceback, nothing executed."""
-    from cpsph.cli import main
+    from cpsph.tools.cli import main
 
     monkeypatch.chdir(tmp_path)
     doc = SCHEMA_EXAMPLE.replace('k = "1 + 0.5*x + 0.25*y*z"', f"k = \"__import__('os').system('touch {CANARY}')\"")
@@ -186,7 +186,7 @@ def test_hostile_case_files_through_the_command_line(tmp_path, monkeypatch, caps
         assert len(lines) == 1 and lines[0].startswith("cpsph: error:") and "Traceback" not in err, lines
         assert out == ""
     proc = subprocess.run(  # and once as a user meets it
-        [sys.executable, "-m", "cpsph.cli", "run", str(tmp_path / "bad0.toml")],
+        [sys.executable, "-m", "cpsph", "run", str(tmp_path / "bad0.toml")],
         capture_output=True,
         text=True,
         timeout=60,

@@ -13,7 +13,7 @@ pytest.importorskip("h5py")
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
-    from cpsph.io import write_run
+    from cpsph.runner.io import write_run
 
     result = cpsph.run(cpsph.load_case("dirichlet-constant", n=7, dt="auto", t_end=0.1, outputs=(0.02, 0.05, 0.1)))
     out = tmp_path_factory.mktemp("export")
@@ -44,7 +44,7 @@ def test_meshio_time_series_round_trip(exported):
 
 
 def test_read_run_from_another_directory(exported, monkeypatch, tmp_path):
-    from cpsph.io import read_run
+    from cpsph.runner.io import read_run
 
     result, paths = exported
     monkeypatch.chdir(tmp_path)  # the .h5 is named relative to the .xdmf, not to the working directory
@@ -70,7 +70,7 @@ def test_pyvista_reads_times_and_values(exported):
 
 
 def test_cli_out(tmp_path):
-    from cpsph.cli import main
+    from cpsph.tools.cli import main
 
     assert main(["run", "neumann-cube", "--n", "5", "--t-end", "0.05", "--quiet", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "neumann-cube.xdmf").exists() and (tmp_path / "neumann-cube.h5").exists()
@@ -78,7 +78,7 @@ def test_cli_out(tmp_path):
 
 
 def test_cylinder_export_has_reference(tmp_path):
-    from cpsph.io import read_run, write_run
+    from cpsph.runner.io import read_run, write_run
 
     result = cpsph.run(cpsph.load_case("cylinder-mixed", n=7, t_end=0.01))
     back = read_run(write_run(result, tmp_path)["xdmf"])

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cpsph.kernels import quintic_dwdr, quintic_w
+from cpsph.discretise.kernels import quintic_dwdr, quintic_w
 
 
 def lattice_offsets(d0, reach=4):

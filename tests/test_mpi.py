@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import cpsph
-from cpsph import operators as op
-from cpsph.kernels import SUPPORT
-from cpsph.parallel import local_layout, rcb
-from cpsph.particles import make_particles
+from cpsph.discretise import operators as op
+from cpsph.discretise.kernels import SUPPORT
+from cpsph.runner.parallel import local_layout, rcb
+from cpsph.discretise.particles import make_particles
 
 pytestmark = pytest.mark.mpi
 HERE = Path(__file__).parent
@@ -102,9 +102,9 @@ def test_one_pass_and_fo_ssph_equal_serial(tmp_path):
 def test_cli_summary_matches_serial():
     args = ["run", "dirichlet-variable", "--n", 11, "--t-end", 0.05, "--json", "--quiet"]
     serial = subprocess.run(
-        [sys.executable, "-m", "cpsph.cli", *map(str, args)], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "cpsph", *map(str, args)], capture_output=True, text=True, timeout=120
     )
-    proc = mpiexec(2, sys.executable, "-m", "cpsph.cli", *args)
+    proc = mpiexec(2, sys.executable, "-m", "cpsph", *args)
     assert proc.returncode == 0, proc.stderr
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
     assert len(lines) == 1  # rank 0 prints, once
@@ -117,7 +117,7 @@ def test_cli_summary_matches_serial():
 
 @needs_mpi
 def test_bad_input_under_mpi_is_one_line_and_exit_2():
-    proc = mpiexec(2, sys.executable, "-m", "cpsph.cli", "run", "dirichlet-constant", "--n", 3, timeout=60)
+    proc = mpiexec(2, sys.executable, "-m", "cpsph", "run", "dirichlet-constant", "--n", 3, timeout=60)
     assert proc.returncode == 2
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert lines == [lines[0]] and lines[0].startswith("cpsph: error: particles.n")
@@ -125,19 +125,18 @@ def test_bad_input_under_mpi_is_one_line_and_exit_2():
 
 @needs_mpi
 def test_failing_rank_ends_the_job():
-    proc = mpiexec(
-        2,
-        sys.executable,
-        "-m",
-        "cpsph.cli",
-        "run",
-        "dirichlet-constant",
-        "--n",
-        11,
-        "--t-end",
-        0.01,
-        timeout=60,
-        env={"CPSPH_TEST_FAIL_RANK": "1"},
-    )
+    # rank 1 raises during the decomposition (injected by the tests' driver): every rank ends, no hang
+    args = ["run", "dirichlet-constant", "--n", 11, "--t-end", 0.01]
+    proc = mpiexec(2, sys.executable, HERE / "fault_driver.py", "--fail-rank", 1, "--", *args, timeout=60)
     assert proc.returncode != 0
     assert "injected failure" in proc.stderr and "Traceback" not in proc.stderr.split("injected failure")[0]
+
+
+@needs_mpi
+def test_memory_guard_refuses_an_mpi_run_at_once():
+    # 301^3 on 2 ranks takes the general path (about 6 kB a particle): far more than any machine here
+    proc = mpiexec(2, sys.executable, "-m", "cpsph", "run", "dirichlet-constant", "--n", 301, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("cpsph: error: particles.n:"), proc.stderr
+    assert "general path" in lines[0] and "n <=" in lines[0] and "MPI ranks" in lines[0]

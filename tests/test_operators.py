@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import cpsph
-from cpsph import operators as op
+from cpsph.discretise import operators as op
 
 G = np.array([0.7, -1.3, 2.1])
 
@@ -31,7 +31,7 @@ def test_convection_is_exact_for_linear_fields(layout, mode):
 @pytest.mark.parametrize("mode", [op.CENTRAL, op.CONSISTENT, op.LITERAL])
 def test_convection_weights_equal_the_per_axis_construction(layout, mode):
     """The one-pass kernel against the construction it replaced: per axis, the one-sided corrected weights
-    of :func:`cpsph.operators._corrected_weights` (central where the one-sided A is singular)."""
+    of :func:`cpsph.discretise.operators._corrected_weights` (central where the one-sided A is singular)."""
     x, nb = layout.x, layout.nb
     rng = np.random.default_rng(2)
     a = rng.uniform(-2, 2, (len(x), 3))

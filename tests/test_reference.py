@@ -1,11 +1,11 @@
-"""Tests for cpsph.reference: cylinder series and the 1-D heat reference."""
+"""Tests for cpsph.problem.reference: cylinder series and the 1-D heat reference."""
 
 import numpy as np
 import pytest
 from scipy import sparse
 from scipy.integrate import solve_ivp
 
-from cpsph.reference import cylinder_series, heat_1d
+from cpsph.problem.reference import cylinder_series, heat_1d
 
 CYL = dict(radius=1.0, kappa=5.0, T_wall=100.0, T0=0.0)
 
@@ -138,7 +138,7 @@ def test_heat_1d_fgm_case():
 
 
 def test_heat_1d_not_converged_raises(monkeypatch):
-    import cpsph.reference as reference
+    import cpsph.problem.reference as reference
 
     monkeypatch.setattr(reference, "_MAX_NODES", 201)
     with pytest.raises(RuntimeError):

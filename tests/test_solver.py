@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import cpsph
-from cpsph.case import from_dict
+from cpsph.problem.case import from_dict
 
 
 def order(results):
@@ -100,7 +100,7 @@ def test_cylinder_rings_converge():
 
 
 def test_fgm_upwind_stable_central_unstable():
-    # paper section 5 and METHOD.md section 5: k/c = 5, a_z = 15
+    # paper section 5 and docs/method.md section 5: k/c = 5, a_z = 15
     central = run("fgm", 15, method="fo-ssph")
     assert central.status == "unstable" and central.unstable_at < 1.0
     upwind = run("fgm", 15, method="cpsph")
@@ -143,9 +143,9 @@ def test_paper_table1_centre_error_n41():
 @pytest.mark.parametrize("name", ["dirichlet-constant", "dirichlet-variable", "fgm", "cylinder-mixed"])
 def test_dirichlet_values_separated_in_time_equal_the_expression(name):
     """Boundary values of the form sum_m s_m(x) tau_m(t) are evaluated from fields computed once; they
-    must equal the whole expression at every time (cpsph.schemes._boundary_values)."""
-    from cpsph.particles import make_particles
-    from cpsph.schemes import make_system
+    must equal the whole expression at every time (cpsph.system.general._boundary_values)."""
+    from cpsph.discretise.particles import make_particles
+    from cpsph.system import make_system
 
     case = cpsph.load_case(name, n=9)
     particles = make_particles(case)
@@ -171,9 +171,10 @@ def test_dirichlet_values_separated_in_time_equal_the_expression(name):
 def test_separable_source_equals_the_expression(c):
     """The source f / (rho c) as fields computed once, the uniform ones (``10 cos(10 t)`` with rho c = 1)
     kept as numbers: equal to the whole expression at every time, alone and added in a sweep."""
-    from cpsph.expr import parse
-    from cpsph.particles import make_particles
-    from cpsph.schemes import SeparableSource, add_source, make_system
+    from cpsph.problem.expr import parse
+    from cpsph.discretise.particles import make_particles
+    from cpsph.system import make_system
+    from cpsph.system.boundary import SeparableSource, add_source
 
     case = cpsph.load_case("dirichlet-variable", n=9).replace(c=parse(c))
     x = make_particles(case).x
@@ -194,8 +195,8 @@ def test_separable_source_equals_the_expression(c):
 def test_time_factors_through_math_equal_numpy(text):
     """The time factors of separable data are evaluated through the math module, and through numpy where
     math refuses (log(0), overflow, 1/0): the same values as the expression, inf included."""
-    from cpsph.expr import parse
-    from cpsph.schemes import _scalar_in_t
+    from cpsph.problem.expr import parse
+    from cpsph.system.boundary import _scalar_in_t
 
     expr = parse(text)
     value = _scalar_in_t(expr)

@@ -1,10 +1,10 @@
-"""Where the methods fail, and the stabilising blend (METHOD.md section 5; issue 6)."""
+"""Where the methods fail, and the stabilising blend (docs/method.md section 5; issue 6)."""
 
 import numpy as np
 import pytest
 
 import cpsph
-from cpsph import spectrum
+from cpsph.tools import spectrum
 
 SIGMA = 0.03  # the recommended blend (README)
 CASES = ["dirichlet-constant", "dirichlet-variable", "neumann-cube", "cylinder-mixed", "fgm"]
@@ -56,8 +56,8 @@ def test_arpack_agrees_with_dense(monkeypatch):
 
 def test_dense_matrix_is_the_operator():
     case = cpsph.load_case("fgm", n=7, path="general")
-    from cpsph.particles import make_particles
-    from cpsph.schemes import make_system
+    from cpsph.discretise.particles import make_particles
+    from cpsph.system import make_system
 
     system = make_system(case, make_particles(case))
     A = spectrum.dense_matrix(system)

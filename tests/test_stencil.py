@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 
 import cpsph
-from cpsph.bench import KEYS
-from cpsph.case import CaseError, from_dict
-from cpsph.expr import parse
+from cpsph.tools.bench import KEYS
+from cpsph.problem.case import CaseError, from_dict
+from cpsph.problem.expr import parse
 from cpsph.integrate import INTEGRATORS
-from cpsph.particles import make_particles
-from cpsph.schemes import System, build_system, make_system
-from cpsph.stencil import StencilSystem, build_stencil_system
+from cpsph.discretise.particles import make_particles
+from cpsph.system import make_system
+from cpsph.system.general import System, build_system
+from cpsph.system.stencil import StencilSystem, build_stencil_system
 
 RTOL = 1e-12
 BOX_CASES = ["dirichlet-constant", "dirichlet-variable", "neumann-cube", "fgm"]
@@ -122,7 +123,7 @@ def test_stencil_equals_general_mixed_signs_faces_and_short_axis(method):
 @pytest.mark.parametrize("method", ["fo-ssph", "cpsph-consistent", "cpsph-literal", "taylor4"])
 def test_stencil_equals_general_all_axes_long(method):
     """Every axis longer than 4R + 1 = 13, all three different: x-frame blocks, the transposed frame's
-    blocks and y-ends, and the z frame of the x-y edges (:func:`cpsph.stencil._edge_frame`) all run."""
+    blocks and y-ends, and the z frame of the x-y edges (:func:`cpsph.system.stencil._edge_frame`) all run."""
     case = from_dict(tomllib.loads(MIXED.replace("upper = [1.0, 0.5, 0.875]", "upper = [1.0, 1.125, 0.875]")))
     case = case.replace(**METHODS[method])
     assert make_particles(case).lattice_shape == (17, 19, 15)
@@ -134,7 +135,7 @@ def test_stencil_equals_general_all_axes_long(method):
 
 def test_convection_columns_fold_when_grad_k_keeps_one_direction():
     """k linear (grad k constant) with a varying rho c: a = grad k / (rho c) keeps one direction, and the three
-    upwind columns fold into one (:func:`cpsph.stencil._fold_columns`); with mixed signs they stay apart."""
+    upwind columns fold into one (:func:`cpsph.system.stencil._fold_columns`); with mixed signs they stay apart."""
     case = cpsph.load_case("dirichlet-variable", n=17).replace(c=parse("2 + sin(z)"))
     particles, _, stencil = _pair(case)
     assert stencil.tables["Wc"].shape[3] == 1 and stencil.coef.shape == (1, stencil.N)
@@ -158,7 +159,7 @@ def _unfold(entries, ncomp):
 @pytest.mark.parametrize("method", ["fo-ssph", "cpsph-consistent"])
 def test_blocks_sum_mirror_pairs_on_every_boundary_class(method):
     """Every block sweeps along an axis on which its class is interior, so its weights pair with their mirror
-    image across that axis (:func:`cpsph.stencil._mirror`): every class a block of the three frames uses passes
+    image across that axis (:func:`cpsph.system.stencil._mirror`): every class a block of the three frames uses passes
     the symmetry check (none falls back to the lists), and the gradient's pairs and plane offsets, and the
     divergence's per-component lists, give back the class's weight on every offset (odd along the axis, even
     across it)."""
@@ -254,7 +255,7 @@ def test_bench_smoke_json():
         [
             sys.executable,
             "-m",
-            "cpsph.cli",
+            "cpsph",
             "bench",
             "--n",
             "15",
@@ -280,11 +281,11 @@ def test_bench_smoke_json():
 @pytest.mark.parametrize("nrows", [1, 3, 4, 6])
 @pytest.mark.parametrize("n", [29, 274, 594, 1000])
 def test_accumulator_rows_are_whole_lines_with_slack_and_apart(n, nrows):
-    """The sweeps' per-thread accumulator rows (:func:`cpsph.stencil._scratch`): each starts on a cache line,
+    """The sweeps' per-thread accumulator rows (:func:`cpsph.system.stencil._scratch`): each starts on a cache line,
     is whole lines with at least one line of slack beyond the n entries a sweep uses (so two threads never
     share a line), and the starts of a thread's rows lie >= min(1 KiB, 4 KiB / nrows rounded to lines) apart
     modulo 4 KiB (no 4K aliasing between the rows one sweep stores to)."""
-    from cpsph.stencil import _scratch
+    from cpsph.system.stencil import _scratch
 
     a = _scratch(2, nrows, n)
     m = a.shape[2]

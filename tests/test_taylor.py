@@ -4,12 +4,15 @@ import numpy as np
 import pytest
 
 import cpsph
-from cpsph import operators as op
-from cpsph import taylor
-from cpsph.case import CaseError
-from cpsph.kernels import SUPPORT
-from cpsph.particles import make_particles
-from cpsph.spectrum import analyse
+from cpsph.discretise import operators as op
+from cpsph.discretise import taylor
+from cpsph.problem.case import CaseError
+from cpsph.discretise.kernels import SUPPORT
+from cpsph.discretise.particles import make_particles
+from cpsph.tools.spectrum import analyse
+from cpsph.schemes import SCHEMES, scheme
+
+MOMENT_METHODS = [name for name, s in SCHEMES.items() if s.weights == "moment"]
 
 BOX_CASES = ["dirichlet-constant", "dirichlet-variable", "neumann-cube", "fgm"]
 
@@ -19,7 +22,7 @@ def _weights(case):
     h = case.h_factor * p.d0
     nb = op.find_neighbours(p.x, SUPPORT * h)
     V = 1.0 / op.number_density(nb.indptr, nb.indices, p.x, h)
-    w, used, cond = taylor.moment_weights(p.x, nb, V, h, *taylor.row_data(case, p, case.method))
+    w, used, cond = taylor.moment_weights(p.x, nb, V, h, *taylor.row_data(case, p, scheme(case.method).degree))
     row = np.repeat(np.arange(p.N), np.diff(nb.indptr))
     return p, nb, w, used, row
 
@@ -92,7 +95,7 @@ def test_taylor4_degree_follows_the_stated_rule():
     """Quadratic within QUADRATIC_LAYERS spacings of a Dirichlet face, quartic elsewhere, up to zero-flux faces.
 
     The condition rule alone sends only the first layer to the quadratic fit (its one-sided quartic fit is
-    worse conditioned than COND_MAX); the second layer is quadratic by the layer rule (see cpsph.taylor)."""
+    worse conditioned than COND_MAX); the second layer is quadratic by the layer rule (see cpsph.discretise.taylor)."""
     case = cpsph.load_case("fgm", n=15, method="taylor4")  # Dirichlet top (z = 1), five zero-flux faces
     p, nb, w, used, row = _weights(case)
     layer = np.rint((1.0 - p.x[:, 2]) / p.d0)
@@ -100,7 +103,7 @@ def test_taylor4_degree_follows_the_stated_rule():
     assert np.all(used[(layer >= 1) & (layer < taylor.QUADRATIC_LAYERS)] == 2)
     assert np.all(used[layer >= taylor.QUADRATIC_LAYERS] == 4)
     # the condition rule alone gives the same degrees on the lattice
-    rows = taylor.row_data(case, p, "taylor4")
+    rows = taylor.row_data(case, p, 4)
     rows[0][:] = np.where(rows[0] > 0, 4, 0)
     h = case.h_factor * p.d0
     V = 1.0 / op.number_density(nb.indptr, nb.indices, p.x, h)
@@ -144,7 +147,7 @@ def test_observed_order_dirichlet_constant(method, order):
     assert slope >= order, (method, e, slope)
 
 
-@pytest.mark.parametrize("method", taylor.METHODS)
+@pytest.mark.parametrize("method", MOMENT_METHODS)
 @pytest.mark.parametrize("name", BOX_CASES + ["cylinder-mixed"])
 def test_spectrum_non_positive_at_11(name, method):
     r = analyse(cpsph.load_case(name, n=11, method=method))
@@ -153,7 +156,7 @@ def test_spectrum_non_positive_at_11(name, method):
     assert r["max_real"] <= 1e-12 * r["spectral_radius"], r["rightmost"][:2]
 
 
-@pytest.mark.parametrize("method", taylor.METHODS)
+@pytest.mark.parametrize("method", MOMENT_METHODS)
 @pytest.mark.parametrize("name", ["dirichlet-constant", "neumann-cube"])
 def test_spectrum_non_positive_at_15(name, method):
     r = analyse(cpsph.load_case(name, n=15, method=method))
@@ -161,7 +164,7 @@ def test_spectrum_non_positive_at_15(name, method):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method", taylor.METHODS)
+@pytest.mark.parametrize("method", MOMENT_METHODS)
 @pytest.mark.parametrize("name", ["dirichlet-variable", "fgm", "cylinder-mixed"])
 def test_spectrum_non_positive_at_15_slow(name, method):
     r = analyse(cpsph.load_case(name, n=15, method=method))
@@ -186,7 +189,7 @@ def test_taylor2_exact_in_space_on_the_quadratic_solution():
 
 def test_fgm_central_moment_convection_is_stable_and_accurate():
     """The case where central convection fails for the two-pass scheme (fo-ssph): both fits stay accurate."""
-    for method in taylor.METHODS:
+    for method in MOMENT_METHODS:
         r = cpsph.run(cpsph.load_case("fgm", n=15, method=method, t_end=1.0, outputs=(1.0,)))
         assert r.status == "ok"
         assert r.errors[-1]["max_abs_error"] < 0.01, (method, r.errors[-1])
@@ -194,7 +197,7 @@ def test_fgm_central_moment_convection_is_stable_and_accurate():
 
 def test_taylor4_beats_taylor2_on_the_cylinder():
     errors = {}
-    for method in taylor.METHODS:
+    for method in MOMENT_METHODS:
         r = cpsph.run(cpsph.load_case("cylinder-mixed", n=15, method=method, t_end=0.05, outputs=(0.05,)))
         assert r.status == "ok"
         errors[method] = r.errors[-1]["e2"]
@@ -224,7 +227,7 @@ def test_curved_zero_flux_face_by_constraint_rows():
     eigenvalue -(k/c)(pi/2)^2 = -12.34."""
     case = cpsph.load_case("cylinder-mixed", n=11)
     case = case.replace(boundary={f: case.boundary["top"] for f in case.domain.faces})
-    for method in taylor.METHODS:
+    for method in MOMENT_METHODS:
         r = analyse(case.replace(method=method))
         assert r["max_real"] <= 1e-12 * r["spectral_radius"]
         assert r["rightmost"][1][0] == pytest.approx(-5 * (np.pi / 2) ** 2, rel=0.03)

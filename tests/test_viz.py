@@ -134,7 +134,7 @@ def test_profiles_widgets_and_fallback(box):
 
 
 def test_cache_round_trip(tmp_path):
-    from cpsph.cache import cached_run, key
+    from cpsph.runner.cache import cached_run, key
 
     case = cpsph.load_case("neumann-cube", n=5, t_end=0.05)
     first = cached_run(case, directory=tmp_path)

@@ -1,7 +1,7 @@
 """matplotlib curves as in the paper's figures: numeric values as markers against the exact line.
 
 - :func:`profile_plot`: a field along straight lines at several times; the exact (or reference) solution
-  is evaluated densely on the line (through :func:`cpsph.solver.reference_fn`, so the cylinder series
+  is evaluated densely on the line (through :func:`cpsph.runner.solver.reference_fn`, so the cylinder series
   and the fgm 1-D reference work as expressions do).
 - :func:`refinement_plot`: the same line and time for several resolutions.
 - :func:`radial_plot`: the cylinder's ring averages against the series, ``T(r)`` on a section.
@@ -44,7 +44,7 @@ def _colours(n):
 
 def exact_on(case, pts: np.ndarray):
     """``t -> T_exact`` at points ``pts`` (M, 3), or None when the case has none."""
-    from ..solver import reference_fn
+    from ..problem.reference import reference_fn
 
     return reference_fn(case, np.asarray(pts, float))
 

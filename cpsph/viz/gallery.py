@@ -14,23 +14,15 @@ import json
 import os
 from pathlib import Path
 
-# Paper Table 1 (METHOD.md section 6): centre error |T - T_exact| at (0.5, 0.5, 0.5), dirichlet-constant, dt = 1e-4
-PAPER_TABLE1 = {
-    41: (0.00023, 0.00105, 0.00281, 0.00382),
-    51: (0.00015, 0.00067, 0.00181, 0.00246),
-    61: (0.00010, 0.00047, 0.00126, 0.00172),
-    81: (0.00006, 0.00026, 0.00071, 0.00097),
-    101: (0.00004, 0.00017, 0.00045, 0.00063),
-}
-TABLE1_TIMES = (0.02, 0.1, 0.3, 0.5)
-# Paper Tables 2-3: seconds per step by CPU count, and the first step at 81^3
-PAPER_CPUS = (1, 2, 12, 24, 36, 60)
-PAPER_PER_STEP = {
-    61: (28.963, 14.491, 2.499, 1.276, 0.946, 0.545),
-    81: (68.670, 34.491, 5.910, 3.353, 2.267, 1.285),
-    101: (110.985, 55.476, 9.761, 5.375, 3.342, 2.164),
-}
-PAPER_FIRST_STEP_81 = {1: 3182.0, 60: 58.4}
+from .. import paper
+from ..config import env
+
+# the paper's tables (docs/method.md section 6)
+PAPER_TABLE1 = paper.TABLE1
+TABLE1_TIMES = paper.TABLE1_TIMES
+PAPER_CPUS = paper.CPUS
+PAPER_PER_STEP = paper.S_PER_STEP
+PAPER_FIRST_STEP_81 = {cpus: s for (n, cpus), s in paper.FIRST_STEP.items() if n == 81}
 
 
 EXTRA_FIGURES = ("stability", "speed_accuracy")  # past the paper: notebooks 06 and 07
@@ -38,16 +30,16 @@ EXTRA_FIGURES = ("stability", "speed_accuracy")  # past the paper: notebooks 06 
 
 def gallery_dir() -> Path:
     """``$CPSPH_GALLERY`` when set, else ``gallery/`` of the working directory's repository root."""
-    env = os.environ.get("CPSPH_GALLERY")
-    if env:
-        return Path(env)
+    folder = env("CPSPH_GALLERY")
+    if folder:
+        return Path(folder)
     here = Path.cwd()
     return (here.parent if here.name == "notebooks" else here) / "gallery"
 
 
 def size() -> str:
     """The notebooks' size parameter: ``$CPSPH_SIZE`` (``tiny`` | ``quick`` | ``paper``), default ``quick``."""
-    value = os.environ.get("CPSPH_SIZE", "quick")
+    value = env("CPSPH_SIZE")
     if value not in ("tiny", "quick", "paper"):
         raise ValueError(f"CPSPH_SIZE: {value!r}; known: tiny, quick, paper")
     return value
@@ -127,15 +119,15 @@ def tables_2_3(rows: list[dict], folder) -> tuple[str, str]:
         "# Table 2: the first step (set-up) and a later step, seconds",
         "",
         f"cpsph `scaling` on this machine ({cores} cores; one numba thread per rank), dirichlet-constant. The "
-        "paper's first step includes an all-pairs neighbour marking; cpsph's set-up (a counting-sort neighbour "
-        "search, the weights and the spectral radius) is its counterpart.",
+        "paper's first step includes an all-pairs neighbour marking; cpsph's set-up (a KD-tree neighbour search "
+        "and the weights; dt is given, so no spectral radius is estimated) is its counterpart.",
         "",
-        "| n | particles | ranks | cpsph set-up | cpsph s/step | paper (81^3) first step | paper s/step |",
+        "| n | particles | ranks | cpsph set-up | cpsph s/step | paper (81^3) first step | paper s/step (same n) |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         first = PAPER_FIRST_STEP_81.get(r["ranks"])
-        per = PAPER_PER_STEP.get(81, ())[PAPER_CPUS.index(r["ranks"])] if r["ranks"] in PAPER_CPUS else None
+        per = paper.s_per_step(r["n"], r["ranks"])
         t2.append(
             f"| {r['n']} | {r['particles']} | {r['ranks']} | {r['setup_s']:.2f} | {r['s_per_step']:.4f} | "
             f"{first if first is not None else '-'} | {per if per is not None else '-'} |"
@@ -249,9 +241,9 @@ def e2_table(results) -> dict:
 
 def case_text(name: str) -> str:
     """The TOML text of built-in case ``name`` (what ``cpsph show NAME`` prints)."""
-    from importlib import resources
+    from ..problem.case import builtin_text
 
-    return resources.files("cpsph").joinpath("cases", f"{name}.toml").read_text()
+    return builtin_text(name)
 
 
 if __name__ == "__main__":

@@ -11,8 +11,7 @@ tests, CI) the same calls return the static picture: an image array (explore) or
 
 from __future__ import annotations
 
-import os
-
+from ..config import env
 from .sample import available_fields, lattice
 
 
@@ -23,7 +22,7 @@ def in_jupyter() -> bool:
     path: a cell that displays ipywidgets can leave nbclient waiting for a reply forever (jupyter/nbclient#312;
     seen here twice), and there is nobody to move a slider anyway.
     """
-    if os.environ.get("CPSPH_HEADLESS") == "1":
+    if env("CPSPH_HEADLESS") == "1":
         return False
     try:
         from IPython import get_ipython

@@ -20,7 +20,7 @@ def _headless() -> bool:
 def pyvista(off_screen: bool | None = None):
     """The pyvista module, off-screen unless a display is present (``off_screen`` forces either way)."""
     if _headless() or off_screen:
-        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", os.environ.get("CPSPH_VTK_WINDOW", WINDOWS[0]))
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", os.environ.get("CPSPH_VTK_WINDOW") or WINDOWS[0])
     import pyvista as pv
 
     pv.OFF_SCREEN = _headless() if off_screen is None else off_screen

@@ -1,6 +1,6 @@
 """Fields of a result on lattices, lines and sections (numpy and scipy only; no pictures).
 
-Box cases sit on an unperturbed lattice, x fastest (:mod:`cpsph.particles`): :func:`lattice` recovers its
+Box cases sit on an unperturbed lattice, x fastest (:mod:`cpsph.discretise.particles`): :func:`lattice` recovers its
 axes from ``result.x`` so a field reshapes to ``(nz, ny, nx)`` with no interpolation. Other layouts (the
 cylinder's rings, jittered boxes) are sampled by linear interpolation of the scattered particles.
 """

@@ -1,7 +1,7 @@
 """Cases are data: the :class:`Case` dataclass, TOML loading and validation.
 
 A case file is TOML; the built-in cases live beside this module in ``cases/*.toml``. Every table's keys
-are checked against the known ones, every expression is parsed by :mod:`cpsph.expr`, and every problem is
+are checked against the known ones, every expression is parsed by :mod:`cpsph.problem.expr`, and every problem is
 reported as a :class:`CaseError` whose message starts with the offending field, e.g.
 ``particles.n: must be an integer >= 5, got 3``.
 """
@@ -10,15 +10,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+import reprlib
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from ..errors import CaseError
+from ..schemes import METHODS, ONE_PASS, SCHEMES  # noqa: F401 (METHODS, ONE_PASS: re-exported)
 from . import expr as _expr
 
-METHODS = ("sph", "fo-ssph", "cpsph", "taylor2", "taylor4")
-ONE_PASS = ("sph", "taylor2", "taylor4")  # one scalar weight per pair (no two-pass Laplacian)
 UPWIND = ("consistent", "literal")
 BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 CYLINDER_FACES = ("side", "bottom", "top")
@@ -27,6 +29,21 @@ BC_TYPES = ("dirichlet", "neumann")
 VOLUMES = ("density", "lattice")
 INTEGRATORS = ("pc", "rkc", "cn")  # predictor-corrector (the paper's), Runge-Kutta-Chebyshev, Crank-Nicolson
 PATHS = ("auto", "stencil", "general")  # operator storage: one stencil per lattice class, or weights per pair
+
+# Bounds on what a case file may ask for (a case file is untrusted input: it is refused early, in one line).
+MAX_FILE_BYTES = 1_000_000  # a case file is a page of TOML
+MAX_NESTING = 10  # tables and arrays within one another (a case has 3: [boundary.xmin] T = ...)
+MAX_PER_AXIS = 100_000  # particles along one axis (10^15 in all: the memory guard refuses far fewer)
+MAX_OUTPUTS = 10_000  # output times (each keeps a whole field)
+MAX_STEPS = 1e18  # t_end / dt (an int64 step counter; nobody waits for 10^18 steps)
+MAX_SEED = 2**63 - 1
+NAME_CHARS = "letters, digits, '-', '_' and '.'"
+_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}")  # a file stem: cpsph.runner.files.safe_stem keeps it
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]{1,40}")
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = 60
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = 6
+_REPR.maxlevel = 3
 
 # Known keys per table, each with what it means (the comment is the documentation of the schema).
 KNOWN = {
@@ -47,14 +64,6 @@ KNOWN = {
     "exact": ("T",),
     "run": ("method", "upwind", "dt", "t_end", "outputs", "safety", "path", "sigma", "integrator"),
 }
-
-
-class CaseError(ValueError):
-    """Bad input: the message names the field and says what would be accepted."""
-
-    def __init__(self, field_name: str, message: str):
-        super().__init__(f"{field_name}: {message}")
-        self.field = field_name
 
 
 @dataclass(frozen=True)
@@ -108,7 +117,7 @@ class Case:
     outputs: tuple = ()
     safety: float = 0.5  # fraction of the explicit stability limit used by dt = "auto"
     path: str = "auto"  # "stencil" (box lattices), "general" (any layout), "auto": stencil where it applies
-    sigma: float = 0.0  # stabilising blend: (1 - sigma) L_twopass + sigma L_compact (cpsph.compact)
+    sigma: float = 0.0  # stabilising blend: (1 - sigma) L_twopass + sigma L_compact (cpsph.discretise.compact)
     integrator: str = "pc"
     description: str = ""
     source: str = ""  # where the case came from (file path or built-in name)
@@ -130,10 +139,15 @@ def load_case(name_or_path, **overrides) -> Case:
     "keep the file's value". Raises :class:`CaseError` on bad input.
     """
     text, source = _read(name_or_path)
+    where = _printable(source)
     try:
         doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(source, f"malformed TOML: {exc}") from None
+    except (RecursionError, MemoryError):  # tomllib recurses once per [ or {
+        raise CaseError(where, f"malformed TOML: nested deeper than {MAX_NESTING} levels") from None
+    except ValueError as exc:  # TOMLDecodeError, and integers of more than 4300 digits
+        raise CaseError(where, f"malformed TOML: {_one_line(exc)}") from None
+    if _depth(doc) > MAX_NESTING:
+        raise CaseError(where, f"malformed TOML: nested deeper than {MAX_NESTING} levels (tables and arrays)")
     case = from_dict(doc, source=source)
     overrides = {k: v for k, v in overrides.items() if v is not None}
     if "n" in overrides:
@@ -147,24 +161,101 @@ def load_case(name_or_path, **overrides) -> Case:
         )
     if "outputs" not in overrides and "t_end" in overrides:
         # a shorter run keeps the file's outputs that it reaches, and always reports its end
+        _number(overrides["t_end"], "run.t_end", positive=True)
         kept = tuple(t for t in case.outputs if t < overrides["t_end"])
         overrides["outputs"] = (*kept, overrides["t_end"])
     return validate(dataclasses.replace(case, **overrides))
 
 
+def builtin_text(name: str) -> str:
+    """The TOML text of the built-in case ``name`` (CaseError naming the built-in cases otherwise)."""
+    if name not in builtin_names():
+        raise CaseError("case", f"unknown built-in case {name!r}; built-in cases: {', '.join(builtin_names())}")
+    return resources.files(__package__).joinpath("cases", f"{name}.toml").read_text()
+
+
 def _read(name_or_path):
     name = str(name_or_path)
     if name in builtin_names():
-        return resources.files(__package__).joinpath("cases", f"{name}.toml").read_text(), name
+        return builtin_text(name), name
     path = Path(name)
-    if path.suffix == ".toml" or path.exists():
+    try:
+        exists = path.suffix == ".toml" or path.exists()
+    except (OSError, ValueError):  # a NUL byte, a name too long for the file system
+        exists = True  # and reading it says why
+    if exists:
         try:
-            return path.read_text(), str(path)
-        except (OSError, UnicodeDecodeError) as exc:
-            raise CaseError("case", f"cannot read {name!r}: {exc}") from None
+            with open(path, "rb") as fh:
+                data = fh.read(MAX_FILE_BYTES + 1)  # bounded: /dev/zero is a "file" too
+            if len(data) > MAX_FILE_BYTES:
+                raise CaseError("case", f"{_REPR.repr(name)} is larger than {MAX_FILE_BYTES} bytes, the limit of a case file")
+            return data.decode("utf-8"), str(path)
+        except (OSError, ValueError) as exc:  # ValueError: UnicodeDecodeError, an embedded NUL
+            raise CaseError("case", f"cannot read {_REPR.repr(name)}: {_one_line(exc)}") from None
     raise CaseError(
-        "case", f"unknown case {name!r}; built-in cases: {', '.join(builtin_names())}, or a path to a .toml file"
+        "case",
+        f"unknown case {_REPR.repr(name)}; built-in cases: {', '.join(builtin_names())}, or a path to a .toml file",
     )
+
+
+def _one_line(exc) -> str:
+    """An exception's message on one line, at most 200 characters."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= 200 else text[:200] + "..."
+
+
+def _printable(text: str) -> str:
+    """``text`` as a field of a one-line message: as it is, or quoted where it has control characters."""
+    return text if text.isprintable() and len(text) <= 200 else _REPR.repr(text)
+
+
+def _show(value) -> str:
+    """A short repr for messages (strings quoted and cut, deep or long containers elided)."""
+    try:
+        return _REPR.repr(value)
+    except Exception:  # noqa: BLE001 (an int of 5000 digits has no repr)
+        return f"<{type(value).__name__}>"
+
+
+def _key(key) -> str:
+    """A TOML key as a field name: bare where it can be, else quoted (one line, short)."""
+    key = str(key)
+    return key if _BARE_KEY.fullmatch(key) else _REPR.repr(key)
+
+
+def _depth(doc) -> int:
+    """How deeply tables and arrays nest in ``doc`` (iteratively: the document may be deep)."""
+    deepest, stack = 0, [(doc, 0)]
+    while stack:
+        value, depth = stack.pop()
+        if isinstance(value, dict):
+            value = list(value.values())
+        elif not isinstance(value, list):
+            continue
+        depth += 1
+        deepest = max(deepest, depth)
+        if deepest > MAX_NESTING:
+            break
+        stack.extend((v, depth) for v in value)
+    return deepest
+
+
+def default_name(source: str) -> str:
+    """The name of a case whose file gives none: its file stem, as a word (see :func:`check_name`)."""
+    stem = re.sub(r"[^A-Za-z0-9._-]", "_", Path(str(source)).stem).lstrip(".")[:100]
+    return stem or "case"
+
+
+def check_name(name) -> str:
+    """``name`` when it is a word that names files safely (:data:`NAME_CHARS`, not starting with '.',
+    at most 100 characters), else CaseError."""
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise CaseError(
+            "name",
+            f"must be a word of {NAME_CHARS}, not starting with '.', 1 to 100 characters "
+            f"(it names the output files), got {_show(name)}",
+        )
+    return name
 
 
 def _check_keys(table, where):
@@ -173,29 +264,29 @@ def _check_keys(table, where):
     known = KNOWN[where.split(".")[0] if where else ""]
     for key in table:
         if key not in known:
-            field_name = f"{where}.{key}" if where else key
+            field_name = f"{where}.{_key(key)}" if where else _key(key)
             raise CaseError(field_name, f"unknown key; known keys of [{where or 'top level'}]: {', '.join(known)}")
 
 
 def _number(value, where, *, positive=False, integer=False):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-        raise CaseError(where, f"must be {'an integer' if integer else 'a number'}, got {value!r}")
+        raise CaseError(where, f"must be {'an integer' if integer else 'a number'}, got {_show(value)}")
     if not math.isfinite(value):
-        raise CaseError(where, f"must be finite, got {value!r}")
+        raise CaseError(where, f"must be finite, got {_show(value)}")
     if positive and value <= 0:
-        raise CaseError(where, f"must be > 0, got {value!r}")
+        raise CaseError(where, f"must be > 0, got {_show(value)}")
     return value
 
 
 def _vector(value, where, length):
     if not isinstance(value, list) or len(value) != length:
-        raise CaseError(where, f"must be a list of {length} numbers, got {value!r}")
+        raise CaseError(where, f"must be a list of {length} numbers, got {_show(value)}")
     return tuple(float(_number(v, where)) for v in value)
 
 
 def _choice(value, where, allowed):
     if value not in allowed:
-        raise CaseError(where, f"must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+        raise CaseError(where, f"must be one of {', '.join(map(repr, allowed))}, got {_show(value)}")
     return value
 
 
@@ -213,9 +304,10 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
         _check_keys(doc.get(table, {}), table)
     space, space_time = ("x", "y", "z"), ("x", "y", "z", "t")
 
-    name = doc.get("name", Path(source).stem)
-    if not isinstance(name, str) or not name:
-        raise CaseError("name", f"must be a non-empty string, got {name!r}")
+    name = check_name(doc["name"]) if "name" in doc else default_name(source)
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        raise CaseError("description", f"must be a string, got {_show(description)}")
 
     dom = doc.get("domain", {})
     shape = _choice(dom.get("shape", "box"), "domain.shape", ("box", "cylinder"))
@@ -253,7 +345,9 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
     faces = domain.faces
     for face, table in boundary_doc.items():
         if face != "default" and face not in faces:
-            raise CaseError(f"boundary.{face}", f"unknown face; known faces of a {shape}: default, {', '.join(faces)}")
+            raise CaseError(
+                f"boundary.{_key(face)}", f"unknown face; known faces of a {shape}: default, {', '.join(faces)}"
+            )
         _check_keys(table, f"boundary.{face}")
     boundary = {}
     for face in faces:
@@ -277,10 +371,10 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
 
     outputs = run.get("outputs")
     if outputs is not None and not isinstance(outputs, list):
-        raise CaseError("run.outputs", f"must be a list of times, got {outputs!r}")
+        raise CaseError("run.outputs", f"must be a list of times, got {_show(outputs)}")
     case = Case(
         name=name,
-        description=str(doc.get("description", "")),
+        description=description,
         domain=domain,
         rho=_expression(mat.get("rho", "1"), "material.rho", space),
         c=_expression(mat.get("c", "1"), "material.c", space),
@@ -312,36 +406,40 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
 def validate(case: Case) -> Case:
     """Check the scalar fields of ``case`` and normalise them; returns the checked case."""
     changes = {}
+    check_name(case.name)
     if case.spacing is None:
-        if isinstance(case.n, bool) or not isinstance(case.n, int) or case.n < 5:
-            raise CaseError("particles.n", f"must be an integer >= 5, got {case.n!r}")
+        if isinstance(case.n, bool) or not isinstance(case.n, int) or not 5 <= case.n <= MAX_PER_AXIS:
+            raise CaseError("particles.n", f"must be an integer from 5 to {MAX_PER_AXIS}, got {_show(case.n)}")
     else:
         changes["spacing"] = float(_number(case.spacing, "particles.spacing", positive=True))
     changes["h_factor"] = float(_number(case.h_factor, "particles.h_factor", positive=True))
     if not 0.5 <= changes["h_factor"] <= 3.0:
-        raise CaseError("particles.h_factor", f"must be between 0.5 and 3, got {case.h_factor!r}")
+        raise CaseError("particles.h_factor", f"must be between 0.5 and 3, got {_show(case.h_factor)}")
     _choice(case.volume, "particles.volume", VOLUMES)
     jitter = float(_number(case.jitter, "particles.jitter"))
     if not 0.0 <= jitter < 0.5:
-        raise CaseError("particles.jitter", f"must be in [0, 0.5) (a fraction of the spacing), got {case.jitter!r}")
+        raise CaseError("particles.jitter", f"must be in [0, 0.5) (a fraction of the spacing), got {_show(case.jitter)}")
     changes["jitter"] = jitter
     _number(case.seed, "particles.seed", integer=True)
+    if not 0 <= case.seed <= MAX_SEED:
+        raise CaseError("particles.seed", f"must be an integer from 0 to 2**63 - 1, got {_show(case.seed)}")
     _choice(case.method, "run.method", METHODS)
     _choice(case.upwind, "run.upwind", UPWIND)
     _choice(case.path, "run.path", PATHS)
     _choice(case.integrator, "run.integrator", INTEGRATORS)
     sigma = float(_number(case.sigma, "run.sigma"))
     if not 0.0 <= sigma <= 1.0:
-        raise CaseError("run.sigma", f"must be in [0, 1] (the fraction of the compact Laplacian), got {case.sigma!r}")
-    if sigma > 0 and case.method not in ("fo-ssph", "cpsph"):
-        raise CaseError("run.sigma", f"the blend is for the two-pass schemes (fo-ssph, cpsph), not {case.method}")
+        raise CaseError("run.sigma", f"must be in [0, 1] (the fraction of the compact Laplacian), got {_show(case.sigma)}")
+    if sigma > 0 and not SCHEMES[case.method].blend:
+        takes = ", ".join(name for name, s in SCHEMES.items() if s.blend)
+        raise CaseError("run.sigma", f"the blend is for the schemes {takes}, not {case.method}")
     changes["sigma"] = sigma
     if case.dt != "auto":
         if isinstance(case.dt, str):
             try:
                 dt = float(case.dt)
             except ValueError:
-                raise CaseError("run.dt", f'must be a number > 0 or "auto", got {case.dt!r}') from None
+                raise CaseError("run.dt", f'must be a number > 0 or "auto", got {_show(case.dt)}') from None
         else:
             dt = case.dt
         changes["dt"] = float(_number(dt, "run.dt", positive=True))
@@ -350,9 +448,15 @@ def validate(case: Case) -> Case:
     safety = float(_number(case.safety, "run.safety", positive=True))
     if safety > 1.0:
         raise CaseError(
-            "run.safety", f"must be in (0, 1] (a fraction of the explicit stability limit), got {case.safety!r}"
+            "run.safety", f"must be in (0, 1] (a fraction of the explicit stability limit), got {_show(case.safety)}"
         )
     changes["safety"] = safety
+    if "dt" in changes and t_end / changes["dt"] > MAX_STEPS:
+        raise CaseError("run.dt", f"t_end / dt = {t_end / changes['dt']:.3g} steps; at most {MAX_STEPS:.0e}")
+    if not isinstance(case.outputs, (list, tuple)):
+        raise CaseError("run.outputs", f"must be a list of times, got {_show(case.outputs)}")
+    if len(case.outputs) > MAX_OUTPUTS:
+        raise CaseError("run.outputs", f"at most {MAX_OUTPUTS} output times, got {len(case.outputs)}")
     outputs = []
     for value in case.outputs or (t_end,):
         t = float(_number(value, "run.outputs", positive=True))
@@ -368,13 +472,39 @@ def validate(case: Case) -> Case:
         for axis, (a, b) in zip("xyz", zip(d.lower, d.upper)):
             if not b > a:
                 raise CaseError("domain.upper", f"must exceed domain.lower along {axis}, got {a} .. {b}")
-    elif not d.z[1] > d.z[0]:
-        raise CaseError("domain.z", f"must be [z_bottom, z_top] with z_top > z_bottom, got {list(d.z)}")
+            if not math.isfinite(b - a):
+                raise CaseError("domain.upper", f"the edge along {axis} must be finite, got {a} .. {b}")
+    else:
+        if not d.z[1] > d.z[0]:
+            raise CaseError("domain.z", f"must be [z_bottom, z_top] with z_top > z_bottom, got {list(d.z)}")
+        if not math.isfinite(d.z[1] - d.z[0]) or not math.isfinite(2 * d.radius):
+            raise CaseError("domain", f"the cylinder's height and diameter must be finite, got {d.radius}, {list(d.z)}")
+    _check_counts(case, changes.get("spacing"))
     if case.exact == "cylinder-series" and d.shape != "cylinder":
         raise CaseError("exact.T", 'the reference "cylinder-series" needs domain.shape = "cylinder"')
     if case.exact == "fgm-1d" and d.shape != "box":
         raise CaseError("exact.T", 'the reference "fgm-1d" needs domain.shape = "box"')
     return dataclasses.replace(case, **changes)
+
+
+def _check_counts(case: Case, spacing):
+    """At most :data:`MAX_PER_AXIS` particles along each axis, before anything counts or allocates them."""
+    d = case.domain
+    if d.shape == "box":
+        edges = {axis: b - a for axis, a, b in zip("xyz", d.lower, d.upper)}
+    else:
+        edges = {"the diameter": 2 * d.radius, "z": d.z[1] - d.z[0]}
+    if spacing is None:  # n along the longest edge (box) or across the diameter (cylinder)
+        field = "particles.n"
+        d0 = (max(edges.values()) if d.shape == "box" else edges["the diameter"]) / (case.n - 1)
+    else:
+        field, d0 = "particles.spacing", spacing
+    for axis, length in edges.items():
+        count = length / d0 + 1
+        if not count <= MAX_PER_AXIS:  # also NaN
+            raise CaseError(
+                field, f"gives {count:.3g} particles along {axis}; at most {MAX_PER_AXIS} per axis (spacing {d0:.3g})"
+            )
 
 
 def dump_summary(case: Case) -> dict:
@@ -390,3 +520,18 @@ def dump_summary(case: Case) -> dict:
             value = dataclasses.asdict(value)
         out[f.name] = value
     return out
+
+
+def fingerprint(case: Case) -> str:
+    """The case's one fingerprint: SHA-256 (24 hex digits) of its description without where it was read from.
+
+    The run cache and the checkpoints key on it (with the code version beside it), so the same case read
+    from its built-in name or from a copy of its file is the same case.
+    """
+    import hashlib
+    import json
+
+    description = dump_summary(case)
+    description.pop("source", None)
+    text = json.dumps(description, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]

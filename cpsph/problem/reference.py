@@ -17,6 +17,9 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 from scipy.special import j0, j1, jn_zeros
 
+from ..errors import CaseError
+from .case import Case
+
 __all__ = ["cylinder_series", "heat_1d"]
 
 _MAX_TERMS = 20000
@@ -250,3 +253,83 @@ def heat_1d(z0, z1, *, rho_c_fn, k_fn, f_fn, T0_fn, lower, upper, times, tol=1e-
             return Heat1DReference(z, times, fine, T0_fn, est)
         coarse = fine
     raise RuntimeError(f"heat_1d not converged at M={M}: estimate {est:.3g}")
+
+
+# ------------------------------------------------------------------ the reference of a case
+
+
+def reference_fn(case: Case, x: np.ndarray):
+    """A function ``t -> T_exact`` on the particles, or None when the case has no exact or reference solution."""
+    if case.exact is None:
+        return None
+    cols = (x[:, 0], x[:, 1], x[:, 2])
+    if case.exact == "cylinder-series":
+        return _cylinder_reference(case, x)
+    if case.exact == "fgm-1d":
+        return _heat_1d_reference(case, x)
+    return lambda t: case.exact.fn(*cols, t)
+
+
+def _constant(expr, where, what):
+    if not expr.is_constant:
+        raise CaseError(where, f"the reference {what} needs a constant here, got {expr}")
+    return float(expr.sym)
+
+
+def _cylinder_reference(case: Case, x):
+    """The infinite-cylinder series: constant k/(rho c), constant wall value and initial value, insulated caps."""
+    d = case.domain
+    kappa = _constant(case.k, "material.k", "cylinder-series") / (
+        _constant(case.rho, "material.rho", "cylinder-series") * _constant(case.c, "material.c", "cylinder-series")
+    )
+    side = case.boundary["side"]
+    if side.type != "dirichlet":
+        raise CaseError("boundary.side", "the reference cylinder-series needs a dirichlet side")
+    T_wall = _constant(side.T, "boundary.side.T", "cylinder-series")
+    T0 = _constant(case.T0, "initial.T", "cylinder-series")
+    for cap in ("bottom", "top"):
+        if case.boundary[cap].type != "neumann":
+            raise CaseError(
+                f"boundary.{cap}", "the reference cylinder-series needs zero-flux caps (an infinite cylinder)"
+            )
+    if not _constant(case.f, "source.f", "cylinder-series") == 0.0:
+        raise CaseError("source.f", "the reference cylinder-series needs f = 0")
+    r = np.hypot(x[:, 0] - d.centre[0], x[:, 1] - d.centre[1])
+    return lambda t: cylinder_series(r, t, radius=d.radius, kappa=kappa, T_wall=T_wall, T0=T0)
+
+
+def _heat_1d_reference(case: Case, x):
+    """The 1-D method-of-lines reference along z, for a case that is 1-D in truth (the paper's fgm)."""
+    lower, upper = case.domain.lower, case.domain.upper
+    for name in ("rho", "c", "k", "T0", "f"):
+        expr = getattr(case, name)
+        if expr.variables & {"x", "y"}:
+            raise CaseError(
+                f"{'initial.T' if name == 'T0' else 'source.f' if name == 'f' else 'material.' + name}",
+                "the reference fgm-1d needs a function of z (and t) only",
+            )
+    for face in ("xmin", "xmax", "ymin", "ymax"):
+        if case.boundary[face].type != "neumann":
+            raise CaseError(f"boundary.{face}", "the reference fgm-1d needs zero-flux x and y faces")
+
+    def end(face):
+        bc = case.boundary[face]
+        if bc.type == "neumann":
+            return ("neumann", None)
+        if bc.T.variables - {"t"}:
+            raise CaseError(f"boundary.{face}.T", "the reference fgm-1d needs a value depending on t only")
+        return ("dirichlet", lambda t: float(bc.T.fn(0.0, 0.0, 0.0, t)))
+
+    ref = heat_1d(
+        lower[2],
+        upper[2],
+        rho_c_fn=lambda z: case.rho.fn(0.0, 0.0, z) * case.c.fn(0.0, 0.0, z),
+        k_fn=lambda z: case.k.fn(0.0, 0.0, z),
+        f_fn=lambda z, t: case.f.fn(0.0, 0.0, z, t),
+        T0_fn=lambda z: case.T0.fn(0.0, 0.0, z),
+        lower=end("zmin"),
+        upper=end("zmax"),
+        times=list(case.outputs),
+    )
+    z = x[:, 2]
+    return lambda t: ref(z, t)

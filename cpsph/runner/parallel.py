@@ -11,16 +11,19 @@ Design:
   support of its box, and computes weights for its own particles only. Its halo is exactly the off-rank
   neighbours of its owned particles: one support deep.
 - Two exchanges per stage of the two-pass schemes, T before the first pass and q = grad T before the
-  second (one for ``sph``). The alternative, a two-support halo with one exchange, would redo the gradient
+  second (one for the one-pass schemes: ``sph``, ``taylor2``, ``taylor4``). The alternative, a two-support halo with one exchange, would redo the gradient
   on the first halo layer, about 2.3x the halo volume of work and weights per rank at n = 81 on 2 ranks;
   the second message is small beside that. Exchanges are point-to-point with the neighbouring ranks only
   (Isend/Irecv into buffers allocated once); the step loop never gathers the field.
+- One process is the null case of the same interface (:class:`SerialContext`), so the solver has no
+  serial branch.
 - Within each row the neighbours are kept in ascending global order, the serial order, so every sum is
   done in the same order as in one process and the fields agree to round-off (bit for bit in practice).
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import sys
 import time
@@ -29,7 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .operators import Neighbours, csr_from_rows
+from ..config import threads_for
+from ..discretise.operators import Neighbours, csr_from_rows
 
 
 def mpi_size_from_environment() -> int:
@@ -156,23 +160,78 @@ class Halo:
         return a
 
 
-class Context:
-    """What the solver needs of MPI: rank, size, the halo exchange and the reductions."""
+class SerialContext:
+    """The null parallel context: one process owns every particle, reductions are the identity.
 
-    def __init__(self, comm, layout: Layout):
+    The solver talks to this and to :class:`MPIContext` alike, so its loop has no serial branch.
+    """
+
+    rank, size = 0, 1
+    exchange = None  # no halo
+
+    def decompose(self, particles, radius: float):
+        """Own every particle: ``local`` is all of them, no layout for the system builder."""
+        self.local = np.arange(particles.N)
+        self.n_rows = particles.N
+        return None
+
+    def threads(self) -> int:
+        return threads_for(len(self.local))
+
+    def agree(self, failure):
+        """The first of the ranks' failures (here: this process's own), or None."""
+        return failure
+
+    def sum(self, value: float) -> float:
+        return float(value)
+
+    def max(self, value: float) -> float:
+        return float(value)
+
+    def barrier(self):
+        pass
+
+    def gather_field(self, values: np.ndarray, N: int):
+        """The field in global order (a copy)."""
+        return np.array(values, copy=True)
+
+
+class MPIContext(SerialContext):
+    """What the solver needs of MPI: rank, size, the decomposition, the halo exchange and the reductions."""
+
+    def __init__(self, comm):
         from mpi4py import MPI
 
         self.MPI = MPI
         self.comm = comm
         self.rank, self.size = comm.rank, comm.size
-        self.layout = layout
-        self.exchange = Halo(comm, layout)
+        self.layout = None
+
+    def decompose(self, particles, radius: float) -> Layout:
+        """Split the particles by recursive coordinate bisection; this rank's layout and its halo exchange."""
+        part = rcb(particles.x, self.size)
+        self.layout = local_layout(particles.x, part, self.rank, radius)
+        self.exchange = Halo(self.comm, self.layout)
+        self.local = self.layout.local
+        self.n_rows = self.layout.n_rows
+        return self.layout
+
+    def threads(self) -> int:
+        return min(threads_per_rank(self.size), threads_for(len(self.local)))
+
+    def agree(self, failure):
+        """Every rank's failure (or None) gathered: the first one, the same verdict on every rank."""
+        failures = [f for f in self.comm.allgather(failure) if f is not None]
+        return failures[0] if failures else None
 
     def sum(self, value: float) -> float:
         return self.comm.allreduce(float(value), op=self.MPI.SUM)
 
     def max(self, value: float) -> float:
         return self.comm.allreduce(float(value), op=self.MPI.MAX)
+
+    def barrier(self):
+        self.comm.barrier()
 
     def gather_field(self, values: np.ndarray, N: int):
         """The owned values of every rank, in global order, on rank 0 (None elsewhere). Outputs only."""
@@ -189,6 +248,11 @@ class Context:
         return None
 
 
+def context(comm=None) -> SerialContext:
+    """The parallel context for ``comm``: MPI for a communicator of more than one rank, else the serial one."""
+    return MPIContext(comm) if comm is not None and comm.size > 1 else SerialContext()
+
+
 # Abort kills every rank at once, and mpiexec's proxy may go before it has forwarded the line just written
 # to stderr (seen once under load: the failing-rank test got an empty stderr); a moment's grace lets it through.
 ABORT_GRACE_S = 0.3
@@ -202,20 +266,15 @@ def world():
     if comm.size > 1:
 
         def abort_all(kind, value, tb):
-            print(f"cpsph: error: rank {comm.rank}: {kind.__name__}: {value}", file=sys.stderr, flush=True)
+            logging.getLogger("cpsph").error(f"error: rank {comm.rank}: {kind.__name__}: {value}")
+            for handler in logging.getLogger("cpsph").handlers:
+                handler.flush()
             time.sleep(ABORT_GRACE_S)
             comm.Abort(1)
             os._exit(1)
 
         sys.excepthook = abort_all
     return comm
-
-
-def abort(comm, code: int, message: str):
-    """One rank found bad input or failed: say so in one line and end the whole job."""
-    print(message, file=sys.stderr, flush=True)
-    time.sleep(ABORT_GRACE_S)
-    comm.Abort(code)
 
 
 def threads_per_rank(size: int) -> int:
@@ -226,9 +285,3 @@ def threads_per_rank(size: int) -> int:
         cores = os.cpu_count() or 1
     local = int(os.environ.get("MPI_LOCALNRANKS", size))
     return max(1, cores // max(1, local))
-
-
-def injected_failure(rank: int):
-    """Test hook: ``CPSPH_TEST_FAIL_RANK=r`` makes rank r raise during set-up (the failing-rank test)."""
-    if os.environ.get("CPSPH_TEST_FAIL_RANK") == str(rank):
-        raise RuntimeError("injected failure (CPSPH_TEST_FAIL_RANK)")

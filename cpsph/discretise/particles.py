@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .case import Case, CaseError
+from ..errors import CaseError
+from ..problem.case import Case
 
 _TOL = 1e-9  # relative tolerance (in spacings) for "on a face"
 
@@ -53,8 +54,8 @@ def make_particles(case: Case) -> Particles:
     return cylinder(case)
 
 
-def box_lattice(case: Case) -> Particles:
-    """Uniform lattice on the box, x fastest; spacing from ``n`` (along the longest edge) or ``spacing``."""
+def box_counts(case: Case) -> tuple[tuple, float]:
+    """Particles per axis ``(nx, ny, nz)`` of the box lattice and its spacing d0, without generating it."""
     lower, upper = np.array(case.domain.lower), np.array(case.domain.upper)
     lengths = upper - lower
     d0 = case.spacing if case.spacing is not None else lengths.max() / (case.n - 1)
@@ -71,6 +72,29 @@ def box_lattice(case: Case) -> Particles:
         counts.append(int(round(m)) + 1)
     if min(counts) < 2:
         raise CaseError("particles.n", "every edge needs at least 2 particles")
+    return tuple(counts), float(d0)
+
+
+def layout_size(case: Case) -> tuple[float, float, tuple | None]:
+    """(particle count, spacing, lattice shape or None) of ``case``'s layout, without generating it.
+
+    Exact for boxes; for the cylinder the count of a disc of radius R + d0/2 times the layers (within a few
+    percent). The shape is that of an unperturbed box lattice (what the stencil path needs), else None.
+    """
+    d = case.domain
+    if d.shape == "box":
+        counts, d0 = box_counts(case)
+        return float(np.prod(counts)), d0, (counts if case.jitter == 0 else None)
+    R, (z0, z1) = d.radius, d.z
+    d0 = case.spacing if case.spacing is not None else 2 * R / (case.n - 1)
+    layers = max(2, round((z1 - z0) / d0) + 1)
+    return (np.pi * (R / d0 + 0.5) ** 2 + 1) * layers, d0, None
+
+
+def box_lattice(case: Case) -> Particles:
+    """Uniform lattice on the box, x fastest; spacing from ``n`` (along the longest edge) or ``spacing``."""
+    lower, upper = np.array(case.domain.lower), np.array(case.domain.upper)
+    counts, d0 = box_counts(case)
     axes = [np.linspace(lo, hi, m) for lo, hi, m in zip(lower, upper, counts)]
     Z, Y, X = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
     x = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])

@@ -55,11 +55,9 @@ import numpy as np
 from numba import prange
 from scipy.spatial import cKDTree
 
-from .config import njit
+from ..config import njit
 from .kernels import SUPPORT, quintic_w
 
-METHODS = ("taylor2", "taylor4")
-DEGREE = {"taylor2": 2, "taylor4": 4}
 QUADRATIC_LAYERS = 3.0  # taylor4: quadratic rows closer than this many spacings to an unmirrored boundary
 COND_MAX = 2e3  # taylor4: a quartic row with a worse conditioned moment matrix fits quadratics
 
@@ -302,8 +300,10 @@ def mirror_planes(particles, case, local=None):
     return np.array(normals, dtype=float).reshape(-1, 3), np.array(offsets, dtype=float), curved
 
 
-def row_data(case, particles, method: str, local=None, n_rows=None):
-    """What the fit needs per row besides geometry: degree (0 = Dirichlet), constraint normals, mirror planes."""
+def row_data(case, particles, degree: int, local=None, n_rows=None):
+    """What a fit of ``degree`` (2 or 4) needs per row besides geometry: the degree of each row (0 =
+    Dirichlet; 2 for quartic rows near an unmirrored boundary), constraint normals, mirror planes."""
+    fit = degree
     local = np.arange(particles.N) if local is None else local
     n_rows = len(local) if n_rows is None else n_rows
     rows = local[:n_rows]
@@ -312,8 +312,8 @@ def row_data(case, particles, method: str, local=None, n_rows=None):
     for face in case.domain.faces:
         if case.boundary[face].type == "dirichlet":
             dirichlet |= particles.faces[face]
-    degree = np.where(dirichlet[rows], 0, DEGREE[method]).astype(np.int64)
-    if method == "taylor4":
+    degree = np.where(dirichlet[rows], 0, fit).astype(np.int64)
+    if fit == 4:
         hard = dirichlet.copy()
         for face in curved:
             hard |= particles.faces[face]

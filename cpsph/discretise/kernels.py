@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from .config import njit
+from ..config import njit
 
 SUPPORT = 3.0  # support radius in units of h
 
@@ -47,3 +47,8 @@ def quintic_dwdr(r, h):
         if q < 1.0:
             d -= 75.0 * (1.0 - q) ** 4
     return d * 1.0 / (120.0 * math.pi * h * h * h * h)
+
+
+def stencil_radius(h_factor: float) -> int:
+    """Largest integer offset, in spacings, inside the support ``SUPPORT * h`` of ``h = h_factor d0``."""
+    return int(math.floor(SUPPORT * h_factor * (1 - 1e-12)))

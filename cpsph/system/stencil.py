@@ -1,7 +1,7 @@
 """The class-stencil path: one stencil per lattice class instead of one weight list per particle.
 
 On an unperturbed box lattice (spacing d0, particles on the faces, x fastest) the neighbourhood of a
-particle, and with it every weight of METHOD.md section 2, depends only on its distance to each face,
+particle, and with it every weight of docs/method.md section 2, depends only on its distance to each face,
 counted in spacings. With the support radius ``R`` spacings (``R = 3`` for the paper's ``h = 1.1 d0``,
 ``3h = 3.3 d0``), the weights of particle i,
 
@@ -16,8 +16,8 @@ near each face plus one interior class, ``4R + 1 = 13`` classes and ``13^3 = 219
 with at most ``4R + 1`` particles has one class per particle. Every weight of a class is taken from the
 matching particle of a small ``m_x x m_y x m_z`` lattice (``m = min(n, 4R + 1)`` per axis) built with
 the same spacing, smoothing length and volumes, by the same builders as the general path
-(:func:`cpsph.operators._corrected_weights`, :func:`cpsph.operators.convection_weights`' modes,
-:func:`cpsph.operators.sph_weights`), so both paths give the same numbers to round-off.
+(:func:`cpsph.discretise.operators._corrected_weights`, :func:`cpsph.discretise.operators.convection_weights`' modes,
+:func:`cpsph.discretise.operators.sph_weights`), so both paths give the same numbers to round-off.
 
 Per class and neighbour offset ``o`` (146 offsets for ``h = 1.1 d0``) the tables hold:
 
@@ -31,7 +31,7 @@ Per class and neighbour offset ``o`` (146 offsets for ``h = 1.1 d0``) the tables
 - ``sph``: the Brookshaw Laplacian weight (scaled by ``k_i / (rho c)_i`` at run time) and, for variable
   k, the three components of the uncorrected kernel gradient (scaled by ``a_i``);
 - ``taylor2``, ``taylor4``: in the same layout and pass, the moment Laplacian and, for variable k, the
-  moment gradient of :mod:`cpsph.taylor` (mirror planes, constraints and the degree of each row follow
+  moment gradient of :mod:`cpsph.discretise.taylor` (mirror planes, constraints and the degree of each row follow
   the class too: the small lattice carries the box's faces).
 
 The operator's memory is independent of N (a few MB); the step moves only the fields. The passes run on
@@ -70,13 +70,16 @@ import numba
 import numpy as np
 from numba import prange
 
-from . import operators as op
-from . import taylor
-from .case import ONE_PASS, Case, CaseError
-from .config import njit
-from .kernels import SUPPORT
-from .particles import Particles
-from .schemes import NO_SOURCE, SeparableSource, System, _boundaries, _source, add_source, coefficient, zero_dirichlet
+from ..config import njit
+from ..discretise import operators as op
+from ..discretise import taylor
+from ..discretise.kernels import SUPPORT, stencil_radius
+from ..discretise.particles import Particles
+from ..errors import CaseError
+from ..problem.case import Case
+from ..schemes import ONE_PASS, scheme
+from .boundary import NO_SOURCE, SeparableSource, add_source, boundaries, material, source, zero_dirichlet
+from .semidiscrete import Semidiscrete
 
 U = np.uint64
 BLOCK_ROWS = 8  # rows per sweep of the x frame (:func:`_blocks`)
@@ -84,7 +87,7 @@ BLOCK_ROWS = 8  # rows per sweep of the x frame (:func:`_blocks`)
 
 @dataclass(frozen=True)
 class StencilNeighbours:
-    """What the solver reads of :class:`cpsph.operators.Neighbours`: the counts, without the lists."""
+    """What the solver reads of :class:`cpsph.discretise.operators.Neighbours`: the counts, without the lists."""
 
     nnz: int  # neighbour pairs over the whole lattice (self excluded)
     N: int
@@ -96,8 +99,8 @@ class StencilNeighbours:
 
 
 @dataclass
-class StencilSystem:
-    """``dT/dt = F(T, t)`` on a box lattice from per-class stencils; the interface of :class:`schemes.System`."""
+class StencilSystem(Semidiscrete):
+    """``dT/dt = F(T, t)`` on a box lattice from per-class stencils; the interface of :class:`cpsph.system.general.System`."""
 
     method: str
     N: int
@@ -122,9 +125,6 @@ class StencilSystem:
     def __post_init__(self):
         if self.n_rows is None:
             self.n_rows = self.N
-
-    apply_dirichlet = System.apply_dirichlet
-    homogeneous = System.homogeneous
 
     def rhs(self, T, t, out):
         """out <- F(T, t) for all particles; 0 on the Dirichlet rows, whose sums are skipped where a block holds
@@ -213,17 +213,6 @@ def _arrays(d):
                 yield a
 
 
-def stencil_radius(h_over_d0: float) -> int:
-    """Largest integer offset (in spacings) inside the support ``SUPPORT * h``."""
-    return int(np.floor(SUPPORT * h_over_d0 * (1 - 1e-12)))
-
-
-def applies(particles: Particles, h_factor: float = 1.1) -> bool:
-    """Whether "auto" takes this path: an unperturbed lattice with ``4R + 1`` particles or more on every axis."""
-    shape = particles.lattice_shape
-    return shape is not None and min(shape) >= 4 * stencil_radius(h_factor) + 1
-
-
 def _offsets(h_over_d0):
     """The integer offsets o != 0 with |o| d0 inside the support (the same test as ``find_neighbours``)."""
     R = stencil_radius(h_over_d0)
@@ -285,19 +274,12 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         return W
 
     # per-particle coefficients of the case
-    rho, c, k = (coefficient(case, name, x) for name in ("rho", "c", "k"))
-    rho_c = rho * c
-    kc = k / rho_c
-    if case.k.is_constant:
-        a = None
-    else:
-        a = np.column_stack([case.k.diff(ax).fn(x[:, 0], x[:, 1], x[:, 2]) / rho_c for ax in "xyz"])
-        if not np.all(np.isfinite(a)):
-            raise CaseError("material.k", "its gradient is not finite at every particle")
+    rho_c, kc, a = material(case, x)
 
     system = StencilSystem(case.method, len(x), shape, R, kc, h=h)
+    sch = scheme(case.method)
     tables = {}
-    if case.method == "sph":
+    if sch.weights == "kernel":
         cols = [op.sph_weights(xm, nb, Vm, h, np.ones(len(xm)), np.zeros((len(xm), 3)))]
         kinds = ["sym"]
         if a is not None:
@@ -310,10 +292,10 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         else:
             system.coef = np.zeros((0, 1))
         tables["W"] = dense(np.column_stack(cols))
-    elif case.method in taylor.METHODS:
+    elif sch.weights == "moment":
         mini = _mini_lattice(xm, d0, m)
         try:
-            wt, _, _ = taylor.moment_weights(xm, nb, Vm, h, *taylor.row_data(case, mini, case.method))
+            wt, _, _ = taylor.moment_weights(xm, nb, Vm, h, *taylor.row_data(case, mini, sch.degree))
         except ValueError as exc:
             raise CaseError("particles", str(exc)) from None
         kinds = ["sym"] + (["anti"] * 3 if a is not None else [])
@@ -328,7 +310,7 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         kinds = ["anti"] * 3
         tables["W"] = dense(wm)
         conv_cols, coefs = [], []
-        if a is not None and case.method == "fo-ssph":
+        if a is not None and sch.convection == "central":
             system.conv_mode = 1
             coefs = [a[:, ax] for ax in range(3)]
         elif a is not None:
@@ -409,9 +391,9 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     pair_w = np.zeros((npair, pw.shape[1]))
     pair_w[: len(half)] = pw
     tables["pairs"] = (pair_p, pair_m, pair_w)
-    if case.method not in ONE_PASS:
+    if sch.passes == 2:
         tables["pairs_div"] = _component_pairs(pair_p[: len(half)], pair_m[: len(half)], pw, cenc)
-    if case.method not in ONE_PASS:
+    if sch.passes == 2:
         Wc = tables["Wc"]
         ncol = Wc.shape[3]
         int_n = np.zeros(ncol, dtype=U)
@@ -431,15 +413,15 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     nnz = int(np.einsum("kji,i,j,k->", counts, mult_x, mult_y, mult_z))
     system.neighbours = StencilNeighbours(nnz, len(x))
 
-    _boundaries(system, case, particles)
-    _source(system, case, x, rho_c)
+    boundaries(system, case, particles)
+    source(system, case, x, rho_c)
     ncol_max = max(W.shape[3], 3 + (tables["Wc"].shape[3] if "Wc" in tables else 0))
     work = dict(
         Tp=np.zeros(syc * (nz + 2 * R)),
         scratch=_scratch(numba.config.NUMBA_NUM_THREADS, ncol_max, max(nx, ny)),
     )
     _frames(system, offs, seg, L, M, npad)
-    if case.method not in ONE_PASS:
+    if sch.passes == 2:
         work["q"] = np.zeros((3, npad))
         if system.geo["frame_t"] is not None:
             work["qt"] = np.zeros((3, system.geo["ends"][-1]))
@@ -1142,7 +1124,7 @@ def _gradient_pass(Tp, q, s, coef, conv_mode, fr, tab, scratch):
 def _divergence_pass(q, kc, s, has_s, src, out, fr, tab, scratch):
     """out_i = kc_i sum_o (q_{i+o} - q_i) . w_o + s_i + f_i (second pass of the two-pass Laplacian); q of the frame.
 
-    ``src`` is a separable source's ``parts`` (:class:`cpsph.schemes.SeparableSource`), added here.
+    ``src`` is a separable source's ``parts`` (:class:`cpsph.system.boundary.SeparableSource`), added here.
     """
     nx, ny, nz, sx, sy, cen, cls_y, cls_z, interior, seg_lo, seg_hi, seg_w, seg_const, irow, orow, grow, omap = fr
     deltas, W = tab[0], tab[1]

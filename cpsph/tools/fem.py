@@ -17,10 +17,10 @@ columns move to the right-hand side). rho c, k and f are the case's expressions 
 quadrature points (tensor Gauss rules: 2 points per axis for Q1, 3 for Q2, exact for the mass and stiffness
 of constant or linear coefficients); f is re-evaluated every step when it depends on t, and so is g.
 
-Nodes. The mesh is cpsph's box lattice (:func:`cpsph.particles.box_lattice`): Q1 takes every lattice
+Nodes. The mesh is cpsph's box lattice (:func:`cpsph.discretise.particles.box_lattice`): Q1 takes every lattice
 line as an element edge; Q2 every second one, so that its vertex, edge, face and cell nodes are exactly
 the lattice nodes (an odd number of nodes per axis). Errors are measured at the nodes against
-:func:`cpsph.solver.reference_fn`, with cpsph's own E2 and maximum (all nodes, boundary nodes included).
+:func:`cpsph.problem.reference.reference_fn`, with cpsph's own E2 and maximum (all nodes, boundary nodes included).
 
 Default step. Crank-Nicolson multiplies the decay rate lambda of a mode by 1 + (lambda dt)^2/12; the
 Galerkin eigenvalue of a mode with wavenumber kw along each axis is lambda (1 + (kw h)^2/12) for Q1 (h the
@@ -64,9 +64,11 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .case import BOX_FACES, Case, CaseError, load_case
-from .particles import box_lattice
-from .solver import _errors, reference_fn
+from ..discretise.particles import box_lattice
+from ..problem.case import BOX_FACES, Case, CaseError, load_case
+from ..problem.reference import reference_fn
+from ..runner.parallel import SerialContext
+from ..runner.result import error_norms
 
 ORDERS = (1, 2)
 SOLVERS = ("direct", "cg-jacobi", "cg-amg")
@@ -372,7 +374,7 @@ def solve(case: Case, *, order: int = 1, solver: str = "direct", dt=None, times=
             T[fixed] = g
             iterations += its
         step_s += time.perf_counter() - start
-        errors = _errors(t_out, T, reference(t_out) if reference is not None else None, None)
+        errors = error_norms(t_out, T, reference(t_out) if reference is not None else None, None, SerialContext())
         out_times.append(t_out)
         e2.append(errors["e2"])
         peak.append(errors["max_abs_error"])
@@ -400,31 +402,32 @@ def _positive(value, where):
 
 
 def main(argv=None) -> int:
-    """``python -m cpsph.fem CASE [--n N] [--order 1|2] [--solver ...] [--t-end T] [--dt DT] [--json]``.
+    """``python -m cpsph.tools.fem CASE [--n N] [--order 1|2] [--solver ...] [--t-end T] [--dt DT] [--json]``.
 
     Exit codes as the ``cpsph`` command's: 0 ok, 2 bad input (one line on stderr naming the field).
     """
-    from .cli import BadInput, _metavar_error, _number, _Parser, _positive_int, _times
+    from ..errors import BadInput
+    from .args import Parser, metavar_error, number, positive_int, times
 
-    p = _Parser(prog="python -m cpsph.fem", description="Q1/Q2 finite elements on a box case's lattice (scikit-fem).")
+    p = Parser(prog="python -m cpsph.tools.fem", description="Q1/Q2 finite elements on a box case's lattice (scikit-fem).")
     p.add_argument("case", help="built-in case name or path to a .toml file (box cases only)")
-    p.add_argument("--n", type=_positive_int, help="nodes along the longest edge (the case's particles.n)")
-    p.add_argument("--order", type=_positive_int, choices=ORDERS, default=1, help="1: Q1 (8-node), 2: Q2 (27-node)")
+    p.add_argument("--n", type=positive_int, help="nodes along the longest edge (the case's particles.n)")
+    p.add_argument("--order", type=positive_int, choices=ORDERS, default=1, help="1: Q1 (8-node), 2: Q2 (27-node)")
     p.add_argument("--solver", choices=SOLVERS, default="direct", help="linear solver (default direct)")
-    p.add_argument("--t-end", type=_number, help="final time")
-    p.add_argument("--outputs", type=_times, help="comma-separated output times (<= t_end)")
-    p.add_argument("--dt", type=_number, help="fixed time step (default: the module's rule; see its docstring)")
-    p.add_argument("--rtol", type=_number, default=CG_RTOL, help=f"CG relative residual (default {CG_RTOL:g})")
+    p.add_argument("--t-end", type=number, help="final time")
+    p.add_argument("--outputs", type=times, help="comma-separated output times (<= t_end)")
+    p.add_argument("--dt", type=number, help="fixed time step (default: the module's rule; see its docstring)")
+    p.add_argument("--rtol", type=number, default=CG_RTOL, help=f"CG relative residual (default {CG_RTOL:g})")
     p.add_argument("--json", action="store_true", help="one JSON object per output time")
     try:
         args = p.parse_args(argv)
         case = load_case(args.case, n=args.n, t_end=args.t_end, outputs=args.outputs)
         result = solve(case, order=args.order, solver=args.solver, dt=args.dt, rtol=_positive(args.rtol, "--rtol"))
     except BadInput as exc:
-        print(f"cpsph.fem: error: {_metavar_error(str(exc))}", file=sys.stderr)
+        print(f"cpsph.tools.fem: error: {metavar_error(str(exc))}", file=sys.stderr)
         return 2
     except CaseError as exc:
-        print(f"cpsph.fem: error: {exc}", file=sys.stderr)
+        print(f"cpsph.tools.fem: error: {exc}", file=sys.stderr)
         return 2
     for row in result.rows():
         if args.json:

@@ -9,20 +9,20 @@ the set-up column is neighbours + weights + that first step, the paper's "num = 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-# METHOD.md section 6: seconds per step on 1 / 2 / 12 / 24 / 36 / 60 CPUs, and the first step at 81^3
-PAPER_CPUS = (1, 2, 12, 24, 36, 60)
-PAPER_S_PER_STEP = {
-    61: (28.963, 14.491, 2.499, 1.276, 0.946, 0.545),
-    81: (68.670, 34.491, 5.910, 3.353, 2.267, 1.285),
-    101: (110.985, 55.476, 9.761, 5.375, 3.342, 2.164),
-}
-PAPER_FIRST_STEP = {(81, 1): 3182.0, (81, 60): 58.4}
+from .. import paper
+from .args import integers
+
+# docs/method.md section 6: seconds per step on 1 / 2 / 12 / 24 / 36 / 60 CPUs, and the first step at 81^3
+PAPER_CPUS = paper.CPUS
+PAPER_S_PER_STEP = paper.S_PER_STEP
+PAPER_FIRST_STEP = paper.FIRST_STEP
 
 
 def add_arguments(parser):
@@ -32,18 +32,6 @@ def add_arguments(parser):
     parser.add_argument("--case", default="dirichlet-constant", help="built-in case or TOML path")
     parser.add_argument("--threads", type=int, default=1, help="numba threads per rank")
     parser.add_argument("--json", action="store_true", help="one JSON object per line per (n, ranks)")
-
-
-def _ints(text, name):
-    from .cli import BadInput
-
-    try:
-        values = [int(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise BadInput(f"{name}: must be comma-separated integers, got {text!r}") from None
-    if not values or min(values) < 1:
-        raise BadInput(f"{name}: must be integers >= 1, got {text!r}")
-    return values
 
 
 def mpiexec_path():
@@ -62,7 +50,7 @@ def measure(case: str, n: int, ranks: int, steps: int, threads: int) -> dict:
         str(ranks),
         sys.executable,
         "-m",
-        "cpsph.cli",
+        "cpsph",
         "run",
         case,
         "--n",
@@ -97,7 +85,7 @@ def measure(case: str, n: int, ranks: int, steps: int, threads: int) -> dict:
 
 
 def run(args) -> int:
-    ns, ranks = _ints(args.n, "--n"), _ints(args.ranks, "--ranks")
+    ns, ranks = integers(args.n, "--n"), integers(args.ranks, "--ranks")
     rows = []
     for n in ns:
         base = None
@@ -105,7 +93,7 @@ def run(args) -> int:
             try:
                 row = measure(args.case, n, r, args.steps, args.threads)
             except (RuntimeError, subprocess.TimeoutExpired) as exc:
-                print(f"cpsph: error: scaling: {exc}", file=sys.stderr)
+                logging.getLogger("cpsph").error(f"error: scaling: {exc}")
                 return 1
             base = base or (r, row["s_per_step"])
             # relative to one rank (the first count given is taken as perfectly scaled when it is not 1)

@@ -23,7 +23,7 @@ Convection ``a . grad T`` with ``a = grad k / (rho c)`` fixed in time, folded in
   linear fields. Where the one-sided set is degenerate (a particle on a face with nothing beyond it),
   the central weight is used for that axis;
 - literal upwind (the paper's text): ``A_i`` from all neighbours, the sum over the one-sided ones only.
-  It returns about half the derivative (METHOD.md section 2); kept for comparison.
+  It returns about half the derivative (docs/method.md section 2); kept for comparison.
 
 Traditional SPH (Brookshaw 1985; Cleary & Monaghan 1999, eq. 9 with constant k):
 
@@ -43,7 +43,7 @@ import numpy as np
 from numba import prange
 from scipy.spatial import cKDTree
 
-from .config import njit
+from ..config import njit
 from .kernels import quintic_dwdr, quintic_w
 
 CENTRAL, CONSISTENT, LITERAL = 0, 1, 2

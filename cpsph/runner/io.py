@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import commit, safe_stem, tmp_name, write_text_atomic
+
 
 def point_data(result, k: int) -> dict:
     """The point data of output ``k``: ``T``, and ``T_exact`` and ``error`` where the exact field is known."""
@@ -44,8 +46,6 @@ def point_data(result, k: int) -> dict:
 
 def _h5_write(path: Path, datasets: dict):
     import h5py  # lazy: an optional dependency (the `viz` extra)
-
-    from .checkpoint import commit, tmp_name
 
     tmp = tmp_name(path)
     with h5py.File(tmp, "w") as f:
@@ -71,7 +71,7 @@ class SeriesWriter:
     def __init__(self, out_dir, name: str, x: np.ndarray):
         self.out = Path(out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
-        self.name = name
+        self.name = safe_stem(name)
         self.xdmf = self.out / f"{name}.xdmf"
         self.h5 = self.out / f"{name}.h5"
         x = np.ascontiguousarray(x, dtype=float)
@@ -98,8 +98,6 @@ class SeriesWriter:
         self._write_index()
 
     def _write_index(self):
-        from .checkpoint import write_text_atomic
-
         h5 = self.h5.name
         mesh = (
             '<Grid Name="mesh" GridType="Uniform"><Geometry GeometryType="XYZ">'
@@ -119,8 +117,6 @@ class SeriesWriter:
 
 
 def write_summary(result, out_dir) -> Path:
-    from .checkpoint import write_text_atomic
-
     summary = Path(out_dir) / "summary.json"
     write_text_atomic(summary, json.dumps(result.summary()) + "\n")
     return summary

@@ -2,13 +2,13 @@
 
 Why: the two-pass Laplacian is wide (two supports) and nearly blind to the checkerboard mode on a lattice
 (the corrected gradient of a checkerboard vanishes in the interior), and near the faces it has eigenvalues
-with positive real part (METHOD.md section 5). A compact operator over the nearest shell of neighbours
+with positive real part (docs/method.md section 5). A compact operator over the nearest shell of neighbours
 sees the checkerboard at full strength (on a lattice it is the 7-point Laplacian's worst mode) and
 damps it; blending a few percent of it moves the spectrum into the left half-plane.
 
 What, on any particle layout: for particle i take the neighbours within ``1.8 d0`` (on a lattice the 6 face
 and 12 edge neighbours), base weights ``lambda_ij = W(r_ij, 0.6 d0) / r_ij^2 > 0`` (the quintic kernel of
-:mod:`cpsph.kernels`, support ``1.8 d0``), and find the weights ``l_ij`` closest to them, in the metric
+:mod:`cpsph.discretise.kernels`, support ``1.8 d0``), and find the weights ``l_ij`` closest to them, in the metric
 ``sum_j l_ij^2 / lambda_ij``, that make ``sum_j l_ij (T_j - T_i)`` exact for every quadratic:
 
 .. math::
@@ -18,7 +18,7 @@ and 12 edge neighbours), base weights ``lambda_ij = W(r_ij, 0.6 d0) / r_ij^2 > 0
     l_{ij} = \\lambda_{ij} P(x_{ji})^T (A \\Lambda A^T)^{-1} b,
 
 P the nine monomials of degree 1 and 2 (in units of d0). This is the moment (Taylor) construction of
-Liu & Liu (2003, section 6.3) and of the taylor2 operator (METHOD.md section 8), restricted to the nearest
+Liu & Liu (2003, section 6.3) and of the taylor2 operator (docs/method.md section 8), restricted to the nearest
 shell and regularised towards positive weights: on a lattice interior it is a positive graph Laplacian
 (an M-matrix row, Gershgorin puts its eigenvalues in the left half-plane), on the cylinder's rings it
 corrects the anisotropy of the shell, and it is second-order consistent everywhere, so the blend keeps the
@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from .config import njit
+from ..config import njit
 from .kernels import quintic_w
 
 REACH = 1.8  # compact radius in spacings (support of the quintic with h = 0.6 d0)

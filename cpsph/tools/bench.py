@@ -1,8 +1,8 @@
 """``cpsph bench``: seconds per step against the machine's own memory bandwidth (a benchmark, not a test).
 
-For every lattice size n and storage path ("stencil": one stencil per lattice class, :mod:`cpsph.stencil`;
-"general": weights per pair, :func:`cpsph.schemes.build_system`) a fresh child process builds the case's
-system and times the paper's predictor-corrector step (two right-hand sides, METHOD.md section 4), so
+For every lattice size n and storage path ("stencil": one stencil per lattice class, :mod:`cpsph.system.stencil`;
+"general": weights per pair, :func:`cpsph.system.general.build_system`) a fresh child process builds the case's
+system and times the paper's predictor-corrector step (two right-hand sides, docs/method.md section 4), so
 that compile time and peak memory belong to that one (n, path):
 
 - ``setup_s``: building the system (neighbours, volumes, weights, boundary data), compile excluded;
@@ -14,13 +14,14 @@ that compile time and peak memory belong to that one (n, path):
 - ``triad_gbs``: a STREAM triad ``a = b + s c`` (numba ``prange``, arrays far larger than the caches, 24
   bytes per element, best of several), measured in the same run on the same number of threads;
 - ``peak_rss_mb``: the child's peak resident memory (``getrusage``);
-- the paper's per-step times (METHOD.md section 6, Tables 2-3: 1 and 60 CPUs; n = 61, 81, 101) and its
+- the paper's per-step times (docs/method.md section 6, Tables 2-3: 1 and 60 CPUs; n = 61, 81, 101) and its
   first step at 81^3 beside ours, with the ratios (paper / ours).
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import resource
 import subprocess
@@ -30,12 +31,13 @@ import time
 import numpy as np
 from numba import prange
 
-from .case import ONE_PASS
-from .config import njit
+from .. import paper
+from ..config import njit
+from ..schemes import ONE_PASS
 
 # paper, Tables 2-3: seconds per step on 1 and on 60 CPUs; first step (all-pairs neighbour marking) at 81^3
-PAPER_STEP = {61: (28.963, 0.545), 81: (68.670, 1.285), 101: (110.985, 2.164)}
-PAPER_FIRST_STEP = {81: (3182.0, 58.4)}
+PAPER_STEP = {n: (paper.s_per_step(n, 1), paper.s_per_step(n, 60)) for n in paper.S_PER_STEP}
+PAPER_FIRST_STEP = {n: (paper.FIRST_STEP[(n, 1)], paper.FIRST_STEP[(n, 60)]) for n, _ in paper.FIRST_STEP}
 TRIAD_ELEMENTS = 1 << 26  # 3 arrays of 512 MiB
 KEYS = (
     "case", "n", "path", "method", "threads", "particles", "neighbours_mean", "setup_s", "compile_s", "s_per_step",
@@ -59,26 +61,27 @@ def threads() -> int:
     """The thread count of every timing in one bench run: ``CPSPH_THREADS`` if set, else numba's maximum."""
     import numba
 
-    env = os.environ.get("CPSPH_THREADS")
-    return max(1, min(int(env), numba.config.NUMBA_NUM_THREADS)) if env else numba.config.NUMBA_NUM_THREADS
+    from ..config import env
+
+    value = env("CPSPH_THREADS")
+    return max(1, min(int(value), numba.config.NUMBA_NUM_THREADS)) if value.isdigit() else numba.config.NUMBA_NUM_THREADS
 
 
 def run(args) -> int:
-    from .case import CaseError, load_case
+    from ..problem.case import CaseError, load_case
 
     try:
         sizes = [int(v) for v in str(args.n).split(",") if v.strip()]
-        paths = [p.strip() for p in args.paths.split(",") if p.strip()]
-        if not sizes or any(n < 2 for n in sizes):
-            raise CaseError("--n", f"must be comma-separated integers >= 2, got {args.n!r}")
-        if not paths or any(p not in ("stencil", "general") for p in paths):
-            raise CaseError("--paths", f"must be a comma-separated subset of stencil,general, got {args.paths!r}")
-        if args.steps < 1:
-            raise CaseError("--steps", f"must be >= 1, got {args.steps}")
-        load_case(args.case)  # fail early on a bad case
-    except CaseError as exc:
-        print(f"cpsph: error: {exc}", file=sys.stderr)
-        return 2
+    except ValueError:
+        raise CaseError("--n", f"must be comma-separated integers >= 2, got {args.n!r}") from None
+    paths = [p.strip() for p in args.paths.split(",") if p.strip()]
+    if not sizes or any(n < 2 for n in sizes):
+        raise CaseError("--n", f"must be comma-separated integers >= 2, got {args.n!r}")
+    if not paths or any(p not in ("stencil", "general") for p in paths):
+        raise CaseError("--paths", f"must be a comma-separated subset of stencil,general, got {args.paths!r}")
+    if args.steps < 1:
+        raise CaseError("--steps", f"must be >= 1, got {args.steps}")
+    load_case(args.case)  # fail early on a bad case (the CLI reports it in one line)
     nthreads = threads()
     triad = _run_child(dict(triad=args.triad_elements, threads=nthreads, n=0, path="triad"))
     triad = triad["triad_gbs"] if triad else float("nan")
@@ -101,12 +104,12 @@ def run(args) -> int:
 
 
 def _run_child(spec):
-    code = "import sys, json; from cpsph.bench import _child; _child(json.loads(sys.argv[1]))"
+    code = "import sys, json; from cpsph.tools.bench import _child; _child(json.loads(sys.argv[1]))"
     env = dict(os.environ, CPSPH_THREADS=str(spec["threads"]))
     proc = subprocess.run([sys.executable, "-c", code, json.dumps(spec)], capture_output=True, text=True, env=env)
     if proc.returncode != 0:
         last = proc.stderr.strip().splitlines()[-1:] or ["(no message)"]
-        print(f"cpsph bench: n = {spec['n']}, path {spec['path']}: skipped: {last[0]}", file=sys.stderr, flush=True)
+        logging.getLogger("cpsph").warning(f"bench: n = {spec['n']}, path {spec['path']}: skipped: {last[0]}")
         return None
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -123,10 +126,10 @@ def _child(spec):
         print(json.dumps(dict(triad_gbs=triad_gbs(spec["threads"], spec["triad"]))), flush=True)
         return
 
-    from .case import load_case
-    from .integrate import INTEGRATORS
-    from .particles import make_particles
-    from .schemes import make_system
+    from ..discretise.particles import make_particles
+    from ..integrate import INTEGRATORS
+    from ..problem.case import load_case
+    from ..system import make_system
 
     numba.set_num_threads(spec["threads"])
     overrides = dict(n=spec["n"], path=spec["path"])

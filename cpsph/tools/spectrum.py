@@ -1,7 +1,7 @@
 """The spectrum of the semi-discrete operator ``dT/dt = M T + b``: rightmost eigenvalues and spectral radius.
 
 A positive real part is a mode that grows whatever the time step: a spatial instability, which no time
-integrator cures (METHOD.md section 5). The spectral radius sets the explicit step: the paper's
+integrator cures (docs/method.md section 5). The spectral radius sets the explicit step: the paper's
 predictor-corrector (explicit midpoint, amplification ``1 + z + z^2/2``) is stable where
 ``|1 + z + z^2/2| <= 1`` for ``z = dt lambda`` at every decaying eigenvalue.
 
@@ -17,10 +17,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
-from .case import Case
-from .integrate import amplification
-from .particles import make_particles
-from .schemes import make_system
+from ..discretise.particles import make_particles
+from ..integrate import amplification
+from ..problem.case import Case
+from ..system import make_system
 
 DENSE_MAX = 4000
 
@@ -114,7 +114,7 @@ def analyse(case: Case, k: int = 6) -> dict:
 
 
 def add_arguments(parser):
-    from .case import METHODS, UPWIND
+    from ..problem.case import METHODS, UPWIND
 
     parser.add_argument("case", help="built-in case name or path to a .toml file")
     parser.add_argument("--n", type=int, help="particles along the longest edge (cylinder: across the diameter)")
@@ -126,7 +126,7 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from .case import load_case
+    from ..problem.case import load_case
 
     case = load_case(args.case, n=args.n, method=args.method, upwind=args.upwind, sigma=args.sigma, path="general")
     out = analyse(case, args.k)

@@ -1,0 +1,119 @@
+"""The set-up of a run: from a case to the assembled system, the initial field and the time step.
+
+:func:`prepare` refuses what cannot run (the memory guard, bad data on the particles) before any
+allocation or communication, then asks the parallel context for this process's share, builds the system
+through the one dispatcher (:func:`cpsph.system.make_system`), sets the initial field, estimates the
+spectral radius where needed and picks ``dt`` and the integrator.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from ..discretise.kernels import SUPPORT
+from ..discretise.particles import Particles, make_particles
+from ..errors import CaseError
+from ..integrate import choose_dt, make_integrator, spectral_radius
+from ..problem.case import Case
+from ..problem.reference import reference_fn
+from ..system import make_system
+from ..system.boundary import coefficient
+from .guards import guard_memory
+
+BLOWUP_FACTOR = 10.0  # times the maximum-principle bound
+
+
+@dataclass
+class Setup:
+    """What the loop needs: this process's share of the particles and the system on it."""
+
+    particles: Particles
+    system: object
+    T: np.ndarray  # the field on the local points (owned rows first)
+    dt: float
+    rho: float | None  # the spectral radius, where estimated
+    advance: object  # advance(T, t, dt)
+    bound: float  # |T| beyond this is a blow-up
+    centre: int | None  # the local row of the particle nearest the domain's centre, if this process owns it
+    ref_fn: object  # t -> the exact or reference field on the rows, or None
+    reference_s: float  # building the reference (not counted as set-up)
+    neighbours_mean: float
+
+
+def validate(case: Case, particles: Particles):
+    """Reject bad data on the particles (CaseError); returns the reference function (or None)."""
+    x = particles.x
+    for name in ("rho", "c", "k"):
+        coefficient(case, name, x)
+    if not np.all(np.isfinite(case.T0.fn(x[:, 0], x[:, 1], x[:, 2]))):
+        raise CaseError("initial.T", "is not finite at every particle")
+    return reference_fn(case, x)
+
+
+def blowup_bound(case: Case, system, T0: np.ndarray) -> float:
+    """Ten times the scale of the data over [0, t_end]: the largest of ``max|T0|``, ``max|T_D|`` and
+    ``t_end max|f/(rho c)|`` (each a bound the maximum principle gives when the others vanish)."""
+    scale = float(np.max(np.abs(T0))) if len(T0) else 0.0
+    for tau in np.linspace(0.0, case.t_end, 21):
+        for idx, values, value_at, _ in system.dirichlet:
+            if len(idx):
+                v = values if values is not None else value_at(tau)
+                scale = max(scale, float(np.max(np.abs(v))))
+        if system.source_fn is not None:
+            scale = max(scale, case.t_end * float(np.max(np.abs(system.source_fn(tau)))))
+    return BLOWUP_FACTOR * scale + 1e-12
+
+
+def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None, memory_available=None) -> Setup:
+    """The set-up of ``case`` in the parallel context ``ctx`` (see the module)."""
+    if case.integrator == "cn" and ctx.size > 1:
+        raise CaseError("run.integrator", "cn (GMRES) runs in one process; use pc or rkc under MPI")
+    if particles is None:  # refuse before allocating what the machine does not have
+        guard_memory(case, ranks=ctx.size, available=memory_available)
+    # every check that can reject the input runs on the whole particle set in every process, before any
+    # communication; the ranks then agree on the verdict, so bad input ends all of them the same way
+    failure = None
+    try:
+        particles = particles if particles is not None else make_particles(case)
+        t_ref = time.perf_counter()
+        ref_global = validate(case, particles)
+        reference_s = time.perf_counter() - t_ref
+    except CaseError as exc:
+        failure = (exc.field, exc.reason)
+    failure = ctx.agree(failure)
+    if failure is not None:
+        raise CaseError(*failure)
+    layout = ctx.decompose(particles, SUPPORT * case.h_factor * particles.d0)
+    numba.set_num_threads(ctx.threads())
+    system = make_system(case, particles, layout, ctx.exchange)
+    local, n = ctx.local, system.n_rows
+    rows = local[:n]
+    ref_fn = ref_global if layout is None or ref_global is None else (lambda t: ref_global(t)[rows])
+    x = particles.x[local]
+    T = case.T0.fn(x[:, 0], x[:, 1], x[:, 2])
+    system.apply_dirichlet(T, 0.0)
+    if resume is not None and len(resume["T"]) != particles.N:
+        raise CaseError("--restart", f"the checkpoint holds {len(resume['T'])} particles, this case {particles.N}")
+    rho = resume["rho"] if resume is not None else None  # as before the interruption, bit for bit
+    if rho is None and (case.dt == "auto" or case.integrator == "rkc"):
+        rho = spectral_radius(system, ctx, particles.N)
+    dt = resume["dt"] if resume is not None and case.dt == "auto" else choose_dt(case, rho)
+    centre_global = int(np.argmin(np.linalg.norm(particles.x - np.array(case.domain.centre_point), axis=1)))
+    hits = np.flatnonzero(local[:n] == centre_global)
+    return Setup(
+        particles=particles,
+        system=system,
+        T=T,
+        dt=dt,
+        rho=rho,
+        advance=make_integrator(case, system, rho),
+        bound=ctx.max(blowup_bound(case, system, T[:n])),
+        centre=int(hits[0]) if len(hits) else None,
+        ref_fn=ref_fn,
+        reference_s=reference_s,
+        neighbours_mean=1.0 + ctx.sum(system.neighbours.nnz) / particles.N,
+    )

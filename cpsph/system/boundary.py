@@ -1,0 +1,232 @@
+"""Boundary and source data shared by both storage paths: the material coefficients on the particles,
+the Dirichlet groups, the zero-flux projections and the source term ``f / (rho c)``.
+
+Boundary conditions (paper section 3.2): Dirichlet particles are set to the prescribed value at every
+stage. On homogeneous-Neumann particles that are not Dirichlet, after the first pass the components of
+``q = grad T`` along the outward normal of every Neumann face the particle lies on are removed; those
+particles then evolve by the equation. On an edge or corner of orthogonal zero-flux faces this removes
+each face's normal component (the exact solution satisfies all of them), a stronger condition than
+removing only the component along the normalised sum of the normals.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import sympy
+from numba import prange
+
+from ..config import njit
+from ..discretise.particles import Particles
+from ..errors import CaseError
+from ..problem.case import Case
+from ..problem.expr import Expr
+
+
+def coefficient(case: Case, name: str, x) -> np.ndarray:
+    """Evaluate material ``name`` on the particles; must be finite and > 0 everywhere."""
+    values = getattr(case, name).fn(x[:, 0], x[:, 1], x[:, 2])
+    bad = ~(np.isfinite(values) & (values > 0))
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise CaseError(
+            f"material.{name}",
+            f"must be finite and > 0 at every particle; {name} = {values[i]:g} at ({x[i, 0]:g}, {x[i, 1]:g}, {x[i, 2]:g})",
+        )
+    return values
+
+
+def material(case: Case, x) -> tuple:
+    """``(rho c, k / (rho c), a)`` on the particles ``x``, with ``a = grad k / (rho c)`` as (n, 3), or None
+    when k is constant (then there is no convection term)."""
+    rho, c, k = (coefficient(case, name, x) for name in ("rho", "c", "k"))
+    rho_c = rho * c
+    if case.k.is_constant:
+        return rho_c, k / rho_c, None
+    a = np.column_stack([case.k.diff(axis).fn(x[:, 0], x[:, 1], x[:, 2]) / rho_c for axis in "xyz"])
+    if not np.all(np.isfinite(a)):
+        raise CaseError("material.k", "its gradient is not finite at every particle")
+    return rho_c, k / rho_c, a
+
+
+def boundaries(system, case: Case, particles: Particles, local=None):
+    """Dirichlet groups (rows only), the free mask (all local points) and the Neumann projections (rows)."""
+    local = np.arange(particles.N) if local is None else local
+    n_rows = system.n_rows
+    x = particles.x[local]
+    faces = {face: particles.faces[face][local] for face in case.domain.faces}
+    dirichlet = np.zeros(len(local), dtype=bool)
+    groups: dict = {}  # one group per distinct expression (faces that share one, as boundary.default, merge)
+    for face in case.domain.faces:
+        bc = case.boundary[face]
+        if bc.type != "dirichlet":
+            continue
+        on = faces[face] & ~dirichlet  # a particle on two Dirichlet faces: the first
+        dirichlet |= on
+        expr, group = groups.setdefault(bc.T.sym, (bc.T, np.zeros(len(local), dtype=bool)))
+        group |= on
+    for expr, on in groups.values():
+        idx = np.flatnonzero(on[:n_rows])
+        xyz = (x[idx, 0], x[idx, 1], x[idx, 2])
+        values = expr.fn(*xyz, 0.0) if "t" not in expr.variables else None
+        system.dirichlet.append((idx, values, _boundary_values(expr, xyz, len(idx)), xyz))
+    system.free = ~dirichlet
+    neumann = np.zeros(n_rows, dtype=bool)
+    for face in case.domain.faces:
+        if case.boundary[face].type == "neumann":
+            neumann |= (faces[face] & ~dirichlet)[:n_rows]
+    idx = np.flatnonzero(neumann)
+    P = np.zeros((len(idx), 3, 3))  # only the Neumann rows: the boundary, not the volume
+    for face in case.domain.faces:
+        if case.boundary[face].type != "neumann":
+            continue
+        on = faces[face][idx]
+        n = particles.outward_normal(face)[local[idx[on]]]
+        P[on] += n[:, :, None] * n[:, None, :]
+    system.neumann_idx = idx
+    system.neumann_P = np.eye(3)[None] - P
+
+
+def source(system, case: Case, x, rho_c):
+    f = case.f
+    if f.is_constant and float(f.sym) == 0.0:
+        return
+    if "t" not in f.variables:
+        s = f.fn(x[:, 0], x[:, 1], x[:, 2]) / rho_c
+        system.source_fn = lambda t: s
+    else:
+        cols = (x[:, 0], x[:, 1], x[:, 2])
+        parts = _separate_time(f.sym)
+        if parts is None:
+            system.source_fn = lambda t: f.fn(*cols, t) / rho_c
+        else:
+            S = np.array([Expr(str(s), s).fn(*cols) / rho_c for s, _ in parts])
+            system.source_fn = SeparableSource(S, [Expr(str(tau), tau) for _, tau in parts])
+
+
+def _boundary_values(expr: Expr, xyz, n: int):
+    """``t -> T_b(x, t)`` on one Dirichlet group: the space x time parts evaluated once where they separate.
+
+    Evaluating the whole expression at every stage cost 0.28 ms per stage on the 9,600 boundary particles
+    of a 41^3 box (``dirichlet-constant``: a sum of sines times ``exp(-0.1 pi^2 t)``), 4% of a step.
+    """
+    parts = _separate_time(expr.sym) if "t" in expr.variables else None
+    if parts is None:
+        return lambda t: expr.fn(*xyz, t)
+    S = np.array([np.broadcast_to(np.asarray(Expr(str(s), s).fn(*xyz), dtype=float), (n,)) for s, _ in parts])
+    return SeparableSource(S, [Expr(str(tau), tau) for _, tau in parts])
+
+
+def _separate_time(sym, max_terms: int = 4):
+    """``f = sum_m s_m(x) tau_m(t)`` from the additive terms of f, or None (then f is evaluated as a whole).
+
+    Each term splits as (factor free of t) x (factor of t alone); terms with the same time factor share one
+    spatial field. A term whose t factor also holds x, y or z (``sin(x + t)``) is not separable.
+    """
+    t = next(s for s in sym.free_symbols if s.name == "t")
+    groups: dict = {}
+    for term in sympy.Add.make_args(sym):
+        s_part, t_part = term.as_independent(t, as_Add=False)
+        if not t_part.free_symbols <= {t}:
+            return None
+        groups[t_part] = groups.get(t_part, 0) + s_part
+    return list((s, tau) for tau, s in groups.items()) if len(groups) <= max_terms else None
+
+
+class SeparableSource:
+    """``t -> sum_m tau_m(t) S_m`` with the spatial fields ``S_m = s_m(x) / (rho c)`` evaluated once.
+
+    The general form evaluates f on every particle at every stage (at 81^3 a ``cos(10 t)`` broadcast to
+    531,441 particles: 18 ms of a 0.17 s step on one thread); here a stage costs one fused sweep. A field
+    that is the same on every particle (``10 cos(10 t)`` with rho c constant) is kept as one number, so the
+    sweep reads only the fields that vary. Returns the same buffer on every call (read it before the next call).
+    """
+
+    def __init__(self, S, taus):
+        S = np.asarray(S, dtype=float)
+        uniform = np.array([bool(np.all(row == row[0])) for row in S]) if S.shape[1] else np.ones(len(S), bool)
+        self.S = np.ascontiguousarray(S[~uniform])  # (K, n) the fields that vary
+        self.taus = [tau for tau, u in zip(taus, uniform, strict=True) if not u]
+        self.uniform = S[uniform, 0] if S.shape[1] else np.zeros(0)
+        self.utaus = [tau for tau, u in zip(taus, uniform, strict=True) if u]
+        self._tau = [_scalar_in_t(tau) for tau in self.taus]
+        self._utau = [_scalar_in_t(tau) for tau in self.utaus]
+        self.buffer = np.empty(S.shape[1])
+
+    def __call__(self, t):
+        _combine(self.S, self.coefficients(t), self.constant(t), self.buffer, False)
+        return self.buffer
+
+    def coefficients(self, t):
+        """tau_m(t) of the fields that vary."""
+        return np.array([tau(t) for tau in self._tau], dtype=float)
+
+    def constant(self, t) -> float:
+        """The uniform part, sum over the uniform fields of tau_m(t) S_m."""
+        return float(sum(u * tau(t) for u, tau in zip(self.uniform, self._utau)))
+
+    def assign(self, T, idx, t):
+        """T[idx] = the values at t, in one sweep (the Dirichlet particles of one group)."""
+        _assign(T, idx, self.S, self.coefficients(t), self.constant(t))
+
+    def parts(self, t):
+        """(S, tau(t), constant): what a kernel needs to add the source in its own sweep."""
+        return self.S, self.coefficients(t), self.constant(t)
+
+
+NO_SOURCE = (np.zeros((0, 1)), np.zeros(0), 0.0)  # the ``parts`` of no source
+
+
+def _scalar_in_t(tau: Expr):
+    """``t -> float(tau(t))`` through the math module (0.1 us a call against 13 us for numpy's broadcast,
+    which at six Dirichlet groups and a few terms was 5% of a step at 41^3); numpy where math refuses."""
+    t_sym = next((v for v in tau.sym.free_symbols if v.name == "t"), sympy.Symbol("t"))
+    fn = sympy.lambdify([t_sym], tau.sym, modules="math")
+
+    def value(t):
+        try:
+            return float(fn(t))
+        except Exception:  # a domain error (numpy gives inf / nan) or a function math lacks (sign, Heaviside)
+            return float(tau.fn(0.0, 0.0, 0.0, t))
+
+    return value
+
+
+def add_source(source_fn, out, t):
+    """out += source_fn(t); a :class:`SeparableSource` adds its terms in the same sweep (no buffer pass)."""
+    if isinstance(source_fn, SeparableSource):
+        _combine(source_fn.S, source_fn.coefficients(t), source_fn.constant(t), out, True)
+    else:
+        out += source_fn(t)
+
+
+def zero_dirichlet(system, out):
+    """F = 0 on the Dirichlet rows: their values are set, not integrated (the class-stencil path skips them)."""
+    for idx, *_ in system.dirichlet:
+        _zero(out, idx)
+
+
+@njit(parallel=True)
+def _zero(out, idx):
+    """out[idx] = 0 (a numpy fancy assignment is serial: 50 us at 41^3)."""
+    for m in prange(len(idx)):
+        out[idx[m]] = 0.0
+
+
+@njit(parallel=True)
+def _assign(T, idx, S, coeffs, c0):
+    """T[idx[m]] = c0 + sum_k coeffs[k] S[k, m]."""
+    for m in prange(len(idx)):
+        v = c0
+        for k in range(S.shape[0]):
+            v += coeffs[k] * S[k, m]
+        T[idx[m]] = v
+
+
+@njit(parallel=True)
+def _combine(S, coeffs, c0, out, add):
+    """out = c0 + sum_m coeffs[m] S[m], or out += that when ``add`` (one sweep)."""
+    for i in prange(len(out)):
+        v = (out[i] if add else 0.0) + c0
+        for m in range(S.shape[0]):
+            v += coeffs[m] * S[m, i]
+        out[i] = v

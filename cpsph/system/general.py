@@ -1,0 +1,188 @@
+"""The general storage path: weights per pair of neighbours, on any particle set, serial or one MPI rank.
+
+The right-hand side of ``T_t = F`` (paper eq. 3),
+
+.. math::
+
+    T_t = \\underbrace{\\frac{\\nabla k}{\\rho c} \\cdot \\nabla T}_{\\text{convection}}
+        + \\frac{k}{\\rho c} \\nabla^2 T + \\frac{f}{\\rho c},
+
+is built by the weight family of the case's scheme (:mod:`cpsph.schemes`): ``kernel`` (traditional SPH,
+Brookshaw Laplacian and the uncorrected kernel gradient) and ``moment`` (the Taylor-corrected weights of
+:mod:`cpsph.discretise.taylor`) fold everything into one scalar weight per pair; ``corrected`` stores
+the corrected-gradient weights for the two-pass Laplacian and, for variable k, one convection weight per
+pair (central or upwind). A constant ``k`` has no convection term, and none is computed. Boundary data
+come from :mod:`.boundary`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..discretise import operators as op
+from ..discretise import taylor
+from ..discretise.kernels import SUPPORT
+from ..discretise.particles import Particles
+from ..errors import CaseError
+from ..problem.case import Case
+from ..schemes import scheme
+from .boundary import add_source, boundaries, material, source, zero_dirichlet
+from .semidiscrete import Semidiscrete
+
+
+@dataclass
+class System(Semidiscrete):
+    """The semi-discrete system dT/dt = F(T, t) with its boundary data; holds the precomputed weights.
+
+    Arrays of the field have ``N`` entries: in one process every particle; on an MPI rank its local points,
+    the ``n_rows`` owned ones first and then the halo, whose values ``exchange`` fills from their owners.
+    """
+
+    method: str
+    N: int
+    indptr: np.ndarray
+    indices: np.ndarray
+    kc: np.ndarray  # k / (rho c) per row
+    w: np.ndarray | None = None  # (nnz, 3) corrected-gradient weights (two-pass schemes)
+    c: np.ndarray | None = None  # (nnz,) convection weights, None when k is constant (two-pass schemes)
+    e: np.ndarray | None = None  # (nnz,) sph, taylor2, taylor4: kc Lap + convection
+    degree: np.ndarray | None = None  # taylor2, taylor4: the degree of each row's fit (0: Dirichlet)
+    neumann_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    neumann_P: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
+    source_fn: object = None  # t -> (n_rows,) array f/(rho c), or None
+    dirichlet: list = field(default_factory=list)  # [(idx, values or None, expr, xyz)]
+    free: np.ndarray | None = None  # bool (N,): not Dirichlet
+    neighbours: op.Neighbours | None = None
+    h: float = 0.0  # smoothing length
+    n_rows: int | None = None  # particles whose F is computed here (default N)
+    exchange: object = None  # MPI: fills halo entries of an (N,) or (N, 3) array; None in one process
+    sigma: float = 0.0  # blend fraction of the compact Laplacian
+    compact: tuple | None = None  # (indptr, indices, weights) of cpsph.discretise.compact
+    _q: np.ndarray | None = None
+    _s: np.ndarray | None = None
+    _lc: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.n_rows is None:
+            self.n_rows = self.N
+
+    def rhs(self, T, t, out):
+        """out <- F(T, t) on the rows; 0 on the Dirichlet rows (the integrator sets those particles itself)."""
+        n = self.n_rows
+        ip, ix = _unsigned(self.indptr), _unsigned(self.indices)
+        if self.exchange is not None:
+            self.exchange(T)
+        if self.e is not None:  # sph, taylor2, taylor4: one scalar weight per pair
+            op.scalar(ip, ix, self.e, T, out)
+        else:
+            if self.c is None:
+                op.gradient(ip, ix, self.w, T, self._q)
+            else:
+                op.gradient_and_scalar(ip, ix, self.w, self.c, T, self._q, self._s)
+            if len(self.neumann_idx):
+                op.project(self.neumann_idx, self.neumann_P, self._q)
+            if self.exchange is not None:
+                self.exchange(self._q)
+            op.divergence(ip, ix, self.w, self._q, out)
+            rows = out[:n]
+            if self.compact is not None:
+                cp, ci, cw = self.compact
+                op.scalar(_unsigned(cp), _unsigned(ci), cw, T, self._lc)
+                rows *= 1.0 - self.sigma
+                rows += self.sigma * self._lc
+            rows *= self.kc
+            if self.c is not None:
+                rows += self._s
+        if self.source_fn is not None:
+            add_source(self.source_fn, out[:n], t)
+        zero_dirichlet(self, out)
+        return out
+
+
+def _unsigned(a: np.ndarray) -> np.ndarray:
+    """The same non-negative indices viewed as unsigned (no copy): numba then emits no negative-index
+    wraparound in the passes' loops, which kept LLVM from vectorising the gathers (general path at 81^3:
+    gradient and divergence 1.4x each, measured)."""
+    return a.view(np.uint64 if a.itemsize == 8 else np.uint32)
+
+
+def build_system(case: Case, particles: Particles, layout=None, exchange=None) -> System:
+    """Precompute neighbours, volumes and weights for ``case.method`` on ``particles``.
+
+    With an MPI ``layout`` (:class:`cpsph.runner.parallel.Layout`) only the rank's owned particles get rows, over
+    its local points (owned, then halo); ``exchange`` fills halo values (the volumes here, T and q later).
+    """
+    d0 = particles.d0
+    h = case.h_factor * d0
+    if layout is None:
+        local, n_rows = None, particles.N
+        x = particles.x
+        nb = op.find_neighbours(x, SUPPORT * h)
+    else:
+        local, n_rows = layout.local, layout.n_rows
+        x = particles.x[local]
+        nb = layout.neighbours
+    if case.volume == "density":
+        V = np.zeros(len(x))
+        V[:n_rows] = 1.0 / op.number_density(nb.indptr, nb.indices, x, h)
+        if exchange is not None:
+            exchange(V)
+    else:
+        V = np.full(len(x), d0**3)
+    x_rows = x[:n_rows]
+    rho_c, kc, a = material(case, x_rows)
+    system = System(
+        case.method, len(x), nb.indptr, nb.indices, kc, neighbours=nb, h=h, n_rows=n_rows, exchange=exchange
+    )
+    sch = scheme(case.method)
+    if sch.weights == "kernel":
+        system.e = op.sph_weights(x, nb, V, h, kc, a if a is not None else np.zeros((len(x), 3)))
+    elif sch.weights == "moment":
+        rows = taylor.row_data(case, particles, sch.degree, local, n_rows)
+        try:
+            w, system.degree, _ = taylor.moment_weights(x, nb, V, h, *rows)
+        except ValueError as exc:
+            raise CaseError("particles", str(exc)) from None
+        system.e = taylor.fold(w, np.repeat(np.arange(n_rows), np.diff(nb.indptr)), kc, a)
+    else:
+        try:
+            system.w = op.corrected_gradient_weights(x, nb, V, h)
+        except ValueError as exc:
+            raise CaseError("particles", str(exc)) from None
+        if a is not None:
+            mode = op.CENTRAL if sch.convection == "central" else op.UPWIND_MODES[case.upwind]
+            system.c = op.convection_weights(x, nb, V, h, system.w, a, mode)
+            system._s = np.zeros(n_rows)
+        system._q = np.zeros((len(x), 3))
+    boundaries(system, case, particles, local)
+    if case.sigma > 0:
+        _blend(system, case, particles, x, local)
+    source(system, case, x_rows, rho_c)
+    if len(x) < 2**31:  # the passes then stream half the index bytes (at 81^3: 297 MB less, 1.2x faster passes)
+        system.indices = system.indices.astype(np.int32)
+        system.neighbours = op.Neighbours(system.indptr, system.indices)
+    return system
+
+
+def _blend(system: System, case: Case, particles: Particles, x, local):
+    """The compact Laplacian of the stabilising blend, with mirror ghosts on the zero-flux faces."""
+    from ..discretise.compact import compact_laplacian
+
+    n = system.n_rows
+    local = np.arange(particles.N) if local is None else local
+    normals = np.zeros((n, 3, 3))
+    count = np.zeros(n, dtype=np.int64)
+    free = system.free[:n]
+    for face in case.domain.faces:
+        if case.boundary[face].type != "neumann":
+            continue
+        on = np.flatnonzero(particles.faces[face][local[:n]] & free)
+        normals[on, count[on]] = particles.outward_normal(face)[local[on]]
+        count[on] += 1
+    system.compact = compact_laplacian(system.indptr, system.indices, x, particles.d0, normals, count, free)
+    system.sigma = case.sigma
+    system._lc = np.zeros(n)
+
+
