@@ -205,7 +205,8 @@ def spectral_radius(system, ctx, N_total: int, iterations: int = 40, seed: int =
     n = system.n_rows
 
     def norm_of(a):
-        return math.sqrt(ctx.sum(float(np.dot(a[:n], a[:n]))))
+        with np.errstate(over="ignore", invalid="ignore"):  # a radius beyond floating point: inf, refused later
+            return math.sqrt(ctx.sum(float(np.dot(a[:n], a[:n]))))
 
     estimates = []
     for _ in range(iterations):
@@ -224,7 +225,7 @@ def choose_dt(case, rho: float | None) -> float:
     limit ``2 / rho`` times the integrator's factor (``AUTO_FACTOR``), at most ``t_end``."""
     if case.dt != "auto":
         return float(case.dt)
-    explicit = STABILITY_RADIUS["pc"] / rho if rho > 0 else case.t_end
+    explicit = STABILITY_RADIUS["pc"] / rho if rho > 0 and math.isfinite(rho) else (0.0 if rho > 0 else case.t_end)
     return min(case.t_end, case.safety * explicit * AUTO_FACTOR[case.integrator])
 
 

@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3 (ipykernel)
 #     language: python
@@ -41,7 +41,11 @@ FIGURES = {
     "fig12": {
         "title": "fgm, the temperature at t = 0.1, 0.5, 1",
         "paper": "Fig. 12",
-        "caption": "The graded cube with its upper octant cut away, one colour range (0 to 10) for the three times.",
+        "caption": (
+            "The graded cube with its upper octant cut away at t = 0.1, 0.5, 1. Each panel has its own colour "
+            "range and colour bar (the top face holds T = 10t, so one range over the three times would paint the "
+            "early ones in a single colour and hide the layering in z); read values off each panel's bar."
+        ),
     },
     "fig13": {
         "title": "fgm, T along z at x = y = 0.5",
@@ -67,7 +71,8 @@ resolution = f"n = {N_FIGURE} ({len(result.x)} particles, d0 = {result.d0:.4g}),
 # ## Fig 12: the temperature at three times
 
 # %%
-render.render_box(result, [0.1, 0.5, 1.0], view="cutaway", clim=(0.0, 10.0), filename=OUT / "fig12.png")
+# each panel its own colour range: T = 10t on the top face, so one range would hide the early panels' layering
+render.render_box(result, [0.1, 0.5, 1.0], view="cutaway", clim="per-panel", filename=OUT / "fig12.png")
 gallery.record(
     "fig12",
     FIGURES["fig12"],

@@ -73,3 +73,53 @@ def test_exact_derivative_and_constants():
 
 def test_redundant_parentheses_are_fine():
     assert parse("(" * 200 + "x" + ")" * 200).variables == {"x"}
+
+
+@pytest.mark.parametrize(
+    "text, says",
+    [
+        ("(" * 10000 + "x" + ")" * 10000, "longer than 2000 characters"),
+        ("-" * 100000 + "x", "longer than 2000 characters"),
+        ("x+" * 5_000_000 + "x", "longer than 2000 characters"),  # 10 MB
+        ("(" * 900 + "x" + ")" * 900, "too many nested parentheses"),  # ast.parse's own limit
+        ("-" * 1999 + "x", "nested deeper than 60 levels"),
+        ("x." + "a." * 600 + "a", "nested too deeply"),  # ast.unparse of the token recurses
+        ("((10**1000)**1000)**1000", "beyond floating-point range"),  # would compute a billion digits
+        ("(999**999)*(999**999)", "beyond floating-point range"),
+        ("1e308*10", "beyond floating-point range"),
+        (10**400, "beyond floating-point range"),
+        ("log(-1)", "is not real"),
+        ("x*(-8)**(1/3)", "is not real"),
+        ("x\x00", "null bytes"),
+    ],
+    ids=lambda v: None if len(str(v)) < 30 else str(v)[:12],
+)
+def test_hostile_expressions_give_one_short_line(text, says):
+    with pytest.raises(ExprError) as err:
+        parse(text)
+    message = str(err.value)
+    assert says in message and "\n" not in message and len(message) < 300, message
+
+
+def test_syntax_warnings_stay_off_stderr(capfd):
+    with pytest.raises(ExprError):
+        parse("1if x else 2")  # ast.parse warns "invalid decimal literal" before it refuses
+    assert capfd.readouterr().err == ""
+
+
+def test_big_numbers_evaluate_with_numpy():
+    assert np.isfinite(parse("sin(10**30) + x").fn(np.array([0.5]))).all()  # no int64 overflow, no object array
+    np.testing.assert_allclose(parse("10**30 * x").fn(np.array([0.5])), 5e29)
+    assert np.isinf(parse("exp(10**300)").fn(0.0))
+    assert parse("(1/3)**600").fn(0.0) == pytest.approx(3.0**-600)
+
+
+def test_deep_derivative_is_not_simplified_forever():
+    import time
+
+    t0 = time.perf_counter()
+    k = parse("2 + " + "sin(" * 20 + "x" + ")" * 20)
+    d = k.diff("x")
+    assert time.perf_counter() - t0 < 20  # sympy.simplify took minutes on this
+    assert np.isfinite(d.fn(0.3))
+    assert parse("5*exp(3*z)").diff("z").text == "d(5*exp(3*z))/dz"

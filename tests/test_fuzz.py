@@ -9,7 +9,7 @@ import warnings
 import pytest
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from test_case import SCHEMA_EXAMPLE  # noqa: E402
 
@@ -195,3 +195,122 @@ def test_hostile_case_files_through_the_command_line(tmp_path, monkeypatch, caps
         proc.returncode == 2 and proc.stderr.startswith("cpsph: error: material.k:") and "Traceback" not in proc.stderr
     )
     assert not (tmp_path / CANARY).exists()
+
+
+# --- names: a case's name becomes file names, so it is a safe file stem or refused -------------------
+
+NAMES = st.one_of(
+    st.from_regex(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,10}", fullmatch=True),  # the accepted words
+    st.text(max_size=12),
+    st.text(st.sampled_from("ab.-_/\\ \x00\n~:*?<>|é"), max_size=12),
+    st.sampled_from(
+        ["../../../cpsph_escape", "..", ".", "/tmp/cpsph_escape", "a/../../../../cpsph_escape", "C:\\x", "x" * 101]
+    ),
+)
+
+
+def _one_line_case_error(fn):
+    try:
+        return fn()
+    except CaseError as exc:
+        assert str(exc) and "\n" not in str(exc), str(exc)
+        return None
+
+
+@FUZZ
+@given(NAMES)
+def test_names_are_safe_file_stems_or_refused(name):
+    import copy
+    from pathlib import Path
+
+    from cpsph.runner.files import safe_stem
+
+    doc = copy.deepcopy(BASE)
+    doc["name"] = name
+    case = _one_line_case_error(lambda: from_dict(doc))
+    if case is not None:
+        assert case.name == name == safe_stem(name) == Path(name).name and not name.startswith(".")
+
+
+_TINY = """
+[particles]
+n = 5
+[boundary.default]
+T = "x"
+[run]
+t_end = 1e-4
+"""
+
+
+@settings(FUZZ, max_examples=12, deadline=None)
+@given(NAMES)
+@example("fuzz-ok.1")
+@example("../../../cpsph_escape")
+def test_run_writes_nothing_outside_its_out_dir(tmp_path, capsys, name):
+    """``cpsph run CASE --out DIR`` (in-process) with any name: files appear under DIR only (or nowhere)."""
+    import json
+
+    from cpsph.tools.cli import main
+
+    def files():
+        return {p for p in tmp_path.parent.rglob("*") if p.is_file()}
+
+    work = tmp_path / f"ex{len(list(tmp_path.iterdir()))}"
+    out = work / "a" / "b" / "out"  # "../../../x" from out lands beside tmp_path: inside what is compared
+    out.parent.mkdir(parents=True)
+    case = work / "case.toml"
+    case.write_text(f"name = {json.dumps(name)}\n" + _TINY)  # JSON escapes are TOML escapes
+    before = files()
+    code = main(["run", str(case), "--out", str(out), "--quiet"])
+    _, err = capsys.readouterr()
+    new = files() - before
+    assert all(out in p.parents for p in new), sorted(new)
+    if code == 0:
+        assert (out / f"{name}.xdmf").is_file() and (out / "summary.json").is_file()
+    else:
+        assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("cpsph: error:"), err
+        assert not new, sorted(new)
+
+
+# --- deep nesting and outsized input through the command line: exit 2, one line, no traceback -------
+
+DEEP = {
+    "array": "x = " + "[" * 10000 + "]" * 10000 + "\n",
+    "inline-table": "x = " + "{a = " * 10000 + "1" + "}" * 10000 + "\n",
+    "dotted-table": "[" + ".".join(["a"] * 10000) + "]\n",
+    "boundary-table": _TINY + "[boundary.default" + ".a" * 5000 + "]\n",
+    "expr-parens": _TINY.replace('T = "x"', 'T = "' + "(" * 10000 + "x" + ")" * 10000 + '"'),
+    "expr-parens-900": _TINY.replace('T = "x"', 'T = "' + "(" * 900 + "x" + ")" * 900 + '"'),
+    "expr-minus": _TINY.replace('T = "x"', 'T = "' + "-" * 100000 + 'x"'),
+    "expr-bigint": _TINY.replace('T = "x"', 'T = "((10**1000)**1000)**1000"'),
+    "expr-10MB": _TINY.replace('T = "x"', 'T = "' + "x+" * 5_000_000 + 'x"'),
+    "name-escapes": 'name = "../../escaped"\n' + _TINY,
+}
+
+
+@pytest.mark.parametrize("label", list(DEEP))
+def test_deep_and_huge_input_is_one_line(tmp_path, capsys, label):
+    from cpsph.tools.cli import main
+
+    path = tmp_path / "in" / "deep.toml"
+    path.parent.mkdir()
+    path.write_text(DEEP[label])
+    out = tmp_path / "in" / "out"
+    capsys.readouterr()
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    stdout, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("cpsph: error:") and "Traceback" not in err, lines
+    assert len(lines[0]) < 400 and stdout == ""
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["deep.toml", "in"]  # nothing written anywhere
+    field = {"array": str(path), "expr-10MB": "case", "name-escapes": "name"}.get(label)
+    if field is not None:
+        assert lines[0].startswith(f"cpsph: error: {field}: "), lines
+
+
+def test_deep_array_as_a_user_meets_it(tmp_path):
+    path = tmp_path / "deep.toml"
+    path.write_text(DEEP["array"])
+    proc = subprocess.run([sys.executable, "-m", "cpsph", "run", str(path)], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr == f"cpsph: error: {path}: malformed TOML: tables and arrays nested deeper than 10 levels\n"

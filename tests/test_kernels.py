@@ -50,3 +50,11 @@ def test_normalised_exactly():
     h = 0.37
     total = sum(quad(lambda r: 4 * np.pi * r * r * quintic_w(r, h), a * h, (a + 1) * h)[0] for a in range(3))
     assert total == pytest.approx(1.0, abs=1e-12)
+
+
+def test_normalisation_constant_is_the_documented_one():
+    import cpsph.discretise.kernels as kernels
+
+    h = 0.37
+    assert quintic_w(0.0, h) == pytest.approx((3**5 - 6 * 2**5 + 15) / (120 * np.pi * h**3), rel=1e-14)
+    assert "\\frac{1}{120 \\pi h^3}" in kernels.__doc__

@@ -7,7 +7,11 @@
         (3-q)^5 - 6(2-q)^5 & 1 \\le q < 2 \\\\
         (3-q)^5 & 2 \\le q < 3 \\\\
         0 & q \\ge 3
-    \\end{cases}, \\qquad q = r/h, \\quad \\alpha = \\frac{3}{359 \\pi h^3}.
+    \\end{cases}, \\qquad q = r/h, \\quad \\alpha = \\frac{1}{120 \\pi h^3}.
+
+The 3-D normalisation: :math:`\\int_0^3 4 \\pi q^2 (\\ldots) \\, dq = 120 \\pi`, so that W integrates to 1 over its
+support (``tests/test_kernels.py::test_normalised_exactly``). The 3/(359 pi h^3) often quoted for this kernel
+integrates to 360/359 (about 1.0028); 7/(478 pi h^2) is the 2-D constant.
 
 Pure numba functions of a scalar distance; the paper uses h = 1.1 d0 (section 3.1).
 """

@@ -37,7 +37,9 @@ MAX_PER_AXIS = 100_000  # particles along one axis (10^15 in all: the memory gua
 MAX_OUTPUTS = 10_000  # output times (each keeps a whole field)
 MAX_STEPS = 1e18  # t_end / dt (an int64 step counter; nobody waits for 10^18 steps)
 MAX_SEED = 2**63 - 1
-NAME_CHARS = "letters, digits, '-', '_' and '.'"
+LENGTHS = (1e-30, 1e30)  # domain edges and coordinates (beyond them h**5 or r**2 leave floating point)
+NAME_CHARS = "ASCII letters, digits, '-', '_' and '.'"
+_TOO_DEEP = f"tables and arrays nested deeper than {MAX_NESTING} levels"
 _NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}")  # a file stem: cpsph.runner.files.safe_stem keeps it
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]{1,40}")
 _REPR = reprlib.Repr()
@@ -143,11 +145,15 @@ def load_case(name_or_path, **overrides) -> Case:
     try:
         doc = tomllib.loads(text)
     except (RecursionError, MemoryError):  # tomllib recurses once per [ or {
-        raise CaseError(where, f"malformed TOML: nested deeper than {MAX_NESTING} levels") from None
-    except ValueError as exc:  # TOMLDecodeError, and integers of more than 4300 digits
+        raise CaseError(where, f"malformed TOML: {_TOO_DEEP}") from None
+    except tomllib.TOMLDecodeError as exc:
         raise CaseError(where, f"malformed TOML: {_one_line(exc)}") from None
+    except ValueError:  # int() refuses more than 4300 digits
+        raise CaseError(
+            where, "malformed TOML: an integer of thousands of digits; integers must fit in 64 bits"
+        ) from None
     if _depth(doc) > MAX_NESTING:
-        raise CaseError(where, f"malformed TOML: nested deeper than {MAX_NESTING} levels (tables and arrays)")
+        raise CaseError(where, f"malformed TOML: {_TOO_DEEP}")
     case = from_dict(doc, source=source)
     overrides = {k: v for k, v in overrides.items() if v is not None}
     if "n" in overrides:
@@ -187,14 +193,16 @@ def _read(name_or_path):
         try:
             with open(path, "rb") as fh:
                 data = fh.read(MAX_FILE_BYTES + 1)  # bounded: /dev/zero is a "file" too
-            if len(data) > MAX_FILE_BYTES:
-                raise CaseError("case", f"{_REPR.repr(name)} is larger than {MAX_FILE_BYTES} bytes, the limit of a case file")
-            return data.decode("utf-8"), str(path)
+            text = data.decode("utf-8")
         except (OSError, ValueError) as exc:  # ValueError: UnicodeDecodeError, an embedded NUL
-            raise CaseError("case", f"cannot read {_REPR.repr(name)}: {_one_line(exc)}") from None
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else _one_line(exc)
+            raise CaseError("case", f"cannot read {_show(name)}: {reason}") from None
+        if len(data) > MAX_FILE_BYTES:
+            raise CaseError("case", f"{_show(name)} is larger than {MAX_FILE_BYTES} bytes, the limit for a case file")
+        return text, str(path)
     raise CaseError(
         "case",
-        f"unknown case {_REPR.repr(name)}; built-in cases: {', '.join(builtin_names())}, or a path to a .toml file",
+        f"unknown case {_show(name)}; built-in cases: {', '.join(builtin_names())}, or a path to a .toml file",
     )
 
 
@@ -271,7 +279,7 @@ def _check_keys(table, where):
 def _number(value, where, *, positive=False, integer=False):
     if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
         raise CaseError(where, f"must be {'an integer' if integer else 'a number'}, got {_show(value)}")
-    if not math.isfinite(value):
+    if isinstance(value, int) and value.bit_length() > 1000 or not math.isfinite(value):  # 1e400: no float
         raise CaseError(where, f"must be finite, got {_show(value)}")
     if positive and value <= 0:
         raise CaseError(where, f"must be > 0, got {_show(value)}")
@@ -418,7 +426,9 @@ def validate(case: Case) -> Case:
     _choice(case.volume, "particles.volume", VOLUMES)
     jitter = float(_number(case.jitter, "particles.jitter"))
     if not 0.0 <= jitter < 0.5:
-        raise CaseError("particles.jitter", f"must be in [0, 0.5) (a fraction of the spacing), got {_show(case.jitter)}")
+        raise CaseError(
+            "particles.jitter", f"must be in [0, 0.5) (a fraction of the spacing), got {_show(case.jitter)}"
+        )
     changes["jitter"] = jitter
     _number(case.seed, "particles.seed", integer=True)
     if not 0 <= case.seed <= MAX_SEED:
@@ -429,7 +439,9 @@ def validate(case: Case) -> Case:
     _choice(case.integrator, "run.integrator", INTEGRATORS)
     sigma = float(_number(case.sigma, "run.sigma"))
     if not 0.0 <= sigma <= 1.0:
-        raise CaseError("run.sigma", f"must be in [0, 1] (the fraction of the compact Laplacian), got {_show(case.sigma)}")
+        raise CaseError(
+            "run.sigma", f"must be in [0, 1] (the fraction of the compact Laplacian), got {_show(case.sigma)}"
+        )
     if sigma > 0 and not SCHEMES[case.method].blend:
         takes = ", ".join(name for name, s in SCHEMES.items() if s.blend)
         raise CaseError("run.sigma", f"the blend is for the schemes {takes}, not {case.method}")
@@ -472,19 +484,27 @@ def validate(case: Case) -> Case:
         for axis, (a, b) in zip("xyz", zip(d.lower, d.upper)):
             if not b > a:
                 raise CaseError("domain.upper", f"must exceed domain.lower along {axis}, got {a} .. {b}")
-            if not math.isfinite(b - a):
-                raise CaseError("domain.upper", f"the edge along {axis} must be finite, got {a} .. {b}")
+        _check_lengths("domain.upper", [*d.lower, *d.upper], [b - a for a, b in zip(d.lower, d.upper)])
     else:
         if not d.z[1] > d.z[0]:
             raise CaseError("domain.z", f"must be [z_bottom, z_top] with z_top > z_bottom, got {list(d.z)}")
-        if not math.isfinite(d.z[1] - d.z[0]) or not math.isfinite(2 * d.radius):
-            raise CaseError("domain", f"the cylinder's height and diameter must be finite, got {d.radius}, {list(d.z)}")
+        _check_lengths("domain", [*d.centre, *d.z], [d.radius, d.z[1] - d.z[0]])
     _check_counts(case, changes.get("spacing"))
     if case.exact == "cylinder-series" and d.shape != "cylinder":
         raise CaseError("exact.T", 'the reference "cylinder-series" needs domain.shape = "cylinder"')
     if case.exact == "fgm-1d" and d.shape != "box":
         raise CaseError("exact.T", 'the reference "fgm-1d" needs domain.shape = "box"')
     return dataclasses.replace(case, **changes)
+
+
+def _check_lengths(field: str, coordinates, lengths):
+    small, large = LENGTHS
+    if not all(small <= length <= large for length in lengths) or not all(abs(c) <= large for c in coordinates):
+        raise CaseError(
+            field,
+            f"edges (and the radius) must be {small:g} to {large:g} long and coordinates within +-{large:g}; "
+            f"got edges {', '.join(f'{length:.3g}' for length in lengths)}",
+        )
 
 
 def _check_counts(case: Case, spacing):

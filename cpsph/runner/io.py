@@ -72,8 +72,8 @@ class SeriesWriter:
         self.out = Path(out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
         self.name = safe_stem(name)
-        self.xdmf = self.out / f"{name}.xdmf"
-        self.h5 = self.out / f"{name}.h5"
+        self.xdmf = self.out / f"{self.name}.xdmf"
+        self.h5 = self.out / f"{self.name}.h5"
         x = np.ascontiguousarray(x, dtype=float)
         self.points, self.cells = x, np.arange(len(x), dtype=np.int64).reshape(-1, 1)
         _h5_write(self.h5, {"points": self.points, "cells": self.cells})

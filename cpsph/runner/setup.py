@@ -8,6 +8,7 @@ spectral radius where needed and picks ``dt`` and the integrator.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -18,7 +19,7 @@ from ..discretise.kernels import SUPPORT
 from ..discretise.particles import Particles, make_particles
 from ..errors import CaseError
 from ..integrate import choose_dt, make_integrator, spectral_radius
-from ..problem.case import Case
+from ..problem.case import MAX_STEPS, Case
 from ..problem.reference import reference_fn
 from ..system import make_system
 from ..system.boundary import coefficient
@@ -102,6 +103,12 @@ def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None,
     if rho is None and (case.dt == "auto" or case.integrator == "rkc"):
         rho = spectral_radius(system, ctx, particles.N)
     dt = resume["dt"] if resume is not None and case.dt == "auto" else choose_dt(case, rho)
+    if not (math.isfinite(dt) and dt > 0) or case.t_end / dt > MAX_STEPS:
+        raise CaseError(
+            "run.dt",
+            f"the time step is {dt:.3g} (spectral radius {rho:.3g}): t_end / dt must be a finite number of steps up "
+            f"to {MAX_STEPS:.0e}; check the material's scale (k / (rho c)) or give dt",
+        )
     centre_global = int(np.argmin(np.linalg.norm(particles.x - np.array(case.domain.centre_point), axis=1)))
     hits = np.flatnonzero(local[:n] == centre_global)
     return Setup(

@@ -43,7 +43,12 @@ def number(text):
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
 
 
+MAX_TIMES = 10_000  # as many output times as a case file may give
+
+
 def times(text):
+    if text.count(",") > MAX_TIMES:
+        raise argparse.ArgumentTypeError(f"at most {MAX_TIMES} comma-separated times, got {text.count(',') + 1}")
     try:
         return tuple(float(v) for v in text.split(",") if v.strip())
     except ValueError:

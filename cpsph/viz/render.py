@@ -1,8 +1,10 @@
 """pyvista renders, off-screen by default: box fields as ``ImageData``, sections, 3-D views, the cylinder.
 
 A figure shows one or several output times side by side (one panel each) with one fixed isometric view
-and one colour range shared by all panels, so a series compares; a labelled colour bar sits in the last
-panel and each panel's title carries its time. Box lattices map onto ``pyvista.ImageData`` directly (no
+and by default one colour range shared by all panels, so a series compares; a labelled colour bar sits in
+the last panel and each panel's title carries its time. ``clim="per-panel"`` gives each panel its own
+range and its own colour bar instead, for times whose values differ by orders of magnitude (one shared
+range would paint the early panels in one colour). Box lattices map onto ``pyvista.ImageData`` directly (no
 interpolation); the cylinder's ring particles are interpolated onto a polar grid of the plane (with the
 particles drawn over it), see :func:`cpsph.viz.sample.disk_section`.
 """
@@ -16,6 +18,7 @@ from .sample import LABELS, available_fields, lattice, output_index, values
 
 CMAP = "turbo"  # a perceptually ordered jet: the paper's figures use a rainbow map
 PANEL = (420, 400)  # pixels per panel
+PER_PANEL = "per-panel"  # clim: each panel its own range and colour bar
 
 
 def to_image(result, k: int):
@@ -51,6 +54,23 @@ def colour_limits(result, ks, field: str) -> tuple[float, float]:
         m = max(abs(lo), abs(hi)) or 1.0
         return (-m, m)
     return (lo, hi) if hi > lo else (lo - 0.5, hi + 0.5)
+
+
+def panel_limits(result, ks, field: str, clim=None) -> tuple[list, bool]:
+    """The colour range of each panel, and whether they differ: ``clim`` given, the range over all panels
+    (``None``), or each panel's own (``"per-panel"``)."""
+    if isinstance(clim, str):
+        if clim != PER_PANEL:
+            raise ValueError(f"clim must be (low, high), None or {PER_PANEL!r}, got {clim!r}")
+        return [colour_limits(result, [k], field) for k in ks], True
+    shared = tuple(clim) if clim is not None and len(clim) else colour_limits(result, ks, field)
+    return [shared] * len(ks), False
+
+
+def _bar(label: str, j: int, per_panel: bool) -> dict:
+    """The colour bar of panel ``j``: pyvista shares a bar between meshes of the same title, so per-panel
+    bars get titles made distinct by trailing spaces (drawn the same)."""
+    return _bar_args(label + " " * j if per_panel else label)
 
 
 def _times(result, times):
@@ -130,13 +150,14 @@ def render_box(
 ):
     """Render a box-lattice result at ``times`` (default: every output), one panel per time.
 
-    ``view``: ``"surface"``, ``"cutaway"`` or ``"section"`` (with ``section = (axis, value)``); ``clim``
-    defaults to the range over the panels. Writes ``filename`` (PNG) when given; returns the image as an
-    ``(height, width, 3)`` uint8 array.
+    ``view``: ``"surface"``, ``"cutaway"`` or ``"section"`` (with ``section = (axis, value)``); ``clim``:
+    ``(low, high)``, default the range over the panels, or ``"per-panel"`` (each panel its own range, with
+    its own colour bar). Writes ``filename`` (PNG) when given; returns the image as an ``(height, width, 3)``
+    uint8 array.
     """
     pv = _pyvista()
     ks = _times(result, times)
-    clim = clim or colour_limits(result, ks, field)
+    limits, per_panel = panel_limits(result, ks, field, clim)
     label = label or LABELS[field]
     p = _plotter(pv, len(ks), window_size)
     for j, k in enumerate(ks):
@@ -147,39 +168,40 @@ def render_box(
         p.add_mesh(
             mesh,
             scalars=field,
-            clim=clim,
+            clim=limits[j],
             cmap=cmap,
-            show_scalar_bar=scalar_bar and last,
-            scalar_bar_args=_bar_args(label),
+            show_scalar_bar=scalar_bar and (last or per_panel),
+            scalar_bar_args=_bar(label, j, per_panel),
             **_shading(view),
         )
         p.add_mesh(grid.outline(), color="black", line_width=1)
         p.add_text(f"t = {result.times[k]:g}", position="upper_edge", font_size=12, color="black")
         p.add_axes(color="black", line_width=2)
         p.view_isometric()
-        p.camera.zoom(0.95)
+        p.camera.zoom(0.8 if per_panel and scalar_bar else 0.95)  # room for every panel's bar
     return _finish(p, filename)
 
 
 def render_points(
     result, times=None, *, field="T", clim=None, cmap=CMAP, scalar_bar=True, label=None, filename=None, window_size=None
 ):
-    """The particles as points (any layout, e.g. the cylinder's rings), one panel per time."""
+    """The particles as points (any layout, e.g. the cylinder's rings), one panel per time (``clim`` as in
+    :func:`render_box`)."""
     pv = _pyvista()
     ks = _times(result, times)
-    clim = clim or colour_limits(result, ks, field)
+    limits, per_panel = panel_limits(result, ks, field, clim)
     p = _plotter(pv, len(ks), window_size)
     for j, k in enumerate(ks):
         p.subplot(0, j)
         p.add_mesh(
             to_points(result, k),
             scalars=field,
-            clim=clim,
+            clim=limits[j],
             cmap=cmap,
             point_size=4,
             render_points_as_spheres=True,
-            show_scalar_bar=scalar_bar and j == len(ks) - 1,
-            scalar_bar_args=_bar_args(label or LABELS[field]),
+            show_scalar_bar=scalar_bar and (j == len(ks) - 1 or per_panel),
+            scalar_bar_args=_bar(label or LABELS[field], j, per_panel),
         )
         p.add_text(f"t = {result.times[k]:g}", position="upper_edge", font_size=12, color="black")
         p.view_isometric()
@@ -203,13 +225,14 @@ def render_cylinder_section(
     """The x-y section nearest ``z`` of a cylinder result, seen from above, one panel per time.
 
     The layer's particles are interpolated onto a polar grid; ``particles=True`` draws them on top (the
-    rings of the paper's non-uniform layout).
+    rings of the paper's non-uniform layout). ``clim`` as in :func:`render_box` (the ranges are those of the
+    whole field at each time).
     """
     from .sample import disk_section
 
     pv = _pyvista()
     ks = _times(result, times)
-    clim = clim or colour_limits(result, ks, field)
+    limits, per_panel = panel_limits(result, ks, field, clim)
     p = _plotter(pv, len(ks), window_size)
     for j, k in enumerate(ks):
         p.subplot(0, j)
@@ -219,10 +242,10 @@ def render_cylinder_section(
         p.add_mesh(
             mesh,
             scalars=field,
-            clim=clim,
+            clim=limits[j],
             cmap=cmap,
-            show_scalar_bar=scalar_bar and j == len(ks) - 1,
-            scalar_bar_args=_bar_args(label or LABELS[field]),
+            show_scalar_bar=scalar_bar and (j == len(ks) - 1 or per_panel),
+            scalar_bar_args=_bar(label or LABELS[field], j, per_panel),
             lighting=False,
         )
         if particles:
