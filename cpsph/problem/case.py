@@ -56,7 +56,7 @@ KNOWN = {
         "spacing",  # instead of n: the lattice spacing d0
         "h_factor",  # smoothing length h = h_factor * d0 (default 1.1, the paper's)
         "volume",  # "density": V_j = 1/pd_j (default, the paper's); "lattice": V_j = d0^3
-        "jitter",  # random displacement of interior particles, as a fraction of d0 (default 0)
+        "jitter",  # random displacement of the particles (boundary ones along their flat face), a fraction of d0
         "seed",  # seed of the jitter (default 0)
     ),
     "material": ("rho", "c", "k"),
@@ -126,6 +126,12 @@ class Case:
 
     def replace(self, **changes) -> Case:
         return validate(dataclasses.replace(self, **changes))
+
+
+# every default once: a key a case file leaves out takes the dataclass field's default
+_DEFAULT = {f.name: f.default for f in dataclasses.fields(Case) if f.default is not dataclasses.MISSING}
+_DOMAIN = {f.name: f.default for f in dataclasses.fields(Domain) if f.default is not dataclasses.MISSING}
+EXPRESSION_DEFAULTS = {"rho": "1", "c": "1", "k": "1", "f": "0", "T0": "0"}  # material, source, initial
 
 
 def builtin_names() -> list[str]:
@@ -306,7 +312,7 @@ def _expression(value, where, variables):
 
 
 def from_dict(doc: dict, source: str = "<dict>") -> Case:
-    """Build a :class:`Case` from a parsed TOML document (the schema in the README)."""
+    """Build a :class:`Case` from a parsed TOML document (the schema: docs/cases.md)."""
     _check_keys(doc, "")
     for table in ("domain", "particles", "material", "source", "initial", "exact", "run"):
         _check_keys(doc.get(table, {}), table)
@@ -325,8 +331,8 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
             raise CaseError(f"domain.{sorted(extra)[0]}", 'only for shape = "cylinder"; a box takes lower, upper')
         domain = Domain(
             "box",
-            _vector(dom.get("lower", [0.0, 0.0, 0.0]), "domain.lower", 3),
-            _vector(dom.get("upper", [1.0, 1.0, 1.0]), "domain.upper", 3),
+            _vector(dom.get("lower", list(_DOMAIN["lower"])), "domain.lower", 3),
+            _vector(dom.get("upper", list(_DOMAIN["upper"])), "domain.upper", 3),
         )
     else:
         extra = set(dom) & {"lower", "upper"}
@@ -336,10 +342,10 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
             )
         domain = Domain(
             "cylinder",
-            centre=_vector(dom.get("centre", [0.0, 0.0]), "domain.centre", 2),
-            radius=float(_number(dom.get("radius", 1.0), "domain.radius", positive=True)),
-            z=_vector(dom.get("z", [0.0, 1.0]), "domain.z", 2),
-            layout=_choice(dom.get("layout", "rings"), "domain.layout", ("rings", "lattice")),
+            centre=_vector(dom.get("centre", list(_DOMAIN["centre"])), "domain.centre", 2),
+            radius=float(_number(dom.get("radius", _DOMAIN["radius"]), "domain.radius", positive=True)),
+            z=_vector(dom.get("z", list(_DOMAIN["z"])), "domain.z", 2),
+            layout=_choice(dom.get("layout", _DOMAIN["layout"]), "domain.layout", ("rings", "lattice")),
         )
 
     part = doc.get("particles", {})
@@ -384,28 +390,28 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
         name=name,
         description=description,
         domain=domain,
-        rho=_expression(mat.get("rho", "1"), "material.rho", space),
-        c=_expression(mat.get("c", "1"), "material.c", space),
-        k=_expression(mat.get("k", "1"), "material.k", space),
-        f=_expression(src.get("f", "0"), "source.f", space_time),
-        T0=_expression(ini.get("T", "0"), "initial.T", space),
+        rho=_expression(mat.get("rho", EXPRESSION_DEFAULTS["rho"]), "material.rho", space),
+        c=_expression(mat.get("c", EXPRESSION_DEFAULTS["c"]), "material.c", space),
+        k=_expression(mat.get("k", EXPRESSION_DEFAULTS["k"]), "material.k", space),
+        f=_expression(src.get("f", EXPRESSION_DEFAULTS["f"]), "source.f", space_time),
+        T0=_expression(ini.get("T", EXPRESSION_DEFAULTS["T0"]), "initial.T", space),
         boundary=boundary,
         exact=exact,
-        n=part.get("n", None if "spacing" in part else 21),
-        spacing=part.get("spacing"),
-        h_factor=part.get("h_factor", 1.1),
-        volume=part.get("volume", "density"),
-        jitter=part.get("jitter", 0.0),
-        seed=part.get("seed", 0),
-        method=run.get("method", "cpsph"),
-        upwind=run.get("upwind", "consistent"),
-        dt=run.get("dt", "auto"),
-        t_end=run.get("t_end", 0.1),
+        n=part.get("n", None if "spacing" in part else _DEFAULT["n"]),
+        spacing=part.get("spacing", _DEFAULT["spacing"]),
+        h_factor=part.get("h_factor", _DEFAULT["h_factor"]),
+        volume=part.get("volume", _DEFAULT["volume"]),
+        jitter=part.get("jitter", _DEFAULT["jitter"]),
+        seed=part.get("seed", _DEFAULT["seed"]),
+        method=run.get("method", _DEFAULT["method"]),
+        upwind=run.get("upwind", _DEFAULT["upwind"]),
+        dt=run.get("dt", _DEFAULT["dt"]),
+        t_end=run.get("t_end", _DEFAULT["t_end"]),
         outputs=tuple(outputs) if outputs is not None else (),
-        safety=run.get("safety", 0.5),
-        path=run.get("path", "auto"),
-        sigma=run.get("sigma", 0.0),
-        integrator=run.get("integrator", "pc"),
+        safety=run.get("safety", _DEFAULT["safety"]),
+        path=run.get("path", _DEFAULT["path"]),
+        sigma=run.get("sigma", _DEFAULT["sigma"]),
+        integrator=run.get("integrator", _DEFAULT["integrator"]),
         source=source,
     )
     return validate(case)
