@@ -22,8 +22,8 @@ class Scheme:
     passes: int  # 1: one scalar weight per pair (L_ij); 2: gradient q = G T, then the divergence of q
     weights: str  # the family of weight builders: "kernel" | "corrected" | "moment"
     convection: str  # "kernel" | "moment" (in the one pass), "central" (a . q_i), "upwind" (one-sided columns)
-    order: float  # spatial order of E2 on the smooth box cases (tests check it from both sides, +-0.15)
-    explicit_constant: float  # rho(M) ~ C kappa / d0^2 (a test measures it)
+    order: float  # observed spatial order of E2 on the smooth box cases (tests check slopes from both sides, +-0.15)
+    explicit_constant: float  # rho(M) ~ C kappa / d0^2, measured (tests/test_schemes.py checks it to 15%)
     degree: int = 0  # "moment": the polynomial degree the fit reproduces
     blend: bool = False  # takes the stabilising blend with the compact Laplacian (run.sigma)
     summary: str = ""
@@ -32,15 +32,32 @@ class Scheme:
 SCHEMES = {
     s.name: s
     for s in (
-        Scheme("sph", 1, "kernel", "kernel", 0.0, 4.0,
+        # Measured. order: the slope of log E2 against log d0 at t = 0.1 (cpsph.run; dt = 5e-4 on dirichlet-constant,
+        # "auto" on neumann-cube), over n = 11, 16, 21, 26, 31; the value is the asymptotic one of both cases, the
+        # per-case slopes are below. explicit_constant: rho(M) d0^2 / kappa on dirichlet-constant (kappa = 0.1),
+        # dense eigen-solve at n = 15, power iteration (200 steps, converged) at n = 21: they agree to 1%, C is
+        # a property of the interior stencil, not of the size. Blend off (sigma = 0).
+        #
+        # sph: E2 converges at less than first order. dirichlet-constant 0.82 (n = 21, 31; pairwise 0.53, 0.71, 0.80,
+        # 0.85 from n = 11: still rising), neumann-cube 0.88-0.89 (steady from n = 11): the truncated kernel's
+        # Laplacian is inconsistent at the faces. C: 3.767 (n = 15), 3.767 (n = 21).
+        Scheme("sph", 1, "kernel", "kernel", 0.85, 3.77,
                summary="traditional SPH: Brookshaw Laplacian, uncorrected kernel gradient"),
-        Scheme("fo-ssph", 2, "corrected", "central", 2.0, 8.0, blend=True,
+        # fo-ssph = cpsph on constant k (no convection term): dirichlet-constant 1.93 (n = 21, 26, 31; pairwise 1.56,
+        # 1.76, 1.90, 1.96 from n = 11), neumann-cube 1.98 (1.96-2.02 pairwise). C: 0.700 (n = 15), 0.695 (n = 21):
+        # the two-pass Laplacian's stencil is twice as wide, its largest eigenvalue 17x smaller than a 7-point one's.
+        Scheme("fo-ssph", 2, "corrected", "central", 2.0, 0.70, blend=True,
                summary="first-order corrected gradient, two-pass Laplacian, central convection"),
-        Scheme("cpsph", 2, "corrected", "upwind", 2.0, 8.0, blend=True,
+        Scheme("cpsph", 2, "corrected", "upwind", 2.0, 0.70, blend=True,
                summary="fo-ssph with upwind convection (the paper's scheme)"),
-        Scheme("taylor2", 1, "moment", "moment", 2.0, 12.0, degree=2,
+        # taylor2: dirichlet-constant 1.91 (n = 21, 26, 31; pairwise 1.81 ... 1.92), neumann-cube 2.02-2.04.
+        # C: 2.607 (n = 15), 2.604 (n = 21).
+        Scheme("taylor2", 1, "moment", "moment", 2.0, 2.61, degree=2,
                summary="Taylor-corrected weights exact for quadratics, one pass"),
-        Scheme("taylor4", 1, "moment", "moment", 4.0, 16.0, degree=4,
+        # taylor4: neumann-cube 3.96-4.00 (quartic fits at every row, mirrors); dirichlet-constant pre-asymptotic, 3.71
+        # (n = 21, 26, 31; pairwise 3.10, 3.49, 3.67, 3.75 from n = 11, rising), most likely from the quadratic rows
+        # of the QUADRATIC_LAYERS next to a Dirichlet face (cpsph.discretise.taylor). C: 5.638 (n = 15), 5.662 (n = 21).
+        Scheme("taylor4", 1, "moment", "moment", 4.0, 5.65, degree=4,
                summary="Taylor-corrected weights exact for quartics, one pass"),
     )
 }  # fmt: skip

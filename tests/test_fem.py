@@ -9,10 +9,16 @@ import numpy as np
 import pytest
 
 from cpsph import CaseError, load_case
-from cpsph.tools import fem
 from cpsph.discretise.particles import box_lattice
+from cpsph.tools import fem
 
 pytest.importorskip("skfem")  # cpsph.tools.fem itself imports scikit-fem only when it solves
+
+# every observed order is checked from both sides, |slope - expected| <= WINDOW. Expected: Q1's O(d0^2) (nodal
+# values and L2 norm alike, the theoretical order; the default dt makes Crank-Nicolson's O(dt^2) = O(d0^2)),
+# Q2's O(h^4) nodal superconvergence on a uniform mesh (its default dt is O(d0^2), its time error O(d0^4)),
+# below 4 on the sizes used (explained at the test)
+WINDOW = 0.15
 
 
 def observed_order(case_name, order, ns, t_end, **kw):
@@ -39,12 +45,16 @@ def test_nodes_are_the_lattice(order):
 
 def test_q1_is_second_order_on_dirichlet_constant():
     slope, e2 = observed_order("dirichlet-constant", 1, (9, 13, 17), 0.1)
-    assert slope >= 1.8, (slope, e2)  # measured 1.97
+    assert abs(slope - 2.0) <= WINDOW, (slope, e2)  # measured 1.98
 
 
 def test_q2_nodal_errors_superconverge_on_dirichlet_constant():
     slope, e2 = observed_order("dirichlet-constant", 2, (9, 13, 17), 0.1)
-    assert slope >= 3.4, (slope, e2)  # measured 3.7: O(h^4) at the nodes, more than the O(h^3) of the L2 norm
+    # O(h^4) at the nodes (the Lobatto points of Q2 on a uniform mesh superconverge, O(h^(k+2))), more than the
+    # O(h^3) of the L2 norm; on these sizes pre-asymptotic: measured 3.66, the pairwise slopes rise towards 4,
+    # 3.61, 3.75, 3.82, 3.86 from n = 9 to 25 (within 0.15 of 4 from n = 21 on, 30 s of solves): expected 3.7,
+    # the measured value, so that both a slower and a faster Q2 fail
+    assert abs(slope - 3.7) <= WINDOW, (slope, e2)
     q1 = fem.solve(load_case("dirichlet-constant", n=17, t_end=0.1), order=1)
     assert e2[-1] < q1.e2[-1] / 50
 
@@ -74,12 +84,12 @@ def test_q2_is_exact_in_space_on_dirichlet_variable():
 
 def test_q1_converges_on_neumann_cube():
     slope, e2 = observed_order("neumann-cube", 1, (9, 13, 17), 0.1)
-    assert slope >= 1.8, (slope, e2)  # measured 2.0
+    assert abs(slope - 2.0) <= WINDOW, (slope, e2)  # measured 2.04
 
 
 def test_q1_converges_to_the_fgm_reference():
     slope, e2 = observed_order("fgm", 1, (9, 17), 0.1)
-    assert slope >= 1.8, (slope, e2)  # measured 2.06
+    assert abs(slope - 2.0) <= WINDOW, (slope, e2)  # measured 2.06
     assert e2[-1] < 1e-3
 
 

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.notebook  # the module executes the notebooks (the pairing checks ride along: same files)
+
 NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("0*.py"))
 # figure -> (the number recorded, its bound at the tiny size)
 BOUNDS = {

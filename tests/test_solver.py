@@ -7,6 +7,9 @@ import pytest
 
 import cpsph
 from cpsph.problem.case import from_dict
+from cpsph.schemes import scheme
+
+WINDOW = 0.15  # every observed order is checked from both sides: |slope - expected| <= WINDOW
 
 
 def order(results):
@@ -64,13 +67,15 @@ def test_dirichlet_constant_second_order():
         run("dirichlet-constant", n, t_end=0.1, outputs=(0.1,), dt=0.25 * (1 / (n - 1)) ** 2 / 0.1)
         for n in (21, 26, 31)
     ]
-    assert order(results) >= 1.8  # measured 1.93
+    slope = order(results)
+    assert abs(slope - scheme("cpsph").order) <= WINDOW, slope  # measured 1.93 (pairwise 1.90, 1.96)
     assert results[0].errors[-1]["e2"] < 3e-3  # measured 2.55e-3 at n = 21
 
 
 def test_neumann_cube_second_order():
     results = [run("neumann-cube", n, t_end=0.1, outputs=(0.1,)) for n in (16, 21, 26)]
-    assert order(results) >= 1.8  # measured 1.98
+    slope = order(results)
+    assert abs(slope - scheme("cpsph").order) <= WINDOW, slope  # measured 2.00 (pairwise 2.02, 1.97)
 
 
 def test_variable_coefficients_mixed_faces_second_order():
@@ -90,12 +95,15 @@ def test_variable_coefficients_mixed_faces_second_order():
     base = from_dict(doc)
     results = [cpsph.run(base.replace(n=n)) for n in (17, 25, 33)]
     assert all(r.status == "ok" for r in results)
-    assert order(results) >= 1.8  # measured 1.86 (and 1.5 from n = 9, 13, 17: the coarse grids are pre-asymptotic)
+    # measured 1.86 (pairwise 1.83, 1.91, rising; 1.41, 1.68 from n = 9, 13, 17: the coarse grids are pre-asymptotic)
+    slope = order(results)
+    assert abs(slope - scheme("cpsph").order) <= WINDOW, slope
 
 
 def test_cylinder_rings_converge():
     results = [run("cylinder-mixed", n) for n in (11, 21, 31)]
-    assert order(results) >= 1.8  # measured about 1.95
+    slope = order(results)  # the registry's order (of the box cases) holds on the rings too
+    assert abs(slope - scheme("cpsph").order) <= WINDOW, slope  # measured 1.99 (pairwise 2.02, 1.91)
     assert results[-1].errors[-1]["e2"] < 2.5e-3
 
 
@@ -123,7 +131,9 @@ def test_sph_is_less_accurate_and_converges_slowly():
     corrected = run("dirichlet-constant", 21, t_end=0.1, dt="auto")
     assert all(r.status == "ok" for r in sph)
     assert sph[0].errors[-1]["e2"] > 2.5 * corrected.errors[-1]["e2"]  # measured 7.7e-3 against 2.5e-3
-    assert order(sph) < 1.2  # measured 0.83 (the corrected schemes: 1.9-2.0)
+    # below first order, and checked from both sides: measured 0.82 (the corrected schemes: 1.9-2.0)
+    slope = order(sph)
+    assert abs(slope - scheme("sph").order) <= WINDOW, slope
 
 
 def test_result_holds_fields_at_the_outputs():
@@ -171,8 +181,8 @@ def test_dirichlet_values_separated_in_time_equal_the_expression(name):
 def test_separable_source_equals_the_expression(c):
     """The source f / (rho c) as fields computed once, the uniform ones (``10 cos(10 t)`` with rho c = 1)
     kept as numbers: equal to the whole expression at every time, alone and added in a sweep."""
-    from cpsph.problem.expr import parse
     from cpsph.discretise.particles import make_particles
+    from cpsph.problem.expr import parse
     from cpsph.system import make_system
     from cpsph.system.boundary import SeparableSource, add_source
 

@@ -22,8 +22,18 @@ def test_blend_leaves_no_growing_mode_n11(name, method):
     assert s["max_real"] <= 1e-8 * s["spectral_radius"], s["rightmost"][:3]
 
 
+# n = 15: dense eigen-solves of 2197 free particles on the Dirichlet boxes, but of 3150 (fgm) and 3375
+# (neumann-cube), 3-4x the cost (n^3) and the three slowest tests of the default run (650 s of its 2700 s on a
+# loaded 2-core machine): those are slow; n = 11 checks every case and both methods by default
+HEAVY_AT_15 = {"fgm", "neumann-cube"}
+
+
 @pytest.mark.parametrize(
-    "name, method", [(c, "cpsph") for c in CASES] + [("dirichlet-variable", "fo-ssph"), ("fgm", "fo-ssph")]
+    "name, method",
+    [
+        pytest.param(c, m, marks=pytest.mark.slow) if c in HEAVY_AT_15 else (c, m)
+        for c, m in [(c, "cpsph") for c in CASES] + [("dirichlet-variable", "fo-ssph"), ("fgm", "fo-ssph")]
+    ],
 )
 def test_blend_leaves_no_growing_mode_n15(name, method):
     s = analyse(name, 15, method=method, sigma=SIGMA)
@@ -88,22 +98,36 @@ def test_blend_makes_central_convection_stable_and_accurate_on_fgm():
     assert central.errors[-1]["e2"] < upwind.errors[-1]["e2"] / 5  # second order beats first-order upwinding
 
 
+# the steps the time order is fitted on, and what it measured there (the stated order is 2; checked from both
+# sides, |slope - 2| <= 0.15). Crank-Nicolson is in its asymptotic range past the explicit limit already. RKC is
+# not: at dt = 1 and 0.5 the slowest mode (decay rate 3) has |lambda dt| = 3 and 1.5, far from where its damped
+# stability polynomial is e^z to second order, and its stage count follows dt (5, 4, 4, 3 stages at dt = 1, 0.5,
+# 0.25, 0.125; cpsph.integrate.rkc_stages): the slope over dt = 1, 0.5, 0.25 is 3.6 (pairwise 3.84, 3.37, then
+# 2.11). With 3 stages from dt = 0.125 down the pairwise slopes fall towards 2 (2.18, 2.09, 2.07 down to
+# dt = 1/64): fitted there.
+ORDER_STEPS = {
+    "cn": (1.0, 0.5, 0.25),  # measured 1.92
+    "rkc": (0.0625, 0.03125, 0.015625),  # measured 2.08 (32 + 64 + 128 steps of 1331 particles)
+}
+
+
 @pytest.mark.parametrize("integrator", ["rkc", "cn"])
 def test_integrators_past_the_explicit_limit_reach_the_pc_answer(integrator):
     # their stated time error is second order: against a time-exact pc run, halving dt quarters it
     base = cpsph.load_case("neumann-cube", n=11, t_end=2.0, outputs=(2.0,))
     s = spectrum.analyse(base.replace(path="general"))
-    reference = cpsph.run(base.replace(dt=0.002)).fields[-1]  # pc, time error about 1e-6
+    reference = cpsph.run(base.replace(dt=0.002)).fields[-1]  # pc, time error about 1e-7 (against dt = 0.001)
     steps = [1.0, 0.5, 0.25]
     assert steps[0] > 3 * s["dt_stable"]  # past the explicit limit (0.25)
-    errors = []
-    for dt in steps:
+    errors = {}
+    for dt in sorted({*steps, *ORDER_STEPS[integrator]}, reverse=True):
         other = cpsph.run(base.replace(dt=dt, integrator=integrator))
         assert other.status == "ok" and other.steps == round(2.0 / dt)
-        errors.append(np.linalg.norm(other.fields[-1] - reference) / np.linalg.norm(reference))
-    order = np.polyfit(np.log(steps), np.log(errors), 1)[0]
-    assert order > 1.7, errors
-    assert errors[-1] < 3e-3  # measured at dt = 0.25: rkc 1.3e-3, cn (see the README)
+        errors[dt] = np.linalg.norm(other.fields[-1] - reference) / np.linalg.norm(reference)
+    fit = ORDER_STEPS[integrator]
+    order = np.polyfit(np.log(fit), np.log([errors[dt] for dt in fit]), 1)[0]
+    assert abs(order - 2.0) <= 0.15, (order, errors)
+    assert errors[0.25] < 3e-3  # measured at dt = 0.25: rkc 1.3e-3, cn 7.8e-4
 
 
 def test_pc_beyond_its_limit_blows_up():

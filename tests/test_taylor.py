@@ -6,11 +6,11 @@ import pytest
 import cpsph
 from cpsph.discretise import operators as op
 from cpsph.discretise import taylor
-from cpsph.problem.case import CaseError
 from cpsph.discretise.kernels import SUPPORT
 from cpsph.discretise.particles import make_particles
-from cpsph.tools.spectrum import analyse
+from cpsph.problem.case import CaseError
 from cpsph.schemes import SCHEMES, scheme
+from cpsph.tools.spectrum import analyse
 
 MOMENT_METHODS = [name for name, s in SCHEMES.items() if s.weights == "moment"]
 
@@ -139,12 +139,24 @@ def _e2_interior(method, n, name="dirichlet-constant", t=0.1):
     return np.linalg.norm(err[inner]) / np.linalg.norm(ref[inner]), particles.d0
 
 
-@pytest.mark.parametrize("method, order", [("taylor2", 1.9), ("taylor4", 3.5)])
-def test_observed_order_dirichlet_constant(method, order):
-    sizes = (11, 16, 21) if method == "taylor2" else (16, 21, 26)
+# (sizes, the slope expected on them): the registry's order where the sizes show it, else the measured and
+# explained value; checked from both sides, |slope - expected| <= 0.15
+OBSERVED_ORDER = {
+    "taylor2": ((11, 16, 21), scheme("taylor2").order),  # measured 1.94
+    # measured 3.64, pre-asymptotic: the pairwise slopes rise towards 4, 3.10, 3.49, 3.67, 3.75 from n = 11 to 31
+    # (3.76 on n = 21, 26, 31, still short of 3.85). On the neumann-cube, where every row has the quartic fit
+    # (mirrors), the slope is the registry's 4.0 from n = 11 on (tests/test_schemes.py): the slow approach here
+    # most likely comes from the QUADRATIC_LAYERS rows next to the Dirichlet faces, which keep the quadratic fit.
+    "taylor4": ((16, 21, 26), 3.64),
+}
+
+
+@pytest.mark.parametrize("method", list(OBSERVED_ORDER))
+def test_observed_order_dirichlet_constant(method):
+    sizes, expected = OBSERVED_ORDER[method]
     e, d = zip(*(_e2_interior(method, n) for n in sizes))
     slope = np.polyfit(np.log(d), np.log(e), 1)[0]
-    assert slope >= order, (method, e, slope)
+    assert abs(slope - expected) <= 0.15, (method, e, slope)
 
 
 @pytest.mark.parametrize("method", MOMENT_METHODS)
@@ -157,15 +169,17 @@ def test_spectrum_non_positive_at_11(name, method):
 
 
 @pytest.mark.parametrize("method", MOMENT_METHODS)
-@pytest.mark.parametrize("name", ["dirichlet-constant", "neumann-cube"])
+@pytest.mark.parametrize("name", ["dirichlet-constant"])
 def test_spectrum_non_positive_at_15(name, method):
     r = analyse(cpsph.load_case(name, n=15, method=method))
     assert r["max_real"] <= 1e-12 * r["spectral_radius"], r["rightmost"][:2]
 
 
+# neumann-cube at 15: a dense eigen-solve of 3375 free particles, 3.6x the cost of dirichlet-constant's 2197
+# (270 s of the default run's 2700 s on a loaded 2-core machine); n = 11 checks it by default
 @pytest.mark.slow
 @pytest.mark.parametrize("method", MOMENT_METHODS)
-@pytest.mark.parametrize("name", ["dirichlet-variable", "fgm", "cylinder-mixed"])
+@pytest.mark.parametrize("name", ["neumann-cube", "dirichlet-variable", "fgm", "cylinder-mixed"])
 def test_spectrum_non_positive_at_15_slow(name, method):
     r = analyse(cpsph.load_case(name, n=15, method=method))
     assert r["max_real"] <= 1e-12 * r["spectral_radius"], r["rightmost"][:2]
