@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 import cpsph
-from cpsph.tools.bench import KEYS
+from cpsph.discretise.particles import make_particles
+from cpsph.integrate import INTEGRATORS
 from cpsph.problem.case import CaseError, from_dict
 from cpsph.problem.expr import parse
-from cpsph.integrate import INTEGRATORS
-from cpsph.discretise.particles import make_particles
 from cpsph.system import make_system
 from cpsph.system.general import System, build_system
 from cpsph.system.stencil import StencilSystem, build_stencil_system
+from cpsph.tools.bench import KEYS
 
 RTOL = 1e-12
 BOX_CASES = ["dirichlet-constant", "dirichlet-variable", "neumann-cube", "fgm"]
@@ -123,7 +123,7 @@ def test_stencil_equals_general_mixed_signs_faces_and_short_axis(method):
 @pytest.mark.parametrize("method", ["fo-ssph", "cpsph-consistent", "cpsph-literal", "taylor4"])
 def test_stencil_equals_general_all_axes_long(method):
     """Every axis longer than 4R + 1 = 13, all three different: x-frame blocks, the transposed frame's
-    blocks and y-ends, and the z frame of the x-y edges (:func:`cpsph.system.stencil._edge_frame`) all run."""
+    blocks and y-ends, and the z frame of the x-y edges (:func:`cpsph.system.stencil.layout._edge_frame`) all run."""
     case = from_dict(tomllib.loads(MIXED.replace("upper = [1.0, 0.5, 0.875]", "upper = [1.0, 1.125, 0.875]")))
     case = case.replace(**METHODS[method])
     assert make_particles(case).lattice_shape == (17, 19, 15)
@@ -135,7 +135,8 @@ def test_stencil_equals_general_all_axes_long(method):
 
 def test_convection_columns_fold_when_grad_k_keeps_one_direction():
     """k linear (grad k constant) with a varying rho c: a = grad k / (rho c) keeps one direction, and the three
-    upwind columns fold into one (:func:`cpsph.system.stencil._fold_columns`); with mixed signs they stay apart."""
+    upwind columns fold into one (:func:`cpsph.system.stencil.tables._fold_columns`); with mixed signs they stay
+    apart."""
     case = cpsph.load_case("dirichlet-variable", n=17).replace(c=parse("2 + sin(z)"))
     particles, _, stencil = _pair(case)
     assert stencil.tables["Wc"].shape[3] == 1 and stencil.coef.shape == (1, stencil.N)
@@ -159,36 +160,44 @@ def _unfold(entries, ncomp):
 @pytest.mark.parametrize("method", ["fo-ssph", "cpsph-consistent"])
 def test_blocks_sum_mirror_pairs_on_every_boundary_class(method):
     """Every block sweeps along an axis on which its class is interior, so its weights pair with their mirror
-    image across that axis (:func:`cpsph.system.stencil._mirror`): every class a block of the three frames uses passes
-    the symmetry check (none falls back to the lists), and the gradient's pairs and plane offsets, and the
-    divergence's per-component lists, give back the class's weight on every offset (odd along the axis, even
-    across it)."""
+    image across that axis (:func:`cpsph.system.stencil.tables._mirror`): every class a block of the three
+    frames uses passes the symmetry check (none falls back to the lists), and the gradient's pairs and plane
+    offsets, and the divergence's per-component lists, give back the class's weight on every offset (odd along
+    the axis, even across it)."""
     case = cpsph.load_case("dirichlet-variable", n=17, **METHODS[method])
     _, _, stencil = _pair(case)
     g, tb = stencil.geo, stencil.tables
     interior = int(g["interior"])
     for key, bg, tab in (("blocks", "bgeo", "tab"), ("blocks_t", "bgeo_t", "tab_t"), ("blocks_z", "bgeo_z", "tab_z")):
-        t = tb[tab]
-        axis, o1, o2 = (int(v) for v in g[bg][9:12])
+        t, dv, geom = tb[tab].gradient, tb[tab].divergence, g[bg][0]
+        axis, o1, o2 = int(geom["axis"]), int(geom["side0"]), int(geom["side1"])
         used = {(int(cb), int(ca)) for _, _, ca, cb, *_ in g[key].astype(np.int64) if not ca == cb == interior}
-        assert used and all(t[21][cb, ca] == 1 for cb, ca in used)
+        assert used and all(t.mirror_ok[cb, ca] == 1 for cb, ca in used)
+        assert dv.mirror_ok is t.mirror_ok
         for cb, ca in used:
-            n = int(t[15][cb, ca])
-            listed = {int(d): w for d, w in zip(t[16][cb, ca][:n], t[17][cb, ca][:n], strict=True)}
+            n = int(t.grad_n[cb, ca])
+            listed = {int(d): w for d, w in zip(t.grad_d[cb, ca][:n], t.grad_w[cb, ca][:n], strict=True)}
             order = [axis, o1, o2]  # the mirror tables' columns
             odd = np.array([True, False, False])
-            np_, ns = int(t[22][cb, ca]), int(t[26][cb, ca])
-            pairs = (t[23][cb, ca][:np_], t[24][cb, ca][:np_], t[25][cb, ca][:np_], odd)
-            plane = (t[27][cb, ca][:ns], None, np.column_stack([np.zeros(ns), t[28][cb, ca][:ns]]), None)
+            np_, ns = int(t.mirror_n[cb, ca]), int(t.plane_n[cb, ca])
+            pairs = (t.mirror_p[cb, ca][:np_], t.mirror_m[cb, ca][:np_], t.mirror_w[cb, ca][:np_], odd)
+            plane = (t.plane_d[cb, ca][:ns], None, np.column_stack([np.zeros(ns), t.plane_w[cb, ca][:ns]]), None)
             got = _unfold([pairs, plane], 3)
-            na, div = int(t[29][cb, ca]), {}
-            div[axis] = _unfold([(t[30][cb, ca][:na], t[31][cb, ca][:na], t[32][cb, ca][:na, None], odd[:1])], 1)
+            na, div = int(dv.axis_n[cb, ca]), {}
+            axis_pairs = (dv.axis_p[cb, ca][:na], dv.axis_m[cb, ca][:na], dv.axis_w[cb, ca][:na, None], odd[:1])
+            div[axis] = _unfold([axis_pairs], 1)
             for k, c in enumerate((o1, o2)):
-                ny_, nz_ = int(t[33][cb, ca, k]), int(t[37][cb, ca, k])
-                sym = (t[34][cb, ca, k][:ny_], t[35][cb, ca, k][:ny_], t[36][cb, ca, k][:ny_, None], odd[1:2])
-                div[c] = _unfold([sym, (t[38][cb, ca, k][:nz_], None, t[39][cb, ca, k][:nz_, None], None)], 1)
-            scale = np.abs(t[17][cb, ca][:n]).max(axis=0)
-            centre = int(g[bg][7])
+                ny_, nz_ = int(dv.side_n[cb, ca, k]), int(dv.side_plane_n[cb, ca, k])
+                sym = (
+                    dv.side_p[cb, ca, k][:ny_],
+                    dv.side_m[cb, ca, k][:ny_],
+                    dv.side_w[cb, ca, k][:ny_, None],
+                    odd[1:2],
+                )
+                side_plane = (dv.side_plane_d[cb, ca, k][:nz_], None, dv.side_plane_w[cb, ca, k][:nz_, None], None)
+                div[c] = _unfold([sym, side_plane], 1)
+            scale = np.abs(t.grad_w[cb, ca][:n]).max(axis=0)
+            centre = int(geom["cen"])
             for d in set(listed) | set(got):
                 want = listed.get(d, np.zeros(3))
                 if d == centre:
@@ -214,13 +223,13 @@ def test_dirichlet_rows_are_zero_and_skipped(method):
     g = stencil.geo
     skipped = 0
     for key, bg in (("blocks", "bgeo"), ("blocks_t", "bgeo_t"), ("blocks_z", "bgeo_z")):
-        m_r, lrs, lis = (int(v) for v in g[bg][[0, 4, 5]])
+        m_r, lrs, lis = (int(g[bg][0][name]) for name in ("row_len", "out_row", "out_step"))
         for _, nr, *_, lb, dead in g[key].astype(np.int64):
             idx = lb + np.arange(nr)[:, None] * lrs + np.arange(m_r)[None, :] * lis
             assert dead == (not stencil.free[idx].any())
             skipped += dead
     assert skipped > 0
-    lat, live = g["corners"][4], g["corners"][5]
+    lat, live = g["corners"].lat, g["corners"].live
     np.testing.assert_array_equal(lat[live], lat[stencil.free[lat]])
 
 
@@ -281,8 +290,8 @@ def test_bench_smoke_json():
 @pytest.mark.parametrize("nrows", [1, 3, 4, 6])
 @pytest.mark.parametrize("n", [29, 274, 594, 1000])
 def test_accumulator_rows_are_whole_lines_with_slack_and_apart(n, nrows):
-    """The sweeps' per-thread accumulator rows (:func:`cpsph.system.stencil._scratch`): each starts on a cache line,
-    is whole lines with at least one line of slack beyond the n entries a sweep uses (so two threads never
+    """The sweeps' per-thread accumulator rows (:func:`cpsph.system.stencil.layout._scratch`): each starts on a
+    cache line, is whole lines with at least one line of slack beyond the n entries a sweep uses (so two threads never
     share a line), and the starts of a thread's rows lie >= min(1 KiB, 4 KiB / nrows rounded to lines) apart
     modulo 4 KiB (no 4K aliasing between the rows one sweep stores to)."""
     from cpsph.system.stencil import _scratch
