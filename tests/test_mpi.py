@@ -13,8 +13,8 @@ import pytest
 import cpsph
 from cpsph.discretise import operators as op
 from cpsph.discretise.kernels import SUPPORT
-from cpsph.runner.parallel import local_layout, rcb
 from cpsph.discretise.particles import make_particles
+from cpsph.runner.parallel import local_layout, rcb
 
 pytestmark = pytest.mark.mpi
 HERE = Path(__file__).parent
