@@ -36,9 +36,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import cpsph
-from cpsph.tools import spectrum
-from cpsph.runner.cache import cache_dir, cached_run
 from cpsph.problem.expr import parse
+from cpsph.runner.cache import cache_dir, cached_run
+from cpsph.tools import spectrum
 from cpsph.viz import gallery
 
 SIZE = gallery.size()
