@@ -14,8 +14,8 @@ the negative real axis for ``dt |lambda| <= 2``. Dirichlet particles are reset a
 ``rkc`` is the second-order Runge-Kutta-Chebyshev method (Sommeijer, Shampine & Verwer 1997, eqs. 2.5-2.9,
 damping eps = 2/13): s stages with a real stability interval of about 0.653 s^2, s chosen from the
 spectral radius rho as ``s = 1 + ceil(sqrt(1 + 1.54 dt rho))`` (their eq. 3.3): the cost per unit time grows as
-sqrt(rho) instead of rho. ``cn`` is Crank-Nicolson, ``(I - dt/2 M) T^{n+1} = (I + dt/2 M) T^n + dt/2 (b^n + b^{n+1})``,
-solved matrix-free by GMRES (scipy) on the free particles, one process only; unconditionally stable
+sqrt(rho) instead of rho. ``cn`` is Crank-Nicolson, ``(I - dt/2 M) T^{n+1} = (I + dt/2 M) T^n + dt/2 (b^n + b^{n+1})`` (linearised
+about the step's start where a face radiates), solved matrix-free by GMRES (scipy) on the free particles, one process only; unconditionally stable
 (A-stable, not L-stable: the stiffest modes are not damped, only kept bounded).
 """
 
@@ -146,31 +146,43 @@ def rkc(system, rho: float):
 
 
 def crank_nicolson(system, rtol: float = 1e-10):
-    """Crank-Nicolson with matrix-free GMRES over the free particles (one process)."""
+    """Crank-Nicolson, linearly implicit, with matrix-free GMRES over the free particles (one process).
+
+    With ``T~`` the field at t^n with the Dirichlet values of t^{n+1} and ``J`` the homogeneous operator
+    (flux faces linearised about ``T~``), the step solves
+
+    .. math:: (I - \\tfrac{dt}{2} J)\\, \\delta = \\tfrac{dt}{2} \\left[F(T^n, t^n) + F(\\tilde T, t^{n+1})\\right],
+              \\qquad T^{n+1} = \\tilde T + \\delta
+
+    on the free particles: exactly the trapezoidal rule when F is affine (every case without radiation),
+    and its second-order linearisation when a face radiates.
+    """
     from scipy.sparse.linalg import LinearOperator, gmres
 
     if system.exchange is not None:
         raise ValueError("cn runs in one process")
     free = np.flatnonzero(system.free[: system.n_rows])
     N = system.N
-    full, out, F = np.zeros(N), np.zeros(N), np.zeros(N)
+    full, out, F, G = np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N)
     stats = {"iterations": 0}
+    flux = getattr(system, "flux", None)
 
     def advance(T, t, dt):
         def matvec(v):
             full[:] = 0.0
             full[free] = v
-            system.homogeneous(full, out)
+            system.homogeneous(full, out, t + dt)
             return v - 0.5 * dt * out[free]
 
         A = LinearOperator((len(free), len(free)), matvec=matvec, dtype=float)
         system.rhs(T, t, F)
-        rhs = T[free] + 0.5 * dt * F[free]
-        D = np.zeros(N)  # the Dirichlet values at t + dt, zero on the free particles
-        system.apply_dirichlet(D, t + dt)
-        system.rhs(D, t + dt, out)
-        rhs += 0.5 * dt * out[free]
-        x0 = T[free] + dt * F[free]
+        T_next = T.copy()
+        system.apply_dirichlet(T_next, t + dt)
+        system.rhs(T_next, t + dt, G)
+        if flux is not None:
+            flux.reference = T_next[flux.rows].copy()
+        rhs = 0.5 * dt * (F[free] + G[free])
+        x0 = 0.5 * dt * (F[free] + G[free])
 
         def count(_):
             stats["iterations"] += 1
@@ -180,8 +192,8 @@ def crank_nicolson(system, rtol: float = 1e-10):
         )
         if info != 0:
             raise RuntimeError(f"GMRES did not converge in Crank-Nicolson (info {info})")
-        T[:] = D
-        T[free] = u
+        T[:] = T_next
+        T[free] += u
         return T
 
     advance.stats = stats

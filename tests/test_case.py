@@ -59,7 +59,7 @@ def test_builtin_cases_load():
 def test_schema_example_is_accepted_as_written(tmp_path):
     case = load_case(write(tmp_path, SCHEMA_EXAMPLE))
     assert case.name == "my-case" and case.n == 21 and case.dt == 1e-4 and case.outputs == (0.02, 0.1)
-    assert case.boundary["xmin"].type == "neumann" and case.boundary["ymax"].type == "dirichlet"
+    assert case.face_condition("xmin").type == "neumann" and case.face_condition("ymax").type == "dirichlet"
     p = make_particles(case)
     assert p.N == 21 * 11 * 16 and p.d0 == pytest.approx(0.05)
 

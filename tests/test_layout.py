@@ -16,7 +16,7 @@ LAYERS = [
     {"cpsph.problem"},
     {"cpsph.discretise"},
     {"cpsph.system"},
-    {"cpsph.integrate"},
+    {"cpsph.integrate", "cpsph.steady"},
     {"cpsph.runner"},
     {"cpsph.tools", "cpsph.viz", "cpsph.__main__"},
 ]
@@ -126,7 +126,11 @@ def test_the_detector_sees_a_cycle(tmp_path, monkeypatch):
 
 
 def test_no_file_over_the_limit():
-    big = {str(p.relative_to(PACKAGE)): n for p in PACKAGE.rglob("*.py") if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    big = {
+        str(p.relative_to(PACKAGE)): n
+        for p in PACKAGE.rglob("*.py")
+        if (n := len(p.read_text().splitlines())) > MAX_LINES
+    }
     assert all(Path(p).name in UNROLLED for p in big), big
 
 

@@ -162,14 +162,12 @@ def test_dirichlet_values_separated_in_time_equal_the_expression(name):
     system = make_system(case, particles)
     x = particles.x
     # faces that share one expression (boundary.default) form one group
-    assert len(system.dirichlet) == len(
-        {case.boundary[f].T.sym for f in case.domain.faces if case.boundary[f].type == "dirichlet"}
-    )
+    assert len(system.dirichlet) == len({b.T.sym for b in case.boundary.values() if b.type == "dirichlet"})
     for t in (0.0, 0.137, 2.5):
         T = system.apply_dirichlet(np.full(system.N, np.nan), t)
         expected = np.full(system.N, np.nan)
         for face in case.domain.faces:  # a particle on two Dirichlet faces takes the first face's value
-            bc = case.boundary[face]
+            bc = case.face_condition(face)
             if bc.type == "dirichlet":
                 on = particles.faces[face] & np.isnan(expected)
                 expected[on] = bc.T.fn(x[on, 0], x[on, 1], x[on, 2], t)

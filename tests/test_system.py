@@ -28,7 +28,9 @@ def test_choose_path(overrides, ranks, path):
     assert choose_path(case, layout_size(case)[2], ranks).path == path
 
 
-@pytest.mark.parametrize("overrides, ranks", [(dict(n=21, path="stencil", sigma=0.1), 1), (dict(n=21, path="stencil"), 2)])
+@pytest.mark.parametrize(
+    "overrides, ranks", [(dict(n=21, path="stencil", sigma=0.1), 1), (dict(n=21, path="stencil"), 2)]
+)
 def test_stencil_refused_where_it_cannot_run(overrides, ranks):
     case = cpsph.load_case("dirichlet-constant", **overrides)
     with pytest.raises(CaseError, match="run.path"):

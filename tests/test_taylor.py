@@ -67,7 +67,7 @@ def test_taylor2_is_exact_for_quadratics_at_every_row(name, overrides):
     caps = overrides.pop("boundary_caps", None)
     case = cpsph.load_case(name, method="taylor2", **overrides)
     if caps:  # the cylinder with Dirichlet caps: every boundary particle is Dirichlet, rows up to the wall
-        case = case.replace(boundary={f: case.boundary["side"] for f in case.domain.faces})
+        case = case.replace(boundary={"default": case.boundary["side"]})
     p, nb, w, used, row = _weights(case)
     rows = used > 0
     assert rows.sum() > 0 and np.all(used[rows] == 2)
@@ -240,7 +240,7 @@ def test_curved_zero_flux_face_by_constraint_rows():
     The constant mode is the only neutral one, and the slowest decaying mode is the axial cos(pi z / 2),
     eigenvalue -(k/c)(pi/2)^2 = -12.34."""
     case = cpsph.load_case("cylinder-mixed", n=11)
-    case = case.replace(boundary={f: case.boundary["top"] for f in case.domain.faces})
+    case = case.replace(boundary={"default": case.boundary["top"]})
     for method in MOMENT_METHODS:
         r = analyse(case.replace(method=method))
         assert r["max_real"] <= 1e-12 * r["spectral_radius"]

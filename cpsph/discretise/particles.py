@@ -7,7 +7,7 @@ faces. The cylinder of the paper's section 4.2 (example 2) uses a non-uniform la
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,6 +27,7 @@ class Particles:
     n: int  # box: particles along the longest edge; cylinder: across the diameter
     lattice_shape: tuple | None = None  # (nx, ny, nz) for an unperturbed box lattice, x fastest
     axis: tuple = (0.0, 0.0)  # cylinder: (x, y) of its axis
+    cache: dict = field(default_factory=dict, compare=False, repr=False)  # derived data (patches.patches_of)
 
     @property
     def N(self) -> int:

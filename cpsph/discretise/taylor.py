@@ -33,6 +33,18 @@ Boundary closures, in the order they apply:
 - Zero-flux faces that are not flat (a Neumann cylinder side): the particles on them fit with the
   constraint ``n . grad T = 0`` (the normal-gradient unknown removed; a Lagrange multiplier per normal),
   the neighbourhood stays one-sided.
+- Inhomogeneous Neumann data ``n . grad T = g`` (``g`` = prescribed flux / k) makes both operators
+  affine, ``(Lap T)_i = sum_j l_ij (T_j - T_i) + sum_f a_if g_f`` (the gradient likewise); the weights are
+  those of ``g = 0``, ``moment_weights(..., affine=True)`` adds the coefficients. On a mirror plane f an
+  image at distance s from the plane takes ``T_image = T_source + 2 s g_f`` (exact for a linear field whose
+  normal derivative on f is g_f), an image of images the sum over its reflections, so that
+  ``a_if = sum_k omega_k P_k . u * off_kf`` over the images k (``u`` the output's column of ``M_i^{-1}``,
+  ``off_kf`` the summed ``2 s`` of its reflections across f); the closure is exact for every linear field
+  with the given constant normal derivative on each plane, and for the polynomials of the fit's degree
+  whose odd normal derivatives of order 3 and more vanish on the planes (a quadratic with constant normal
+  derivative: ``taylor2`` rows stay exact). A constraint ``C c = h g`` on the scaled gradient unknowns
+  adds ``h Y S^{-1} g`` (``Y = M^{-1} C^T``, ``S = C Y``) to the solution: its coefficient in output
+  ``e^T c`` is ``h (S^{-1} C U)^T`` with ``U = M^{-1} e`` (M symmetric), the h from the scaled basis.
 - ``taylor4`` near a boundary without mirrors (a Dirichlet face, a curved zero-flux face): rows closer
   than ``QUADRATIC_LAYERS`` spacings to a particle of such a face (on a lattice: the first two layers
   inside) keep the quadratic fit, and so does every other quartic row whose moment matrix has an estimated
@@ -147,17 +159,22 @@ def _condition(M, L, m, iterations):
 
 
 @njit(parallel=True)
-def _moment_weights(indptr, indices, x, V, h, degree, plane_n, plane_c, cons_n, n_cons, exps, lap, cond_max):
+def _moment_weights(indptr, indices, x, V, h, degree, plane_n, plane_c, cons_n, n_cons, exps, lap, cond_max, affine):
     """Per-pair weights (nnz, 4): the Laplacian l_ij and the gradient g_ij (3), and the degree used per row.
 
     ``degree[i]``: 0 (no row), 2 or 4; ``plane_n, plane_c``: the mirror planes ``n . x = c`` (outward n);
-    ``cons_n[i, :n_cons[i]]``: normals of the constraints ``n . grad T = 0`` of row i.
-    Returns (weights, used degree, condition estimate per row; -1 where the fit is singular).
+    ``cons_n[i, :n_cons[i]]``: normals of the constraints ``n . grad T = g`` of row i.
+    Returns (weights, used degree, condition estimate per row; -1 where the fit is singular, A_plane, A_cons):
+    with ``affine`` the coefficients (n_rows, P, 4) of the planes' normal gradients g_f and (n_rows, 3, 4) of
+    the constraints' g_r in the four outputs (see the module docstring); without, (n_rows, 0, 4) arrays.
     """
     n_rows = len(indptr) - 1
     out = np.zeros((len(indices), 4))
     used = np.zeros(n_rows, dtype=np.int64)
     cond = np.zeros(n_rows)
+    n_pl = len(plane_c)
+    A_plane = np.zeros((n_rows, n_pl if affine else 0, 4))
+    A_cons = np.zeros((n_rows, 3 if affine else 0, 4))
     radius = SUPPORT * h * (1 - 1e-12)
     tiny = 1e-9 * h
     m_all = exps.shape[0]
@@ -175,6 +192,7 @@ def _moment_weights(indptr, indices, x, V, h, degree, plane_n, plane_c, cons_n, 
         rel = np.empty((cap, 3))
         vol = np.empty(cap)
         own = np.empty(cap, dtype=np.int64)
+        off = np.zeros((cap, n_pl if affine else 0))  # T_k - T_owner = sum_f off[k, f] g_f (linear fields)
         rel[0, 0] = rel[0, 1] = rel[0, 2] = 0.0  # i itself: no term of its own, a source of images
         vol[0] = V[i]
         own[0] = -1
@@ -201,6 +219,10 @@ def _moment_weights(indptr, indices, x, V, h, degree, plane_n, plane_c, cons_n, 
                 rel[cnt, 0], rel[cnt, 1], rel[cnt, 2] = ax, ay, az
                 vol[cnt] = vol[k]
                 own[cnt] = own[k]
+                if affine:
+                    for q in range(n_pl):
+                        off[cnt, q] = off[k, q]
+                    off[cnt, f] += 2 * s
                 cnt += 1
         wt = np.empty(cnt)
         P = np.empty((cnt, m_all))
@@ -265,6 +287,10 @@ def _moment_weights(indptr, indices, x, V, h, degree, plane_n, plane_c, cons_n, 
                     CU[r, col] = cons_n[i, r, 0] * U[0, col] + cons_n[i, r, 1] * U[1, col] + cons_n[i, r, 2] * U[2, col]
             Z = np.linalg.solve(S, CU)
             U -= Y @ Z
+            if affine:  # C c = h g on the scaled unknowns adds Y S^-1 h g: h Z[r, col] per unit g_r
+                for r in range(nc):
+                    for col in range(4):
+                        A_cons[i, r, col] = h * Z[r, col]
         for k in range(1, cnt):
             p = own[k]
             if p < 0:
@@ -274,18 +300,32 @@ def _moment_weights(indptr, indices, x, V, h, degree, plane_n, plane_c, cons_n, 
                 for u in range(m):
                     s += P[k, u] * U[u, col]
                 out[p, col] += wt[k] * s
-    return out, used, cond
+        if affine:  # the images (from index stop - start + 1 on) carry the offsets
+            for k in range(stop - start + 1, cnt):
+                for col in range(4):
+                    s = 0.0
+                    for u in range(m):
+                        s += P[k, u] * U[u, col]
+                    for f in range(n_pl):
+                        A_plane[i, f, col] += wt[k] * s * off[k, f]
+    return out, used, cond, A_plane, A_cons
 
 
-def mirror_planes(particles, case, local=None):
-    """The flat zero-flux faces as planes ``n . x = c`` (outward n) and the particles of the others.
+def mirror_planes(particles, case, kinds):
+    """The flat closed faces (zero-flux or flux, no Dirichlet patch) as planes ``n . x = c`` (outward n),
+    and the faces whose non-Dirichlet particles take the constraint instead.
 
-    A Neumann face is flat when all its particles share one outward normal and lie on one plane.
-    Returns (plane_n (P, 3), plane_c (P,), curved: list of Neumann face names that are not flat).
+    A closed face is flat when all its particles share one outward normal and lie on one plane; a face
+    that regions split between Dirichlet and other conditions ("mixed") is never mirrored: its images
+    would stand for particles whose values are prescribed, not reflected.
+    Returns (plane_n (P, 3), plane_c (P,), constrained: list of face names).
     """
     normals, offsets, curved = [], [], []
     for face in case.domain.faces:
-        if case.boundary[face].type != "neumann":
+        if kinds[face] == "mixed":
+            curved.append(face)
+            continue
+        if kinds[face] != "closed":
             continue
         on = particles.faces[face]
         if not on.any():
@@ -300,18 +340,20 @@ def mirror_planes(particles, case, local=None):
     return np.array(normals, dtype=float).reshape(-1, 3), np.array(offsets, dtype=float), curved
 
 
-def row_data(case, particles, degree: int, local=None, n_rows=None):
+def row_data(case, particles, degree: int, local=None, n_rows=None, closure=None):
     """What a fit of ``degree`` (2 or 4) needs per row besides geometry: the degree of each row (0 =
-    Dirichlet; 2 for quartic rows near an unmirrored boundary), constraint normals, mirror planes."""
+    Dirichlet; 2 for quartic rows near an unmirrored boundary), constraint normals, mirror planes.
+
+    ``closure``: ``(kinds per face, Dirichlet particles)`` of :func:`cpsph.discretise.patches.closures`
+    (computed from the particles' patches when not given)."""
+    from .patches import closures
+
     fit = degree
     local = np.arange(particles.N) if local is None else local
     n_rows = len(local) if n_rows is None else n_rows
     rows = local[:n_rows]
-    plane_n, plane_c, curved = mirror_planes(particles, case)
-    dirichlet = np.zeros(particles.N, dtype=bool)
-    for face in case.domain.faces:
-        if case.boundary[face].type == "dirichlet":
-            dirichlet |= particles.faces[face]
+    kinds, dirichlet = closure if closure is not None else closures(case, particles)
+    plane_n, plane_c, curved = mirror_planes(particles, case, kinds)
     degree = np.where(dirichlet[rows], 0, fit).astype(np.int64)
     if fit == 4:
         hard = dirichlet.copy()
@@ -323,23 +365,29 @@ def row_data(case, particles, degree: int, local=None, n_rows=None):
     cons_n = np.zeros((n_rows, 3, 3))
     n_cons = np.zeros(n_rows, dtype=np.int64)
     for face in curved:
-        on = np.flatnonzero(particles.faces[face][rows] & (degree > 0))
+        on = np.flatnonzero(particles.faces[face][rows] & (degree > 0) & ~dirichlet[rows])
         cons_n[on, n_cons[on]] = particles.outward_normal(face)[rows[on]]
         n_cons[on] += 1
     return degree, plane_n, plane_c, cons_n, n_cons
 
 
-def moment_weights(x, nb, V, h, degree, plane_n, plane_c, cons_n, n_cons):
-    """The per-pair Laplacian and gradient weights (nnz, 4) and the degree used per row.
+def moment_weights(x, nb, V, h, degree, plane_n, plane_c, cons_n, n_cons, affine=False):
+    """The per-pair Laplacian and gradient weights (nnz, 4), the degree used per row and its condition estimate.
 
+    With ``affine``, also the coefficients of inhomogeneous Neumann data ``n . grad T = g``:
+    ``A_plane`` (n_rows, P, 4) per mirror plane f (its g_f) and ``A_cons`` (n_rows, 3, 4) per constraint r
+    of the row (its g_r; zero beyond ``n_cons[i]``), columns Laplacian, gradient x, y, z, so that
+    ``(Lap T)_i = sum_j l_ij (T_j - T_i) + sum_f A_plane[i, f, 0] g_f + sum_r A_cons[i, r, 0] g_ir``
+    (the gradient likewise with columns 1-3). Returns (w, used, cond) or (w, used, cond, A_plane, A_cons).
     Raises ValueError where a row's moment matrix is singular (too few neighbours for the fit).
     """
-    w, used, cond = _moment_weights(
-        nb.indptr, nb.indices, x, V, h, degree, plane_n, plane_c, cons_n, n_cons, EXPONENTS, _LAP, COND_MAX
-    )
+    fit = (degree, plane_n, plane_c, cons_n, n_cons, EXPONENTS, _LAP, COND_MAX, bool(affine))
+    w, used, cond, A_plane, A_cons = _moment_weights(nb.indptr, nb.indices, x, V, h, *fit)
     bad = cond < 0
     if bad.any():
         raise ValueError(f"{np.count_nonzero(bad)} particles have too few neighbours for the Taylor fit")
+    if affine:
+        return w, used, cond, A_plane, A_cons
     return w, used, cond
 
 

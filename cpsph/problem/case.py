@@ -9,9 +9,7 @@ reported as a :class:`CaseError` whose message starts with the offending field, 
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
-import reprlib
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -20,12 +18,30 @@ from pathlib import Path
 from ..errors import CaseError
 from ..schemes import METHODS, ONE_PASS, SCHEMES  # noqa: F401 (METHODS, ONE_PASS: re-exported)
 from . import expr as _expr
+from .fields import choice as _choice
+from .fields import expression as _expression
+from .fields import key as _key
+from .fields import number as _number
+from .fields import one_line as _one_line
+from .fields import printable as _printable
+from .fields import show as _show
+from .fields import vector as _vector
+from .regions import (  # noqa: F401 (re-exported: the boundary's vocabulary)
+    BC_TYPES,
+    BOUNDARY_KEYS,
+    FLUX_TERMS,
+    FLUX_TYPES,
+    STEFAN_BOLTZMANN,
+    Boundary,
+    check_flux_values,
+    dump_region,
+    parse_regions,
+)
 
 UPWIND = ("consistent", "literal")
 BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 CYLINDER_FACES = ("side", "bottom", "top")
 REFERENCES = ("cylinder-series", "fgm-1d")
-BC_TYPES = ("dirichlet", "neumann")
 VOLUMES = ("density", "lattice")
 INTEGRATORS = ("pc", "rkc", "cn")  # predictor-corrector (the paper's), Runge-Kutta-Chebyshev, Crank-Nicolson
 PATHS = ("auto", "stencil", "general")  # operator storage: one stencil per lattice class, or weights per pair
@@ -41,11 +57,6 @@ LENGTHS = (1e-30, 1e30)  # domain edges and coordinates (beyond them h**5 or r**
 NAME_CHARS = "ASCII letters, digits, '-', '_' and '.'"
 _TOO_DEEP = f"tables and arrays nested deeper than {MAX_NESTING} levels"
 _NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}")  # a file stem: cpsph.runner.files.safe_stem keeps it
-_BARE_KEY = re.compile(r"[A-Za-z0-9_-]{1,40}")
-_REPR = reprlib.Repr()
-_REPR.maxstring = _REPR.maxother = _REPR.maxlong = 60
-_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = 6
-_REPR.maxlevel = 3
 
 # Known keys per table, each with what it means (the comment is the documentation of the schema).
 KNOWN = {
@@ -62,16 +73,10 @@ KNOWN = {
     "material": ("rho", "c", "k"),
     "source": ("f",),
     "initial": ("T",),
-    "boundary": ("type", "T"),
+    "boundary": BOUNDARY_KEYS,
     "exact": ("T",),
-    "run": ("method", "upwind", "dt", "t_end", "outputs", "safety", "path", "sigma", "integrator"),
+    "run": ("method", "upwind", "dt", "t_end", "outputs", "safety", "path", "sigma", "integrator", "steady"),
 }
-
-
-@dataclass(frozen=True)
-class Boundary:
-    type: str  # "dirichlet" | "neumann"
-    T: _expr.Expr | None = None  # prescribed value (dirichlet), may use x, y, z, t
 
 
 @dataclass(frozen=True)
@@ -104,7 +109,7 @@ class Case:
     k: _expr.Expr
     f: _expr.Expr
     T0: _expr.Expr
-    boundary: dict  # face -> Boundary, every face present
+    boundary: dict  # region name -> Boundary, in the file's order, "default" (if given) last
     exact: _expr.Expr | str | None = None  # an expression, a reference name, or None
     n: int | None = 21
     spacing: float | None = None
@@ -121,8 +126,33 @@ class Case:
     path: str = "auto"  # "stencil" (box lattices), "general" (any layout), "auto": stencil where it applies
     sigma: float = 0.0  # stabilising blend: (1 - sigma) L_twopass + sigma L_compact (cpsph.discretise.compact)
     integrator: str = "pc"
+    steady: bool = False  # solve the steady problem F(T) = 0 directly (cpsph.steady) instead of marching
     description: str = ""
     source: str = ""  # where the case came from (file path or built-in name)
+
+    def face_types(self) -> dict:
+        """Per face, the types of the regions that may take patches of it (known before any particle exists)."""
+        out = {}
+        for face in self.domain.faces:
+            types, whole = set(), False
+            for name, b in self.boundary.items():
+                if name == "default" or (b.faces and face not in b.faces):
+                    continue
+                types.add(b.type)
+                whole |= b.where is None
+            if not whole and "default" in self.boundary:
+                types.add(self.boundary["default"].type)
+            out[face] = types
+        return out
+
+    def face_condition(self, face: str):
+        """The one region that takes the whole of ``face`` (a :class:`Boundary`), or None when regions split it."""
+        takers = [b for name, b in self.boundary.items() if name != "default" and (not b.faces or face in b.faces)]
+        if not takers:
+            return self.boundary.get("default")
+        if len(takers) == 1 and takers[0].where is None:
+            return takers[0]
+        return None
 
     def replace(self, **changes) -> Case:
         return validate(dataclasses.replace(self, **changes))
@@ -212,31 +242,6 @@ def _read(name_or_path):
     )
 
 
-def _one_line(exc) -> str:
-    """An exception's message on one line, at most 200 characters."""
-    text = " ".join(str(exc).split())
-    return text if len(text) <= 200 else text[:200] + "..."
-
-
-def _printable(text: str) -> str:
-    """``text`` as a field of a one-line message: as it is, or quoted where it has control characters."""
-    return text if text.isprintable() and len(text) <= 200 else _REPR.repr(text)
-
-
-def _show(value) -> str:
-    """A short repr for messages (strings quoted and cut, deep or long containers elided)."""
-    try:
-        return _REPR.repr(value)
-    except Exception:  # noqa: BLE001 (an int of 5000 digits has no repr)
-        return f"<{type(value).__name__}>"
-
-
-def _key(key) -> str:
-    """A TOML key as a field name: bare where it can be, else quoted (one line, short)."""
-    key = str(key)
-    return key if _BARE_KEY.fullmatch(key) else _REPR.repr(key)
-
-
 def _depth(doc) -> int:
     """How deeply tables and arrays nest in ``doc`` (iteratively: the document may be deep)."""
     deepest, stack = 0, [(doc, 0)]
@@ -282,35 +287,6 @@ def _check_keys(table, where):
             raise CaseError(field_name, f"unknown key; known keys of [{where or 'top level'}]: {', '.join(known)}")
 
 
-def _number(value, where, *, positive=False, integer=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-        raise CaseError(where, f"must be {'an integer' if integer else 'a number'}, got {_show(value)}")
-    if isinstance(value, int) and value.bit_length() > 1000 or not math.isfinite(value):  # 1e400: no float
-        raise CaseError(where, f"must be finite, got {_show(value)}")
-    if positive and value <= 0:
-        raise CaseError(where, f"must be > 0, got {_show(value)}")
-    return value
-
-
-def _vector(value, where, length):
-    if not isinstance(value, list) or len(value) != length:
-        raise CaseError(where, f"must be a list of {length} numbers, got {_show(value)}")
-    return tuple(float(_number(v, where)) for v in value)
-
-
-def _choice(value, where, allowed):
-    if value not in allowed:
-        raise CaseError(where, f"must be one of {', '.join(map(repr, allowed))}, got {_show(value)}")
-    return value
-
-
-def _expression(value, where, variables):
-    try:
-        return _expr.parse(value, variables)
-    except _expr.ExprError as exc:
-        raise CaseError(where, str(exc)) from None
-
-
 def from_dict(doc: dict, source: str = "<dict>") -> Case:
     """Build a :class:`Case` from a parsed TOML document (the schema: docs/cases.md)."""
     _check_keys(doc, "")
@@ -353,31 +329,7 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
         raise CaseError("particles", "give either n or spacing, not both")
     mat, src, ini, ex, run = (doc.get(t, {}) for t in ("material", "source", "initial", "exact", "run"))
 
-    boundary_doc = doc.get("boundary", {})
-    if not isinstance(boundary_doc, dict):
-        raise CaseError("boundary", "must be a table of faces")
-    faces = domain.faces
-    for face, table in boundary_doc.items():
-        if face != "default" and face not in faces:
-            raise CaseError(
-                f"boundary.{_key(face)}", f"unknown face; known faces of a {shape}: default, {', '.join(faces)}"
-            )
-        _check_keys(table, f"boundary.{face}")
-    boundary = {}
-    for face in faces:
-        table = boundary_doc.get(face, boundary_doc.get("default"))
-        where = f"boundary.{face if face in boundary_doc else 'default'}"
-        if table is None:
-            raise CaseError("boundary", f"face {face!r} has no condition; give [boundary.{face}] or [boundary.default]")
-        kind = _choice(table.get("type", "dirichlet"), f"{where}.type", BC_TYPES)
-        if kind == "dirichlet":
-            if "T" not in table:
-                raise CaseError(f"{where}.T", "a dirichlet face needs T (an expression in x, y, z, t)")
-            boundary[face] = Boundary("dirichlet", _expression(table["T"], f"{where}.T", space_time))
-        else:
-            if "T" in table:
-                raise CaseError(f"{where}.T", "a neumann face (zero normal flux) takes no T")
-            boundary[face] = Boundary("neumann")
+    boundary = parse_regions(doc.get("boundary", {}), domain.faces, shape)
 
     exact = ex.get("T")
     if exact is not None:
@@ -412,6 +364,7 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
         path=run.get("path", _DEFAULT["path"]),
         sigma=run.get("sigma", _DEFAULT["sigma"]),
         integrator=run.get("integrator", _DEFAULT["integrator"]),
+        steady=run.get("steady", _DEFAULT["steady"]),
         source=source,
     )
     return validate(case)
@@ -443,6 +396,10 @@ def validate(case: Case) -> Case:
     _choice(case.upwind, "run.upwind", UPWIND)
     _choice(case.path, "run.path", PATHS)
     _choice(case.integrator, "run.integrator", INTEGRATORS)
+    if not isinstance(case.steady, bool):
+        raise CaseError("run.steady", f"must be true or false, got {_show(case.steady)}")
+    if case.steady:
+        _check_steady(case)
     sigma = float(_number(case.sigma, "run.sigma"))
     if not 0.0 <= sigma <= 1.0:
         raise CaseError(
@@ -503,6 +460,18 @@ def validate(case: Case) -> Case:
     return dataclasses.replace(case, **changes)
 
 
+def _check_steady(case: Case):
+    """A steady state needs data that do not change in time (the source, every region's coefficients)."""
+    named = [("source.f", case.f)]
+    for name, b in case.boundary.items():
+        named += [(f"boundary.{name}.{k}", e) for k, e in b.coefficients().items()]
+        if b.T is not None:
+            named.append((f"boundary.{name}.T", b.T))
+    for where, e in named:
+        if "t" in e.variables:
+            raise CaseError(where, "depends on t; a steady state (run.steady = true) needs data constant in time")
+
+
 def _check_lengths(field: str, coordinates, lengths):
     small, large = LENGTHS
     if not all(small <= length <= large for length in lengths) or not all(abs(c) <= large for c in coordinates):
@@ -539,7 +508,7 @@ def dump_summary(case: Case) -> dict:
     for f in dataclasses.fields(case):
         value = getattr(case, f.name)
         if f.name == "boundary":
-            value = {face: [b.type, str(b.T) if b.T is not None else None] for face, b in value.items()}
+            value = {name: dump_region(b) for name, b in value.items()}
         elif isinstance(value, _expr.Expr):
             value = str(value)
         elif isinstance(value, Domain):

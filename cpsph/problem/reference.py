@@ -282,13 +282,13 @@ def _cylinder_reference(case: Case, x):
     kappa = _constant(case.k, "material.k", "cylinder-series") / (
         _constant(case.rho, "material.rho", "cylinder-series") * _constant(case.c, "material.c", "cylinder-series")
     )
-    side = case.boundary["side"]
-    if side.type != "dirichlet":
+    side = case.face_condition("side")
+    if side is None or side.type != "dirichlet":
         raise CaseError("boundary.side", "the reference cylinder-series needs a dirichlet side")
     T_wall = _constant(side.T, "boundary.side.T", "cylinder-series")
     T0 = _constant(case.T0, "initial.T", "cylinder-series")
     for cap in ("bottom", "top"):
-        if case.boundary[cap].type != "neumann":
+        if getattr(case.face_condition(cap), "type", None) != "neumann":
             raise CaseError(
                 f"boundary.{cap}", "the reference cylinder-series needs zero-flux caps (an infinite cylinder)"
             )
@@ -309,11 +309,13 @@ def _heat_1d_reference(case: Case, x):
                 "the reference fgm-1d needs a function of z (and t) only",
             )
     for face in ("xmin", "xmax", "ymin", "ymax"):
-        if case.boundary[face].type != "neumann":
+        if getattr(case.face_condition(face), "type", None) != "neumann":
             raise CaseError(f"boundary.{face}", "the reference fgm-1d needs zero-flux x and y faces")
 
     def end(face):
-        bc = case.boundary[face]
+        bc = case.face_condition(face)
+        if bc is None or bc.type not in ("dirichlet", "neumann"):
+            raise CaseError("boundary", f"the reference fgm-1d needs one dirichlet or zero-flux condition on {face}")
         if bc.type == "neumann":
             return ("neumann", None)
         if bc.T.variables - {"t"}:

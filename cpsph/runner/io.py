@@ -10,7 +10,9 @@ Layout written by :func:`write_run` (or, one output time at a time as the run re
                         particle), per output time
     <case>.h5           the points and cells
     <case>-<k>.h5       output k's point data (k = 0000, 0001, ...): T, and where the case has an exact or
-                        reference solution T_exact and error = T - T_exact
+                        reference solution T_exact and error = T - T_exact; the boundary: region (the
+                        index of the particle's region in summary.json's names, -1 inside), normal
+                        (3 components), area and flux (inward, W/m^2; NaN inside)
     summary.json        ``result.summary()`` (the ``cpsph run --json`` line)
 
 Crash-safe: each ``.h5`` is written under a temporary name, fsynced and renamed; then the ``.xdmf``
@@ -41,6 +43,13 @@ def point_data(result, k: int) -> dict:
         exact = np.asarray(exact, dtype=float)
         data["T_exact"] = exact
         data["error"] = T - exact
+    b = getattr(result, "boundary", None)
+    if b is not None:  # each boundary particle's region (-1 inside), normal, area and inward flux
+        data["region"] = np.asarray(b["region"], dtype=np.int64)
+        data["normal"] = np.asarray(b["normal"], dtype=float)
+        data["area"] = np.asarray(b["area"], dtype=float)
+        if k < len(result.boundary_flux):
+            data["flux"] = np.asarray(result.boundary_flux[k], dtype=float)
     return data
 
 
@@ -86,7 +95,8 @@ class SeriesWriter:
         file = f"{self.name}-{k:04d}.h5"
         _h5_write(self.out / file, data)
         attrs = "".join(
-            f'<Attribute Name="{n}" AttributeType="Scalar" Center="Node">{_data_item(file, n, v)}</Attribute>'
+            f'<Attribute Name="{n}" AttributeType="{"Vector" if v.ndim == 2 else "Scalar"}" Center="Node">'
+            f"{_data_item(file, n, v)}</Attribute>"
             for n, v in data.items()
         )
         include = (

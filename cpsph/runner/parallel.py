@@ -191,6 +191,10 @@ class SerialContext:
     def barrier(self):
         pass
 
+    def location(self, point):
+        """The point one rank found (the first rank's that is not None), on every rank."""
+        return point
+
     def gather_field(self, values: np.ndarray, N: int):
         """The field in global order (a copy)."""
         return np.array(values, copy=True)
@@ -232,6 +236,9 @@ class MPIContext(SerialContext):
 
     def barrier(self):
         self.comm.barrier()
+
+    def location(self, point):
+        return next((p for p in self.comm.allgather(point) if p is not None), None)
 
     def gather_field(self, values: np.ndarray, N: int):
         """The owned values of every rank, in global order, on rank 0 (None elsewhere). Outputs only."""

@@ -42,6 +42,10 @@ class Result:
     signal: int = 0  # the signal (SIGINT 2, SIGTERM 15) that interrupted the run (status "interrupted")
     path: str = ""  # the storage path the run took ("stencil" | "general")
     from_cache: bool = False  # read back from the run cache (cpsph.runner.cache) instead of computed
+    reports: list = field(default_factory=list)  # per output: regions and balance (cpsph.runner.report)
+    boundary: dict | None = None  # per particle: region, normal, area (report.boundary_static), names, types
+    boundary_flux: list = field(default_factory=list)  # per output: inward flux per particle (W/m^2; NaN inside)
+    steady: dict | None = None  # a steady solve: solver, iterations, residual, timings (cpsph.steady)
 
     def field_at(self, t: float) -> np.ndarray:
         return self.fields[int(np.argmin(np.abs(np.array(self.times) - t)))]
@@ -69,6 +73,8 @@ class Result:
             "ranks": self.ranks,
             "path": self.path,
             "outputs": self.errors,
+            "boundary": self.reports,
+            "steady": self.steady,
         }
 
 
@@ -100,14 +106,27 @@ def encode(result: Result, N: int | None = None) -> dict:
     exact = np.asarray(
         [np.asarray(e, dtype=float) if e is not None else np.full(N, np.nan) for e in result.exact], dtype=float
     ).reshape(-1, N)
+    b = result.boundary
     meta = {
+        "boundary": {"names": b["names"], "types": b["types"]} if b is not None else None,
         "summary": result.summary(),
         "times": [float(t) for t in result.times],
         "d0": result.d0,
         "n": result.n,
         "neighbours_mean": result.neighbours_mean,
     }
+    extra = {}
+    if b is not None:
+        extra = {
+            "boundary_region": np.asarray(b["region"], dtype=np.int64),
+            "boundary_normal": np.asarray(b["normal"], dtype=float),
+            "boundary_area": np.asarray(b["area"], dtype=float),
+            "boundary_flux": np.asarray(
+                [np.asarray(f, dtype=float) for f in result.boundary_flux], dtype=float
+            ).reshape(-1, N),
+        }
     return {
+        **extra,
         "x": np.asarray(result.x, dtype=float),
         "fields": fields,
         "exact": exact,
@@ -143,4 +162,20 @@ def decode(case: Case, arrays) -> Result:
         reference_s=s["reference_s"],
         ranks=s["ranks"],
         path=s.get("path", ""),
+        reports=s.get("boundary") or [],
+        steady=s.get("steady"),
+        boundary=_boundary(meta, arrays),
+        boundary_flux=list(np.array(arrays["boundary_flux"])) if "boundary_flux" in arrays else [],
     )
+
+
+def _boundary(meta, arrays):
+    b = meta.get("boundary")
+    if b is None or "boundary_region" not in arrays:
+        return None
+    return {
+        **b,
+        "region": np.array(arrays["boundary_region"]),
+        "normal": np.array(arrays["boundary_normal"]),
+        "area": np.array(arrays["boundary_area"]),
+    }

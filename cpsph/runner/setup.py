@@ -66,7 +66,28 @@ def blowup_bound(case: Case, system, T0: np.ndarray) -> float:
                 scale = max(scale, float(np.max(np.abs(v))))
         if system.source_fn is not None:
             scale = max(scale, case.t_end * float(np.max(np.abs(system.source_fn(tau)))))
+        scale = max(scale, _flux_scale(system, tau, case.t_end))
     return BLOWUP_FACTOR * scale + 1e-12
+
+
+def _flux_scale(system, t: float, t_end: float) -> float:
+    """The flux faces' temperature scale: their T_inf and T_amb, and a prescribed flux q as the rise
+    ``|q| (L / k + t_end A / (rho c V))`` it can drive (L the extent of the boundary, V its enclosure)."""
+    flux = system.flux
+    if flux is None or not len(flux.rows):
+        return 0.0
+    scale = 0.0
+    extent = float(np.ptp(flux.x, axis=0).max()) if len(flux.x) > 1 else 1.0
+    for members, ev in flux.groups:
+        for key in ("T_inf", "T_amb"):
+            if key in ev:
+                scale = max(scale, float(np.max(np.abs(ev[key](t)))))
+        if "q" in ev:
+            q = float(np.max(np.abs(ev["q"](t))))
+            k = float(np.min(flux.k[members]))
+            rc = float(np.min(system.rho_c)) if system.rho_c is not None else 1.0
+            scale = max(scale, q * (extent / k + t_end * float(flux.area.sum()) / (rc * max(extent, 1e-300) ** 3)))
+    return scale
 
 
 def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None, memory_available=None) -> Setup:
@@ -99,10 +120,17 @@ def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None,
     system.apply_dirichlet(T, 0.0)
     if resume is not None and len(resume["T"]) != particles.N:
         raise CaseError("--restart", f"the checkpoint holds {len(resume['T'])} particles, this case {particles.N}")
+    if system.flux is not None:  # radiation is linearised about the hotter of the start and the surroundings
+        system.flux.reference = np.maximum(T[system.flux.rows], system.flux.linear_reference())
     rho = resume["rho"] if resume is not None else None  # as before the interruption, bit for bit
-    if rho is None and (case.dt == "auto" or case.integrator == "rkc"):
+    if case.steady:
+        rho = None
+    elif rho is None and (case.dt == "auto" or case.integrator == "rkc"):
         rho = spectral_radius(system, ctx, particles.N)
-    dt = resume["dt"] if resume is not None and case.dt == "auto" else choose_dt(case, rho)
+    if case.steady:
+        dt = case.t_end  # no steps: the steady solve (cpsph.steady) replaces the march
+    else:
+        dt = resume["dt"] if resume is not None and case.dt == "auto" else choose_dt(case, rho)
     if not (math.isfinite(dt) and dt > 0) or case.t_end / dt > MAX_STEPS:
         raise CaseError(
             "run.dt",
@@ -117,7 +145,7 @@ def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None,
         T=T,
         dt=dt,
         rho=rho,
-        advance=make_integrator(case, system, rho),
+        advance=None if case.steady else make_integrator(case, system, rho),
         bound=ctx.max(blowup_bound(case, system, T[:n])),
         centre=int(hits[0]) if len(hits) else None,
         ref_fn=ref_fn,

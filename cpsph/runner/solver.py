@@ -17,6 +17,7 @@ import numpy as np
 from ..problem.case import Case
 from .control import LoopState, configure_logging
 from .parallel import context
+from .report import BoundaryReport, boundary_static
 from .result import Result, error_norms
 from .setup import prepare
 
@@ -52,6 +53,9 @@ def run(case: Case, *, quiet: bool = True, particles=None, comm=None, observers=
     T, N = s.T, s.particles.N
     result = Result(case, s.particles.x, s.particles.d0, s.particles.n, s.neighbours_mean, s.dt,
                     spectral_radius=s.rho, ranks=ctx.size, path=s.system.path)  # fmt: skip
+    report = BoundaryReport(case, s.particles, s.system, ctx)
+    result.boundary = boundary_static(case, s.particles) if ctx.rank == 0 else None
+    s.report = report
     result.setup_s = ctx.max(time.perf_counter() - t_start - s.reference_s)
     ranks = f", {ctx.size} ranks" if ctx.size > 1 else ""
     log.info(f"{case.name}: {N} particles{ranks}, {result.path} path ({s.system.path_reason}), "
@@ -66,6 +70,8 @@ def run(case: Case, *, quiet: bool = True, particles=None, comm=None, observers=
         result.times, result.errors = list(reached.times), list(reached.errors)
         result.fields = list(reached.fields) if ctx.rank == 0 else [None] * len(reached.times)
         result.exact = list(reached.exact) if ctx.rank == 0 else [None] * len(reached.times)
+        result.reports = list(reached.reports)
+        result.boundary_flux = list(reached.boundary_flux) if ctx.rank == 0 else [None] * len(reached.times)
         result.steps = state.step
         log.info(f"restart at step {state.step} (output segment {first_segment}, step {first_k} in it)")
     for o in observers:
@@ -73,7 +79,10 @@ def run(case: Case, *, quiet: bool = True, particles=None, comm=None, observers=
 
     t_loop = time.perf_counter()
     try:
-        loop_reference_s = march(case, s, ctx, observers, state, plan, (first_segment, first_k), t_loop)
+        if case.steady:
+            loop_reference_s = steady_state(case, s, ctx, state, observers)
+        else:
+            loop_reference_s = march(case, s, ctx, observers, state, plan, (first_segment, first_k), t_loop)
     finally:
         for o in observers:
             o.finish(state)
@@ -115,6 +124,8 @@ def march(case, s, ctx, observers, state, plan, start, t_loop) -> float:
         result.fields.append(ctx.gather_field(T, N))  # outputs only: the step loop never gathers
         result.exact.append(ctx.gather_field(T_ref, N) if T_ref is not None else None)
         result.errors.append(error_norms(t_out, T[:n], T_ref, s.centre, ctx))
+        result.reports.append(s.report(T, t_out))
+        result.boundary_flux.append(ctx.gather_field(s.report.particle_flux(), N))
         for o in observers:
             o.output(state, len(result.times) - 1)  # on disk before it is reported
         e = result.errors[-1]
@@ -122,6 +133,38 @@ def march(case, s, ctx, observers, state, plan, start, t_loop) -> float:
         if observers and i + 1 < len(plan) and interrupted(state, observers, ctx, T, N, i + 1, 0):
             break
     return loop_reference_s
+
+
+def steady_state(case, s, ctx, state, observers) -> float:
+    """Solve for the steady state (:mod:`cpsph.steady`) and report it as the one output, at ``t_end``."""
+    from ..errors import CaseError
+    from ..steady import SteadyError, solve
+
+    if ctx.size > 1:
+        raise CaseError("run.steady", "the steady solve runs in one process; run it without mpiexec")
+    result, T, n, N = state.result, s.T, s.system.n_rows, s.particles.N
+    try:
+        result.steady = solve(case, s.system, s.particles, T)
+    except SteadyError as exc:
+        result.status = "unconverged"
+        result.steady = {"error": str(exc)}
+        log.warning(f"steady solve: {exc}")
+        return 0.0
+    log.info(f"steady state: {result.steady['solver']}, {result.steady['newton_steps']} Newton step(s), "
+             f"{result.steady['iterations']} Krylov iterations, residual {result.steady['residual']:.2g}")  # fmt: skip
+    t_out = case.t_end
+    t_ref = time.perf_counter()
+    T_ref = s.ref_fn(t_out) if s.ref_fn is not None else None
+    reference_s = time.perf_counter() - t_ref
+    result.times.append(t_out)
+    result.fields.append(ctx.gather_field(T, N))
+    result.exact.append(ctx.gather_field(T_ref, N) if T_ref is not None else None)
+    result.errors.append(error_norms(t_out, T[:n], T_ref, s.centre, ctx))
+    result.reports.append(s.report(T, t_out))
+    result.boundary_flux.append(ctx.gather_field(s.report.particle_flux(), N))
+    for o in observers:
+        o.output(state, 0)
+    return reference_s
 
 
 def bounded(T_rows, bound, state, ctx) -> bool:

@@ -39,7 +39,12 @@ def choose_path(case, shape: tuple | None, ranks: int = 1) -> Choice:
     ``h = 1.1 d0``: every class occurs); the blend and MPI runs take the general path.
     Raises CaseError where ``run.path = "stencil"`` cannot be honoured.
     """
+    split = [face for face, types in case.face_types().items() if "dirichlet" in types and len(types) > 1]
     if case.path == "stencil":
+        if split:
+            raise CaseError(
+                "run.path", f'"stencil" needs whole Dirichlet faces; regions split {split[0]}; use "general"'
+            )
         if shape is None:
             raise CaseError("run.path", '"stencil" needs an unperturbed box lattice; use "general" or "auto"')
         if case.sigma > 0:
@@ -55,6 +60,8 @@ def choose_path(case, shape: tuple | None, ranks: int = 1) -> Choice:
         return Choice("general", "the blend (run.sigma) lives on the general path")
     if shape is None:
         return Choice("general", "not an unperturbed box lattice")
+    if split:
+        return Choice("general", f"regions split face {split[0]} between Dirichlet and other conditions")
     need = 4 * stencil_radius(case.h_factor) + 1
     if min(shape) < need:
         return Choice("general", f"fewer than {need} particles on an axis")

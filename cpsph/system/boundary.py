@@ -1,12 +1,13 @@
 """Boundary and source data shared by both storage paths: the material coefficients on the particles,
-the Dirichlet groups, the zero-flux projections and the source term ``f / (rho c)``.
+the Dirichlet groups, the zero-flux projections, the flux terms and the source term ``f / (rho c)``.
 
-Boundary conditions (paper section 3.2): Dirichlet particles are set to the prescribed value at every
-stage. On homogeneous-Neumann particles that are not Dirichlet, after the first pass the components of
-``q = grad T`` along the outward normal of every Neumann face the particle lies on are removed; those
-particles then evolve by the equation. On an edge or corner of orthogonal zero-flux faces this removes
-each face's normal component (the exact solution satisfies all of them), a stronger condition than
-removing only the component along the normalised sum of the normals.
+Boundary conditions (paper section 3.2, and docs/boundaries.md for the flux faces): Dirichlet particles
+are set to the prescribed value at every stage. On the other boundary particles, after the first pass the
+components of ``q = grad T`` along the outward normal of every zero-flux or flux patch the particle has are
+removed, and on a flux patch replaced by the prescribed normal gradient ``g = q_in / k``; those particles
+then evolve by the equation. On an edge or corner of orthogonal faces this imposes each face's condition
+(the exact solution satisfies all of them), a stronger condition than one along the normalised sum of the
+normals.
 """
 
 from __future__ import annotations
@@ -17,9 +18,11 @@ from numba import prange
 
 from ..config import njit
 from ..discretise.particles import Particles
+from ..discretise.patches import patches_of
 from ..errors import CaseError
-from ..problem.case import Case
+from ..problem.case import FLUX_TYPES, Case
 from ..problem.expr import Expr
+from .flux import FluxTerms
 
 
 def coefficient(case: Case, name: str, x) -> np.ndarray:
@@ -49,41 +52,55 @@ def material(case: Case, x) -> tuple:
 
 
 def boundaries(system, case: Case, particles: Particles, local=None):
-    """Dirichlet groups (rows only), the free mask (all local points) and the Neumann projections (rows)."""
+    """Dirichlet groups (rows only), the free mask (all local points), the projections and the flux terms
+    (rows), from the boundary patches of :mod:`cpsph.discretise.patches`.
+
+    A particle with a patch in a Dirichlet region is held at the value of its first one. On every other
+    boundary row the normal components of ``q = grad T`` along the normals of its zero-flux and flux patches
+    are removed (``P = I - sum n n^T``, the patches of one particle lie on orthogonal faces); the flux
+    patches then put back ``n g`` with ``g = q_in / k`` (:class:`FluxTerms`).
+    """
     local = np.arange(particles.N) if local is None else local
     n_rows = system.n_rows
     x = particles.x[local]
-    faces = {face: particles.faces[face][local] for face in case.domain.faces}
+    pt = patches_of(case, particles)
+    inv = np.full(particles.N, -1, dtype=np.int64)
+    inv[local] = np.arange(len(local))
+    lp = inv[pt.particle]  # each patch's local point (-1: not on this rank)
+    on_rank = lp >= 0
+    is_dir = pt.is_type("dirichlet") & on_rank
     dirichlet = np.zeros(len(local), dtype=bool)
-    groups: dict = {}  # one group per distinct expression (faces that share one, as boundary.default, merge)
-    for face in case.domain.faces:
-        bc = case.boundary[face]
-        if bc.type != "dirichlet":
-            continue
-        on = faces[face] & ~dirichlet  # a particle on two Dirichlet faces: the first
-        dirichlet |= on
-        expr, group = groups.setdefault(bc.T.sym, (bc.T, np.zeros(len(local), dtype=bool)))
-        group |= on
-    for expr, on in groups.values():
-        idx = np.flatnonzero(on[:n_rows])
+    dirichlet[lp[is_dir]] = True
+    first = np.flatnonzero(is_dir)
+    _, keep = np.unique(lp[first], return_index=True)
+    first = first[keep]  # the first Dirichlet patch of each Dirichlet point (patches are in face order)
+    groups: dict = {}  # one group per distinct expression (regions that share one merge)
+    for p in first:
+        b = case.boundary[pt.names[pt.region[p]]]
+        groups.setdefault(b.T.sym, (b.T, []))[1].append(lp[p])
+    for expr, members in groups.values():
+        idx = np.sort(np.array(members, dtype=np.int64))
+        idx = idx[idx < n_rows]
         xyz = (x[idx, 0], x[idx, 1], x[idx, 2])
         values = expr.fn(*xyz, 0.0) if "t" not in expr.variables else None
         system.dirichlet.append((idx, values, _boundary_values(expr, xyz, len(idx)), xyz))
     system.free = ~dirichlet
-    neumann = np.zeros(n_rows, dtype=bool)
-    for face in case.domain.faces:
-        if case.boundary[face].type == "neumann":
-            neumann |= (faces[face] & ~dirichlet)[:n_rows]
-    idx = np.flatnonzero(neumann)
-    P = np.zeros((len(idx), 3, 3))  # only the Neumann rows: the boundary, not the volume
-    for face in case.domain.faces:
-        if case.boundary[face].type != "neumann":
-            continue
-        on = faces[face][idx]
-        n = particles.outward_normal(face)[local[idx[on]]]
-        P[on] += n[:, :, None] * n[:, None, :]
+    closed = on_rank & ~pt.is_type("dirichlet")  # zero-flux and flux patches
+    closed[closed] &= (lp[closed] < n_rows) & ~dirichlet[lp[closed]]
+    rows = lp[closed]
+    idx = np.unique(rows)
+    P = np.zeros((len(idx), 3, 3))  # only those rows: the boundary, not the volume
+    n = pt.normal[closed]
+    np.add.at(P, np.searchsorted(idx, rows), n[:, :, None] * n[:, None, :])
     system.neumann_idx = idx
     system.neumann_P = np.eye(3)[None] - P
+    flux = closed & pt.is_type(*FLUX_TYPES)
+    if flux.any():
+        sel = np.flatnonzero(flux)
+        system.flux = FluxTerms(case, pt, sel, lp, particles.x, coefficient(case, "k", particles.x[pt.particle[sel]]))
+    else:
+        system.flux = None
+    system.patches = (pt, lp)
 
 
 def source(system, case: Case, x, rho_c):

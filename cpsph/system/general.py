@@ -29,6 +29,7 @@ from ..errors import CaseError
 from ..problem.case import Case
 from ..schemes import scheme
 from .boundary import add_source, boundaries, material, source, zero_dirichlet
+from .flux import add_flux, affine_matrix, surface_matrix
 from .semidiscrete import Semidiscrete
 
 
@@ -52,6 +53,11 @@ class System(Semidiscrete):
     neumann_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     neumann_P: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
     source_fn: object = None  # t -> (n_rows,) array f/(rho c), or None
+    flux: object = None  # boundary.FluxTerms of the flux patches on the rows, or None
+    flux_matrix: object = None  # one-pass schemes: (n_rows, patches) sparse map of the patches' g onto F
+    compact_flux: object = None  # the blend: the same for its compact Laplacian
+    patches: tuple | None = None  # (Patches, local point of each patch or -1)
+    rho_c: np.ndarray | None = None  # rho c on the rows (the reports' heat capacity)
     dirichlet: list = field(default_factory=list)  # [(idx, values or None, expr, xyz)]
     free: np.ndarray | None = None  # bool (N,): not Dirichlet
     neighbours: op.Neighbours | None = None
@@ -76,6 +82,8 @@ class System(Semidiscrete):
             self.exchange(T)
         if self.e is not None:  # sph, taylor2, taylor4: one scalar weight per pair
             op.scalar(ip, ix, self.e, T, out)
+            if self.flux is not None:
+                out[:n] += self.flux_matrix @ self.flux.gradient(T, t)
         else:
             if self.c is None:
                 op.gradient(ip, ix, self.w, T, self._q)
@@ -83,6 +91,8 @@ class System(Semidiscrete):
                 op.gradient_and_scalar(ip, ix, self.w, self.c, T, self._q, self._s)
             if len(self.neumann_idx):
                 op.project(self.neumann_idx, self.neumann_P, self._q)
+            if self.flux is not None:
+                add_flux(self.flux.rows, self.flux.normal, self.flux.gradient(T, t), self._q.T)
             if self.exchange is not None:
                 self.exchange(self._q)
             op.divergence(ip, ix, self.w, self._q, out)
@@ -90,6 +100,8 @@ class System(Semidiscrete):
             if self.compact is not None:
                 cp, ci, cw = self.compact
                 op.scalar(_unsigned(cp), _unsigned(ci), cw, T, self._lc)
+                if self.flux is not None and self.compact_flux is not None:
+                    self._lc += self.compact_flux @ self.flux.gradient(T, t)
                 rows *= 1.0 - self.sigma
                 rows += self.sigma * self._lc
             rows *= self.kc
@@ -157,13 +169,35 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
             system._s = np.zeros(n_rows)
         system._q = np.zeros((len(x), 3))
     boundaries(system, case, particles, local)
+    if system.flux is not None and system.e is not None:
+        if sch.weights == "kernel":
+            system.flux_matrix = surface_matrix(system.flux, kc, V, n_rows)
+        else:
+            system.flux_matrix = _affine(system, (system.indptr, system.indices, system.e), x, a, h)
     if case.sigma > 0:
         _blend(system, case, particles, x, local)
+        if system.flux is not None:
+            system.compact_flux = _affine(system, system.compact, x, None, particles.d0)
     source(system, case, x_rows, rho_c)
+    system.rho_c = rho_c
     if len(x) < 2**31:  # the passes then stream half the index bytes (at 81^3: 297 MB less, 1.2x faster passes)
         system.indices = system.indices.astype(np.int32)
         system.neighbours = op.Neighbours(system.indptr, system.indices)
     return system
+
+
+def _affine(system: System, csr, x, a, reach):
+    """The flux map of a one-pass operator with CSR weights ``(indptr, indices, e)``
+    (:func:`cpsph.system.flux.affine_matrix`)."""
+    n = system.n_rows
+    ip, ix, e = csr
+    S = np.zeros((n, 3))
+    col = np.zeros(n)
+    for axis in range(3):
+        op.scalar(ip, ix, e, np.ascontiguousarray(x[:, axis]), col)
+        S[:, axis] = col
+    exact = np.zeros((n, 3)) if a is None else a[:n]
+    return affine_matrix(system.flux, S, exact, n, system.free, x, SUPPORT * reach)
 
 
 def _blend(system: System, case: Case, particles: Particles, x, local):
@@ -175,14 +209,68 @@ def _blend(system: System, case: Case, particles: Particles, x, local):
     normals = np.zeros((n, 3, 3))
     count = np.zeros(n, dtype=np.int64)
     free = system.free[:n]
-    for face in case.domain.faces:
-        if case.boundary[face].type != "neumann":
-            continue
-        on = np.flatnonzero(particles.faces[face][local[:n]] & free)
-        normals[on, count[on]] = particles.outward_normal(face)[local[on]]
-        count[on] += 1
+    pt, lp = system.patches
+    for p in np.flatnonzero(~pt.is_type("dirichlet") & (lp >= 0)):  # zero-flux and flux patches of free rows
+        i = lp[p]
+        if i < n and free[i]:
+            normals[i, count[i]] = pt.normal[p]
+            count[i] += 1
     system.compact = compact_laplacian(system.indptr, system.indices, x, particles.d0, normals, count, free)
     system.sigma = case.sigma
     system._lc = np.zeros(n)
 
 
+def _difference(indptr, indices, weights, n: int, N: int):
+    """The sparse matrix of ``v -> sum_j w_ij (v_j - v_i)`` (n rows, N columns)."""
+    from scipy import sparse
+
+    W = sparse.csr_matrix((weights, indices, indptr), shape=(n, N))
+    return (W - sparse.diags(np.asarray(W.sum(axis=1)).ravel(), 0, shape=(n, N))).tocsr()
+
+
+def operator_matrix(system: System):
+    """The homogeneous operator ``M`` of :meth:`System.homogeneous` as a sparse matrix (one process; every
+    row, the Dirichlet rows included as computed, before they are zeroed): for direct steady solves.
+
+    Built from the stored weights, term by term as :meth:`System.rhs` applies them: one-pass schemes
+    ``E + Z diag(dq/dT / k) S``; two-pass schemes ``kc (D (P G + N Lambda S)) + C`` with the gradient blocks
+    ``G_a``, the divergence blocks ``D_a``, the per-row projections ``P`` and the flux patches' normals;
+    the blend adds ``sigma kc (L_c - D...)`` as its rows do.
+    """
+    from scipy import sparse
+
+    if system.exchange is not None:
+        raise ValueError("the operator matrix is assembled in one process")
+    n = N = system.N
+    ip, ix = system.indptr, system.indices
+    flux = system.flux
+    lam = None
+    if flux is not None:  # the linearised flux: g = (dq/dT / k) T at the patch's particle
+        lam = flux.dflux(flux.linear_reference(), 0.0) / flux.k
+        S = sparse.csr_matrix((lam, (np.arange(len(flux.rows)), flux.rows)), shape=(len(flux.rows), N))
+    if system.e is not None:
+        M = _difference(ip, ix, system.e, n, N)
+        if flux is not None:
+            M = M + system.flux_matrix @ S
+        return M.tocsr()
+    G = [_difference(ip, ix, np.ascontiguousarray(system.w[:, a]), n, N) for a in range(3)]
+    P = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+    P[system.neumann_idx] = system.neumann_P
+    Q = [sum(sparse.diags(P[:, a, b]) @ G[b] for b in range(3)) for a in range(3)]
+    if flux is not None:
+        for a in range(3):
+            Na = sparse.csr_matrix(
+                (flux.normal[:, a], (flux.rows, np.arange(len(flux.rows)))), shape=(n, len(flux.rows))
+            )
+            Q[a] = Q[a] + Na @ S
+    D = sum(G[a] @ Q[a] for a in range(3))  # the divergence blocks are the gradient blocks (same weights)
+    if system.compact is not None:
+        cp, ci, cw = system.compact
+        Lc = _difference(cp, ci, cw, n, N)
+        if flux is not None and system.compact_flux is not None:
+            Lc = Lc + system.compact_flux @ S
+        D = (1.0 - system.sigma) * D + system.sigma * Lc
+    M = sparse.diags(system.kc) @ D
+    if system.c is not None:
+        M = M + _difference(ip, ix, system.c, n, N)
+    return M.tocsr()

@@ -28,13 +28,36 @@ class Semidiscrete:
                 T[idx] = value_at(t)
         return T
 
-    def homogeneous(self, v, out):
-        """The linear part M v (no source), with Dirichlet particles held at zero: for spectra and dt."""
+    def homogeneous(self, v, out, t=0.0):
+        """The linear part M v (no source), with Dirichlet particles held at zero: for spectra, dt, implicit
+        steps and Newton. Flux faces enter linearised: ``d q_in / dT`` (``-h - 4 eps sigma T^3``) about
+        ``flux.reference`` (:class:`cpsph.system.flux.FluxTerms`)."""
         source, self.source_fn = self.source_fn, None
+        flux = getattr(self, "flux", None)
+        if flux is not None:
+            flux.mode = "linear"
         try:
             v = np.where(self.free, v, 0.0)
-            self.rhs(v, 0.0, out)
+            self.rhs(v, t, out)
             out[~self.free] = 0.0
         finally:
             self.source_fn = source
+            if flux is not None:
+                flux.mode = None
+        return out
+
+    def conduction(self, v, out, t=0.0, g=None):
+        """F(v) without the source and with the flux patches' normal gradients fixed at ``g`` (None: zero
+        flux): the pieces the boundary report splits the heat flows into. Dirichlet entries of ``v`` are
+        used as they are (they are columns of the rows); the Dirichlet rows of ``out`` are 0."""
+        source, self.source_fn = self.source_fn, None
+        flux = getattr(self, "flux", None)
+        if flux is not None:
+            flux.mode, flux.fixed = "fixed", (np.zeros(len(flux.rows)) if g is None else g)
+        try:
+            self.rhs(v, t, out)
+        finally:
+            self.source_fn = source
+            if flux is not None:
+                flux.mode, flux.fixed = None, None
         return out

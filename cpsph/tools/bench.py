@@ -64,7 +64,9 @@ def threads() -> int:
     from ..config import env
 
     value = env("CPSPH_THREADS")
-    return max(1, min(int(value), numba.config.NUMBA_NUM_THREADS)) if value.isdigit() else numba.config.NUMBA_NUM_THREADS
+    return (
+        max(1, min(int(value), numba.config.NUMBA_NUM_THREADS)) if value.isdigit() else numba.config.NUMBA_NUM_THREADS
+    )
 
 
 def run(args) -> int:

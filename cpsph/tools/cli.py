@@ -135,7 +135,10 @@ def _run(args, rank, extra_observers, memory_available) -> int:
 
     if args.n is not None and args.spacing is not None:
         raise CaseError("--n", "give either --n or --spacing, not both")
-    for flag, value in (("--checkpoint-every", args.checkpoint_every), ("--checkpoint-seconds", args.checkpoint_seconds)):
+    for flag, value in (
+        ("--checkpoint-every", args.checkpoint_every),
+        ("--checkpoint-seconds", args.checkpoint_seconds),
+    ):
         if value is not None and not value > 0:
             raise CaseError(flag, f"must be > 0, got {value!r}")
     overrides = {name: getattr(args, name) for name in OVERRIDES}
@@ -145,7 +148,9 @@ def _run(args, rank, extra_observers, memory_available) -> int:
 
         state = checkpoint.load(args.restart)
         if out is not None and Path(out).resolve() != Path(args.restart).resolve():
-            raise CaseError("--out", f"a restart writes into its checkpoint directory {args.restart!r}; leave --out out")
+            raise CaseError(
+                "--out", f"a restart writes into its checkpoint directory {args.restart!r}; leave --out out"
+            )
         out = args.restart
         stored = state.get("run_args", {})
         if args.case is None:  # the case and options the checkpointed run was started with
@@ -176,7 +181,10 @@ def _run(args, rank, extra_observers, memory_available) -> int:
         observers.append(control.Progress())
     if out is not None:
         run_args = {"case": args.case, "overrides": {k: v for k, v in overrides.items() if v is not None}}
-        observers += [control.SeriesOutput(out), control.Checkpoints(out, every=every, seconds=seconds, run_args=run_args)]
+        observers += [
+            control.SeriesOutput(out),
+            control.Checkpoints(out, every=every, seconds=seconds, run_args=run_args),
+        ]
     observers.append(control.Signals())  # last: it reads the flag that a signal set during the others
     result = run(case, comm=comm, observers=observers, resume=state, memory_available=memory_available)
     code = EXIT_UNSTABLE if result.status == "unstable" else EXIT_OK

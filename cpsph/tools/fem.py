@@ -44,6 +44,8 @@ O(1/d0) for Q1's default dt), so Jacobi needs few iterations; AMG pays off for l
 shared machine: set OPENBLAS_NUM_THREADS=1 (CG's dot products are threaded BLAS calls that spin when the
 cores are busy; measured 75x slower with 2 threads on a loaded 2-core machine).
 
+Steady reference: :mod:`cpsph.tools.fem_steady`.
+
 Sources: Thomee, Galerkin Finite Element Methods for Parabolic Problems (2006), ch. 1 and 7;
 Gustafsson & McBain, scikit-fem: A Python package for finite element assembly, JOSS 5, 2369 (2020);
 Vanek, Mandel & Brezina, Computing 56, 179 (1996) (smoothed aggregation). scikit-fem and pyamg are the
@@ -169,7 +171,15 @@ def _dirichlet(case: Case, nodes: np.ndarray, d0: float):
     taken = np.zeros(nodes.shape[1], dtype=bool)
     parts = []
     for face in BOX_FACES:
-        bc = case.boundary[face]
+        bc = case.face_condition(face)
+        if bc is None:
+            raise CaseError(
+                "boundary", f"the FEM comparison needs one condition on the whole of each face; {face} is split"
+            )
+        if bc.type not in ("dirichlet", "neumann"):
+            raise CaseError(
+                "boundary", f"the transient FEM comparison takes dirichlet and neumann faces only, {face} is {bc.type}"
+            )
         if bc.type != "dirichlet":
             continue
         a = "xyz".index(face[0])
@@ -268,18 +278,23 @@ def lattice_basis(case: Case, order: int):
     skfem = _require("skfem", "scikit-fem")
     lattice = box_lattice(case)
     lower, upper = case.domain.lower, case.domain.upper
-    axes = [np.linspace(lo, hi, m) for lo, hi, m in zip(lower, upper, lattice.lattice_shape)]
+    if order == 2 and any(m % 2 == 0 for m in lattice.lattice_shape):
+        field = "particles.n" if case.spacing is None else "particles.spacing"
+        raise CaseError(
+            field,
+            f"Q2 needs an odd number of nodes along every edge (its elements span two spacings), got {lattice.lattice_shape}",
+        )
+    return lattice, _box_basis(skfem, lower, upper, lattice.lattice_shape, order)[2]
+
+
+def _box_basis(skfem, lower, upper, counts, order: int):
+    """(mesh, element, basis): Q1 hexahedra on every line of the ``counts`` lattice, Q2 on every second one."""
+    axes = [np.linspace(lo, hi, m) for lo, hi, m in zip(lower, upper, counts)]
     if order == 2:
-        if any(m % 2 == 0 for m in lattice.lattice_shape):
-            field = "particles.n" if case.spacing is None else "particles.spacing"
-            raise CaseError(
-                field,
-                f"Q2 needs an odd number of nodes along every edge (its elements span two spacings), got {lattice.lattice_shape}",
-            )
         axes = [a[::2] for a in axes]
     mesh = skfem.MeshHex.init_tensor(*axes)
     element = skfem.ElementHex1() if order == 1 else skfem.ElementHex2()
-    return lattice, skfem.Basis(mesh, element, intorder=INTORDER[order])
+    return mesh, element, skfem.Basis(mesh, element, intorder=INTORDER[order])
 
 
 def solve(case: Case, *, order: int = 1, solver: str = "direct", dt=None, times=None, rtol: float = CG_RTOL):
@@ -409,7 +424,9 @@ def main(argv=None) -> int:
     from ..errors import BadInput
     from .args import Parser, metavar_error, number, positive_int, times
 
-    p = Parser(prog="python -m cpsph.tools.fem", description="Q1/Q2 finite elements on a box case's lattice (scikit-fem).")
+    p = Parser(
+        prog="python -m cpsph.tools.fem", description="Q1/Q2 finite elements on a box case's lattice (scikit-fem)."
+    )
     p.add_argument("case", help="built-in case name or path to a .toml file (box cases only)")
     p.add_argument("--n", type=positive_int, help="nodes along the longest edge (the case's particles.n)")
     p.add_argument("--order", type=positive_int, choices=ORDERS, default=1, help="1: Q1 (8-node), 2: Q2 (27-node)")

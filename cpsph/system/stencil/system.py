@@ -7,11 +7,13 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from ...discretise.kernels import SUPPORT
 from ...discretise.particles import Particles
 from ...errors import CaseError
 from ...problem.case import Case
 from ...schemes import ONE_PASS, scheme
 from ..boundary import NO_SOURCE, SeparableSource, add_source, boundaries, material, source, zero_dirichlet
+from ..flux import add_flux, affine_matrix, surface_matrix
 from ..semidiscrete import Semidiscrete
 from .copies import _gather, _gather3, _gather_x, _project, _scatter, _scatter_ends, _transpose_ends
 from .layout import BLOCK_ROWS, _blocks, _frames, _mark_dirichlet, _scratch, geometry
@@ -58,6 +60,10 @@ class StencilSystem(Semidiscrete):
     neumann_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     neumann_P: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
     source_fn: object = None
+    flux: object = None  # ..flux.FluxTerms, or None
+    flux_matrix: object = None  # one-pass schemes: the flux patches' g onto the rows (sparse)
+    patches: tuple | None = None
+    rho_c: np.ndarray | None = None  # rho c on the rows (the reports' heat capacity)
     dirichlet: list = field(default_factory=list)
     free: np.ndarray | None = None
     # lattice geometry: strides, classes, segments, offsets; the frames (records.Frame), blocks with their
@@ -99,6 +105,8 @@ class StencilSystem(Semidiscrete):
                     _gather(T, w["Tz"], *g["gather_z"])
                     _sph_blocks(w["Tz"], kc, cf, src, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
                     _corner_sph(T, kc, cf, src, out, g["corners"], tb["corner_w"])
+            if self.flux is not None:
+                out += self.flux_matrix @ self.flux.gradient(T, t)
         else:
             q, s, cf, cm, bs = w["q"], w["s"], self.coef, self.conv_mode, w.get("bscratch")
             has_s = cm > 0
@@ -116,6 +124,8 @@ class StencilSystem(Semidiscrete):
                     _corner_gradient(T, q, s, cf, cm, g["corners"], g["corner_conv"], tb["corner_w"], tb["corner_wc"])
             if len(self.neumann_idx):
                 _project(w["neumann_pidx"], self.neumann_P, q)
+            if self.flux is not None:
+                add_flux(w["flux_pidx"], self.flux.normal, self.flux.gradient(T, t), q)
             kc = self.kc
             div, div_t, div_z = (tb[k].divergence if k in tb else None for k in ("tab", "tab_t", "tab_z"))
             if ft is None:
@@ -210,6 +220,7 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
 
     boundaries(system, case, particles)
     source(system, case, x, rho_c)
+    system.rho_c = rho_c
     W = cw.W
     ncol_max = max(W.shape[3], 3 + (tables["Wc"].shape[3] if "Wc" in tables else 0))
     work = dict(
@@ -226,6 +237,10 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         idx = system.neumann_idx
         i, j, kk = idx % nx, (idx // nx) % ny, idx // (nx * ny)
         work["neumann_pidx"] = ((kk + R) * sy + (j + R) * sx + (i + R)).astype(U)
+        if system.flux is not None:
+            idx = system.flux.rows
+            i, j, kk = idx % nx, (idx // nx) % ny, idx // (nx * ny)
+            work["flux_pidx"] = ((kk + R) * sy + (j + R) * sx + (i + R)).astype(np.int64)
     if system.geo["frame_t"] is not None:
         work["Tt"] = np.zeros(system.geo["ends"].npad)
         _blocks(system, BLOCK_ROWS)
@@ -242,4 +257,31 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
         )
         work["bscratch"] = _scratch(numba.config.NUMBA_NUM_THREADS, ncol_max, longest)
     system.work = work
+    if system.flux is not None and not two_pass:
+        _one_pass_flux(system, case, x, a, rho_c, h, d0)
     return system
+
+
+def _one_pass_flux(system: StencilSystem, case: Case, x, a, rho_c, h, d0):
+    """The flux map of the one-pass schemes (:mod:`cpsph.system.flux`), from the operator applied to x, y, z."""
+    flux = system.flux
+    if scheme(case.method).weights == "kernel":
+        V = np.full(system.N, d0**3) if case.volume == "lattice" else None
+        if V is None:
+            raise CaseError(
+                "run.path", 'sph with flux faces on the stencil path needs volume = "lattice"; use path = "general"'
+            )
+        system.flux_matrix = surface_matrix(flux, system.kc, V, system.N)
+        return
+    saved, system.flux, source = flux, None, system.source_fn
+    system.source_fn = None
+    S = np.zeros((system.N, 3))
+    out = np.zeros(system.N)
+    try:
+        for axis in range(3):
+            system.rhs(np.ascontiguousarray(x[:, axis]), 0.0, out)
+            S[:, axis] = out
+    finally:
+        system.flux, system.source_fn = saved, source
+    exact = np.zeros((system.N, 3)) if a is None else a
+    system.flux_matrix = affine_matrix(flux, S, exact, system.N, system.free, x, SUPPORT * h)

@@ -18,6 +18,7 @@ from ...discretise import operators as op
 from ...discretise import taylor
 from ...discretise.kernels import SUPPORT, stencil_radius
 from ...discretise.particles import Particles
+from ...discretise.patches import closures
 from ...errors import CaseError
 from ...problem.case import Case
 from ...schemes import scheme
@@ -116,7 +117,8 @@ def class_weights(case: Case, particles: Particles, offs, R, a) -> ClassWeights:
     elif sch.weights == "moment":
         mini = _mini_lattice(xm, d0, m)
         try:
-            wt, _, _ = taylor.moment_weights(xm, nb, Vm, h, *taylor.row_data(case, mini, sch.degree))
+            closure = closures(case, mini, from_case=True)
+            wt, _, _ = taylor.moment_weights(xm, nb, Vm, h, *taylor.row_data(case, mini, sch.degree, closure=closure))
         except ValueError as exc:
             raise CaseError("particles", str(exc)) from None
         kinds = ["sym"] + (["anti"] * 3 if a is not None else [])

@@ -1,0 +1,251 @@
+"""What a run reports about its boundary: per region the heat flow, the area and the surface temperatures;
+for the domain the energy balance. The method is in docs/boundaries.md ("Heat flows").
+
+- A flux-type region's flow is its prescribed inward flux integrated over its patches,
+  ``Q_r = sum_p A_p q_in(T_p)``: what the equations impose there. A zero-flux region's is 0.
+- A Dirichlet region's flow is a reaction, as in finite elements: the heat the boundary must supply to
+  hold the values, estimated locally as ``k grad T . n`` integrated over its patches (the gradient of a
+  kernel-weighted quadratic fit at its particles, exact for quadratics).
+- The equations fix the total: with ``w_i = V_i rho_i c_i`` (the trapezoidal volumes of
+  :func:`cpsph.discretise.patches.quadrature_volumes`), ``E = sum_i w_i T_i`` and the sources
+  ``S = sum_free w_i f_i / (rho_i c_i)``,
+
+  .. math:: \\dot E = \\sum_{i\\,\\mathrm{free}} w_i F_i + \\sum_{j\\,\\mathrm{Dirichlet}} w_j \\dot T_j ,
+            \\qquad D = \\dot E - S - \\sum_r Q_r .
+
+  ``D`` is the scheme's non-conservation (its operators are not symmetric near faces; zero in the patch
+  tests, of the scheme's order otherwise): reported as ``defect`` (relative), and given to the regions
+  whose flow is an unknown of the problem, in proportion to their area: the Dirichlet regions, or where
+  there are none the convective and radiating ones. Prescribed-flux and zero-flux regions keep their
+  data exactly.
+
+So ``dE/dt = sum_r Q_r + S`` holds to round-off at every instant, the steady state included, unless the
+case has only prescribed-flux and zero-flux regions; then ``imbalance`` shows ``D``.
+Cost: one right-hand side and a small fit per Dirichlet particle per output.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import prange
+from scipy.spatial import cKDTree
+
+from ..config import njit
+from ..discretise.kernels import SUPPORT, quintic_w
+from ..discretise.patches import patches_of, quadrature_volumes
+from ..problem.case import FLUX_TYPES
+from ..system.boundary import add_source, coefficient
+from ..system.flux import FluxTerms
+
+
+class BoundaryReport:
+    """Per-output reports of a run's system: ``report(T, t)`` -> dict (JSON-ready)."""
+
+    def __init__(self, case, particles, system, ctx):
+        self.case, self.system, self.ctx = case, system, ctx
+        self.pt = patches_of(case, particles)
+        pt = self.pt
+        local = ctx.local
+        n = system.n_rows
+        self.n = n
+        self.w = (quadrature_volumes(case, particles)[local[:n]] * system.rho_c).astype(float)
+        self.free = system.free[:n].copy()
+        self.lp = system.patches[1]
+        self.rows_of_patch = (self.lp >= 0) & (self.lp < n)
+        self.x = particles.x
+        self._out = np.zeros(system.N)
+        self.x_local = particles.x[local]
+        self.reach = SUPPORT * case.h_factor * particles.d0
+        self.k_patch = np.zeros(len(self.lp))
+        on = self.lp >= 0
+        self.k_patch[on] = coefficient(case, "k", self.x_local[self.lp[on]])
+        sel = np.flatnonzero(self.rows_of_patch & pt.is_type(*FLUX_TYPES))
+        self.flux = FluxTerms(case, pt, sel, self.lp, particles.x, self.k_patch[sel]) if len(sel) else None
+
+    # ---- pieces -----------------------------------------------------------------------------------
+
+    def _wdot(self, values) -> float:
+        """sum over the free rows of w_i values_i, over every rank."""
+        return self.ctx.sum(float(np.dot(self.w[self.free], values[: self.n][self.free])))
+
+    def _dirichlet_rate(self, t: float) -> np.ndarray:
+        """dT/dt on the Dirichlet rows (central difference of their prescribed values), 0 elsewhere."""
+        rate = np.zeros(self.n)
+        delta = 1e-6 * max(abs(t), 1.0)
+        for idx, values, value_at, _ in self.system.dirichlet:
+            if values is not None or not len(idx):
+                continue
+            ahead, behind = (
+                np.array(value_at(t + delta), dtype=float),
+                np.array(value_at(max(t - delta, 0.0)), dtype=float),
+            )
+            rate[idx] = (ahead - behind) / (t + delta - max(t - delta, 0.0))
+        return rate
+
+    def flows(self, T, t, stored_rate: float, sources: float):
+        """(Q_r per region (W, inward positive), the defect spread over the absorbing regions)."""
+        pt, ctx, flux = self.pt, self.ctx, self.flux
+        Q = np.zeros(len(pt.names))
+        self.patch_flux = np.zeros(pt.P)  # W/m^2 per patch (the export's)
+        if flux is not None:  # every flux patch of the rows, those on Dirichlet particles (edges) included
+            q = flux.flux(T[flux.rows], t)
+            self.patch_flux[flux.sel] = q
+            q_in = q * flux.area
+            for r in range(len(pt.names)):
+                Q[r] = ctx.sum(float(q_in[pt.region[flux.sel] == r].sum()))
+        dirichlet = [r for r, kind in enumerate(pt.types) if kind == "dirichlet"]
+        if dirichlet:
+            mine = pt.is_type("dirichlet") & self.rows_of_patch
+            grad = _fit_gradients(self.x_local, T, self.lp[mine], self.reach)
+            estimate = self.k_patch[mine] * pt.area[mine] * np.einsum("ij,ij->i", grad, pt.normal[mine])
+            self.patch_flux[mine] = estimate / pt.area[mine]
+            for r in dirichlet:
+                Q[r] = ctx.sum(float(estimate[pt.region[mine] == r].sum()))
+        absorbers = dirichlet or [r for r, kind in enumerate(pt.types) if kind in ("convection", "radiation")]
+        defect = stored_rate - sources - float(Q.sum())
+        if absorbers:
+            areas = np.array([ctx.sum(float(pt.area[(pt.region == r) & self.rows_of_patch].sum())) for r in absorbers])
+            for r, area in zip(absorbers, areas):
+                Q[r] += defect * area / areas.sum()
+        else:
+            defect = 0.0  # nothing to absorb it: it stays in the imbalance
+        return Q, defect
+
+    def regions(self, T, Q) -> list:
+        """Per region: name, type, area, flow, and min / max / mean temperature of its patches (with where)."""
+        pt, ctx = self.pt, self.ctx
+        out = []
+        for r, name in enumerate(pt.names):
+            mine = (pt.region == r) & self.rows_of_patch
+            idx = self.lp[mine]
+            area = pt.area[mine]
+            Tp = T[idx]
+            total_area = ctx.sum(float(area.sum()))
+            mean = ctx.sum(float(np.dot(area, Tp))) / total_area if total_area > 0 else None
+            lo = float(Tp.min()) if len(Tp) else np.inf
+            hi = float(Tp.max()) if len(Tp) else -np.inf
+            lo_all, hi_all = -ctx.max(-lo), ctx.max(hi)
+            entry = {
+                "region": name,
+                "type": pt.types[r],
+                "area": total_area,
+                "flow": float(Q[r]),
+                "T_min": lo_all,
+                "T_max": hi_all,
+                "T_mean": mean,
+            }
+            for key, value, target in (("at_min", lo, lo_all), ("at_max", hi, hi_all)):
+                point = None
+                if len(Tp) and value == target:
+                    k = int(np.argmin(Tp) if key == "at_min" else np.argmax(Tp))
+                    point = [float(c) for c in self.x[pt.particle[mine][k]]]
+                entry[key] = ctx.location(point)
+            out.append(entry)
+        return out
+
+    def rates(self, T, t):
+        """(E, dE/dt, S): the stored heat, its rate from the equations, the sources."""
+        s, ctx = self.system, self.ctx
+        out = self._out
+        s.rhs(T, t, out)
+        rate_dir = self._dirichlet_rate(t)
+        rate = self._wdot(out) + ctx.sum(float(np.dot(self.w[~self.free], rate_dir[~self.free])))
+        sources = 0.0
+        if s.source_fn is not None:
+            src = np.zeros(self.n)
+            add_source(s.source_fn, src, t)
+            sources = self._wdot(src)
+        else:
+            sources = ctx.sum(0.0)
+        return ctx.sum(float(np.dot(self.w, T[: self.n]))), rate, sources
+
+    def particle_flux(self) -> np.ndarray:
+        """Inward flux (W/m^2) per local point of the last report: its patches' area-weighted mean (the
+        Dirichlet patches' local estimates); NaN off the boundary."""
+        on = self.rows_of_patch
+        lp = self.lp[on]
+        A = self.pt.area[on]
+        total = np.bincount(lp, A, minlength=self.system.N)
+        flow = np.bincount(lp, A * self.patch_flux[on], minlength=self.system.N)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(total > 0, flow / total, np.nan)
+
+    def __call__(self, T, t) -> dict:
+        stored, rate, sources = self.rates(T, t)
+        Q, defect = self.flows(T, t, rate, sources)
+        total = float(Q.sum())
+        scale = max(abs(rate), abs(sources), float(np.abs(Q).max()) if len(Q) else 0.0, 1e-300)
+        return {
+            "t": t,
+            "regions": self.regions(T, Q),
+            "balance": {
+                "stored": stored,
+                "stored_rate": rate,
+                "boundary_flow": total,
+                "sources": sources,
+                "imbalance": (rate - total - sources) / scale,
+                "defect": defect / scale,
+            },
+        }
+
+
+def _fit_gradients(x, T, idx, reach):
+    """grad T at the points ``idx`` of ``x`` from a kernel-weighted least-squares quadratic (linear where
+    fewer than 12 neighbours lie within ``reach``) through T at the point: exact for quadratics."""
+    if not len(idx):
+        return np.zeros((0, 3))
+    lists = cKDTree(x).query_ball_point(x[idx], reach)
+    counts = np.array([len(nb) for nb in lists], dtype=np.int64)
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    indices = np.concatenate([np.asarray(nb, dtype=np.int64) for nb in lists])
+    return _fit(np.asarray(idx, dtype=np.int64), indptr, indices, x, np.asarray(T, dtype=float), reach)
+
+
+@njit(parallel=True)
+def _fit(idx, indptr, indices, x, T, reach):
+    out = np.zeros((len(idx), 3))
+    h = 0.5 * reach
+    for m in prange(len(idx)):
+        i = idx[m]
+        count = indptr[m + 1] - indptr[m] - 1
+        k = 9 if count >= 12 else 3
+        M = np.zeros((k, k))
+        b = np.zeros(k)
+        P = np.zeros(9)
+        for p in range(indptr[m], indptr[m + 1]):
+            j = indices[p]
+            if j == i:
+                continue
+            u0, u1, u2 = (x[j, 0] - x[i, 0]) / reach, (x[j, 1] - x[i, 1]) / reach, (x[j, 2] - x[i, 2]) / reach
+            r = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2) * reach
+            wt = quintic_w(r, h)
+            P[0], P[1], P[2] = u0, u1, u2
+            P[3], P[4], P[5], P[6], P[7], P[8] = u0 * u0, u1 * u1, u2 * u2, u0 * u1, u0 * u2, u1 * u2
+            d = T[j] - T[i]
+            for a in range(k):
+                b[a] += wt * P[a] * d
+                for c in range(k):
+                    M[a, c] += wt * P[a] * P[c]
+        c = np.linalg.solve(M, b)
+        out[m, 0], out[m, 1], out[m, 2] = c[0] / reach, c[1] / reach, c[2] / reach
+    return out
+
+
+def boundary_static(case, particles) -> dict:
+    """What the export shows of the boundary, per particle: region (index into ``names``, -1 inside), the
+    area-weighted outward normal (unit; 0 inside) and the area it stands for (0 inside)."""
+    pt = patches_of(case, particles)
+    N = particles.N
+    area = np.bincount(pt.particle, pt.area, minlength=N)
+    normal = np.zeros((N, 3))
+    for a in range(3):
+        normal[:, a] = np.bincount(pt.particle, pt.area * pt.normal[:, a], minlength=N)
+    norm = np.linalg.norm(normal, axis=1)
+    normal[norm > 0] /= norm[norm > 0, None]
+    return {
+        "names": list(pt.names),
+        "types": list(pt.types),
+        "region": pt.particle_region(N),
+        "normal": normal,
+        "area": area,
+    }

@@ -1,0 +1,209 @@
+"""The steady state: solve the discrete steady problem ``F(T) = 0`` on the free particles directly.
+
+``F`` is the semi-discrete right-hand side of the run's scheme (:mod:`cpsph.system`), so the steady state
+is the one a long transient run reaches, to round-off. It is affine in T unless a region radiates; then
+Newton's method, each step a linear solve with the Jacobian ``J = M + B diag(dq/dT / k) S`` (the flux
+patches' ``-h - 4 eps sigma T^3`` about the current iterate, :class:`cpsph.system.flux.FluxTerms`):
+
+.. math:: J(T_k)\\, \\delta = -F(T_k), \\qquad T_{k+1} = T_k + \\delta ,
+
+until ``|delta| <= 1e-12 (1 + |T|)``; a linear problem takes one step. Newton starts from the case's
+initial field, or from the mean ambient temperature of the radiating faces where the initial field lies
+below half of it there (the default ``T = 0`` is no temperature a radiating part has).
+
+Linear solvers (the operator is not symmetric: the corrected weights are not, nor the convection terms):
+
+- ``splu`` (SuperLU, scipy) of the assembled sparse matrix
+  (:func:`cpsph.system.general.operator_matrix`), for general-path systems of up to ``DIRECT_MAX`` free
+  particles;
+- otherwise restarted GMRES (scipy), matrix-free through the system's own right-hand side (the stencil
+  path never stores a matrix), right-preconditioned by one V-cycle of algebraic multigrid (pyamg's
+  smoothed aggregation) on a compact operator: on a box lattice the 7-point Laplacian with the same
+  boundary conditions (mirror rows on the zero-flux and flux faces, their Robin terms, Dirichlet rows
+  removed), scaled by the trapezoidal weights so that it is symmetric positive definite, and by
+  ``k / (rho c)``; on other layouts the compact Laplacian of :mod:`cpsph.discretise.compact`. GMRES is
+  the Krylov method for a nonsymmetric operator; AMG on the 7-point Laplacian costs about as much as on
+  a finite-element matrix of the same nodes and sees every mode the scheme's operator does but one:
+  the two-pass schemes (cpsph, fo-ssph) are nearly blind to the lattice's checkerboard modes, so their
+  steady operator is nearly singular and GMRES needs many more iterations (the measured counts are in
+  docs/boundaries.md); taylor2 and taylor4, or the blend, do not have that defect.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+DIRECT_MAX = 20_000  # free particles solved by sparse LU on the general path
+RESTART = 60
+
+
+class SteadyError(RuntimeError):
+    """The steady solve did not converge (the message says how far it got)."""
+
+
+def solve(case, system, particles, T, rtol: float = 1e-9, max_newton: int = 30) -> dict:
+    """Replace the free entries of ``T`` by the steady state of ``system``; returns what it did.
+
+    ``T`` holds the Dirichlet values (and a first guess elsewhere). Returns a dict: solver, newton steps,
+    Krylov iterations, the final relative residual, and the set-up and solve seconds.
+    """
+    t0 = time.perf_counter()
+    free = np.flatnonzero(system.free[: system.n_rows])
+    flux = system.flux
+    nonlinear = flux is not None and flux.radiates
+    direct = getattr(system, "indptr", None) is not None and len(free) <= DIRECT_MAX
+    F = np.zeros(system.N)
+    info = {"solver": "splu" if direct else "gmres+amg", "unknowns": int(len(free)), "newton_steps": 0,
+            "iterations": 0}  # fmt: skip
+    precondition = None if direct else _preconditioner(case, system, particles, free)
+    info["setup_s"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    if nonlinear:  # a start below the surroundings' temperature (T0 = 0 by default) is far from the state
+        ambient = flux.linear_reference()
+        if np.any(T[flux.rows] < 0.5 * ambient):
+            T[free] = float(np.mean(ambient[ambient > 0])) if np.any(ambient > 0) else T[free]
+    system.rhs(T, 0.0, F)
+    scale = max(float(np.linalg.norm(F[free])), 1e-300)
+    for step in range(max_newton):
+        if flux is not None:
+            flux.reference = T[flux.rows].copy()
+        if direct:
+            delta = _direct(system, free, -F[free])
+        else:
+            delta, its = _gmres(system, free, -F[free], precondition, rtol)
+            info["iterations"] += its
+        T[free] += delta
+        info["newton_steps"] = step + 1
+        system.rhs(T, 0.0, F)
+        small = float(np.max(np.abs(delta))) <= 1e-12 * (1.0 + float(np.max(np.abs(T))))
+        if not nonlinear or small:
+            break
+    else:
+        raise SteadyError(f"Newton did not converge in {max_newton} steps (last update {np.max(np.abs(delta)):.3g})")
+    if flux is not None:
+        flux.reference = None
+    info["residual"] = float(np.linalg.norm(F[free])) / scale
+    info["solve_s"] = time.perf_counter() - t1
+    return info
+
+
+def _direct(system, free, b):
+    from scipy.sparse.linalg import splu
+
+    from .system.general import operator_matrix
+
+    M = operator_matrix(system)[free][:, free].tocsc()
+    return splu(M).solve(b)
+
+
+def _gmres(system, free, b, precondition, rtol):
+    from scipy.sparse.linalg import LinearOperator, gmres
+
+    full, out = np.zeros(system.N), np.zeros(system.N)
+    n = len(free)
+
+    def matvec(v):
+        full[:] = 0.0
+        full[free] = v
+        system.homogeneous(full, out)
+        return out[free].copy()
+
+    count = {"n": 0}
+
+    def callback(_):
+        count["n"] += 1
+
+    A = LinearOperator((n, n), matvec=matvec, dtype=float)
+    M = LinearOperator((n, n), matvec=precondition, dtype=float)
+    x, status = gmres(A, b, M=M, rtol=rtol, atol=0.0, restart=RESTART, maxiter=40, callback=callback,
+                      callback_type="pr_norm")  # fmt: skip
+    if status != 0:
+        r = np.linalg.norm(A @ x - b) / max(np.linalg.norm(b), 1e-300)
+        raise SteadyError(f"GMRES did not reach rtol {rtol:g} in {count['n']} iterations (residual {r:.3g})")
+    return x, count["n"]
+
+
+def _preconditioner(case, system, particles, free):
+    """``r -> z ~ M^-1 r`` for the free rows: one AMG V-cycle on a compact operator (see the module)."""
+    import pyamg
+
+    kc = system.kc[: system.n_rows]
+    if particles.lattice_shape is not None:
+        A, W = lattice_laplacian(particles.lattice_shape, particles.d0, system)
+        A = A[free][:, free].tocsr()
+        ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+        cycle = ml.aspreconditioner(cycle="V")
+        w = W[free] / kc[free]
+        return lambda r: -cycle.matvec(w * r)
+    L = _compact(case, system, particles)
+    A = (-L)[free][:, free].tocsr()
+    ml = pyamg.smoothed_aggregation_solver(A, symmetry="nonsymmetric", max_coarse=500)
+    cycle = ml.aspreconditioner(cycle="V")
+    return lambda r: -cycle.matvec(r / kc[free])
+
+
+def lattice_laplacian(shape, d0, system):
+    """(A, W): ``A = -W L`` with L the 7-point Laplacian of the box lattice (mirror rows on every face), its
+    Robin terms on the flux patches (``2 dq/dT / (k d0)`` on the diagonal), and W the trapezoidal weights
+    that make A symmetric; positive semi-definite, definite once Dirichlet rows are removed."""
+    from scipy import sparse
+
+    def one_d(m):
+        main = np.full(m, -2.0)
+        upper = np.ones(m - 1)
+        lower = np.ones(m - 1)
+        upper[0] = 2.0
+        lower[-1] = 2.0
+        w = np.ones(m)
+        w[0] = w[-1] = 0.5
+        return sparse.diags([lower, main, upper], [-1, 0, 1], format="csr") / d0**2, w
+
+    (Lx, wx), (Ly, wy), (Lz, wz) = (one_d(m) for m in shape)
+    Ix, Iy, Iz = (sparse.identity(m, format="csr") for m in shape)
+    L = (
+        sparse.kron(Iz, sparse.kron(Iy, Lx))
+        + sparse.kron(Iz, sparse.kron(Ly, Ix))
+        + sparse.kron(Lz, sparse.kron(Iy, Ix))
+    )
+    W = np.kron(wz, np.kron(wy, wx))
+    diag = np.zeros(len(W))
+    flux = system.flux
+    if flux is not None:
+        lam = flux.dflux(flux.linear_reference(), 0.0) / flux.k  # <= 0
+        np.add.at(diag, flux.rows, 2.0 * lam / d0)
+    L = L + sparse.diags(diag)
+    return (-(sparse.diags(W) @ L)).tocsr(), W
+
+
+def _compact(case, system, particles):
+    """The compact Laplacian (sparse) of :mod:`cpsph.discretise.compact` on the system's neighbours, with
+    mirrors on the zero-flux and flux patches."""
+    from scipy import sparse
+
+    from .discretise.compact import compact_laplacian
+    from .system.general import _difference
+
+    n = system.n_rows
+    if system.compact is not None:
+        cp, ci, cw = system.compact
+    else:
+        normals = np.zeros((n, 3, 3))
+        count = np.zeros(n, dtype=np.int64)
+        pt, lp = system.patches
+        for p in np.flatnonzero(~pt.is_type("dirichlet") & (lp >= 0)):
+            i = lp[p]
+            if i < n and system.free[i] and count[i] < 3:
+                normals[i, count[i]] = pt.normal[p]
+                count[i] += 1
+        cp, ci, cw = compact_laplacian(system.indptr, system.indices, particles.x, particles.d0, normals, count,
+                                       system.free[:n])  # fmt: skip
+    L = _difference(cp, ci, cw, n, system.N)
+    if system.flux is not None:
+        flux = system.flux
+        lam = flux.dflux(flux.linear_reference(), 0.0) / flux.k
+        diag = np.zeros(n)
+        np.add.at(diag, flux.rows, 2.0 * lam / particles.d0)
+        L = L + sparse.diags(diag)
+    return L.tocsr()

@@ -1,0 +1,169 @@
+"""The flux faces: the prescribed inward flux of each flux patch, and how each scheme takes it.
+
+Two-pass schemes (``cpsph``, ``fo-ssph``): after the gradient pass, the normal components of ``q`` on a
+flux patch's particle are set to ``g = q_in / k`` (:func:`add_flux`, after the zero-flux projection of
+:mod:`.boundary`), so the divergence pass sees the prescribed flux; a field linear in space with a
+consistent flux is reproduced exactly.
+
+One-pass schemes take the same ``g`` through a sparse map ``Z`` onto the rows (:func:`one_pass_matrix`):
+
+- ``taylor2``, ``taylor4``: their homogeneous closures (mirror ghosts with ``T_ghost = T_owner``, the
+  constraint ``n . grad T = 0``) are exact for every linear field with zero normal derivative. With a
+  normal derivative ``g`` the fit is affine in it, and the coefficient is what the homogeneous operator
+  misses on the linear field ``phi = n . x``: ``Z_ip = a_i . n_p - (L phi)_i`` where
+  ``L phi = sum_j e_ij (phi_j - phi_i)`` and ``a_i . n_p`` the exact value of ``kc Lap phi + a . grad phi``.
+  One pass over the pairs with ``T = x, y, z`` gives it for every row and face. Row i takes ``g`` of the
+  patch of face f nearest to it (the foot of its normal on a lattice): exact for fields whose normal
+  gradient is constant along the face, first order in the tangential variation of ``g`` in the rows by it.
+- ``sph``: a surface source, ``Z_ip = A_p kc_i / V_i`` on the patch's own particle (the Brookshaw
+  Laplacian has no consistent boundary closure to extend).
+- the blend's compact Laplacian: the same construction on its weights (its mirrors sit at the face).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+from scipy.spatial import cKDTree
+
+from ..config import njit
+from ..problem.case import STEFAN_BOLTZMANN, Case, check_flux_values
+from ..problem.expr import Expr
+
+
+class FluxTerms:
+    """The prescribed inward flux of the flux patches on this process's rows, and its normal gradient.
+
+    .. math::
+
+        q_{in} = q + h (T_\\infty - T) + \\varepsilon \\sigma (T_{amb}^4 - T^4), \\qquad
+        g = \\partial T / \\partial n = q_{in} / k,
+
+    per patch (each term where its region gives its coefficients; expressions of x, y, z, t evaluated at
+    the patch's particle). ``mode`` selects what :meth:`gradient` returns: the flux of the field
+    (``None``), its linearisation about ``reference`` applied to a perturbation (``"linear"``: the
+    homogeneous operator of spectra, implicit steps and Newton), ``fixed`` (``"fixed"``: the report's
+    pieces), or nothing (``"off"``).
+    """
+
+    def __init__(self, case: Case, pt, sel, lp, x_all, k):
+        self.sel = sel  # indices into the patches
+        self.rows = lp[sel]  # local row of each flux patch
+        self.normal = np.ascontiguousarray(pt.normal[sel])
+        self.area = pt.area[sel]
+        self.face = pt.face[sel]
+        xp = x_all[pt.particle[sel]]
+        self.x = xp
+        self.k = k  # at the patches' particles
+        self.groups = []
+        for r, name in enumerate(pt.names):
+            members = np.flatnonzero(pt.region[sel] == r)
+            if not len(members):
+                continue
+            b = case.boundary[name]
+            xyz = (xp[members, 0], xp[members, 1], xp[members, 2])
+            ev = {}
+            for key, e in b.coefficients().items():
+                ev[key] = _coefficient_values(e, xyz, len(members))
+                check_flux_values(key, ev[key](0.0), f"boundary.{name}.{key}", xp[members])
+            self.groups.append((members, ev))
+        self.radiates = any("emissivity" in ev for _, ev in self.groups)
+        self.mode = None
+        self.fixed = None  # mode "fixed": the g to use
+        self.reference = None  # (m,) the field the linearisation is about (radiation)
+
+    def flux(self, T_rows, t):
+        """q_in per patch (W/m^2, inward positive) of the field values ``T_rows`` at the patches' particles."""
+        out = np.zeros(len(self.rows))
+        for members, ev in self.groups:
+            Tp = T_rows[members]
+            v = np.zeros(len(members))
+            if "q" in ev:
+                v += ev["q"](t)
+            if "h" in ev:
+                v += ev["h"](t) * (ev["T_inf"](t) - Tp)
+            if "emissivity" in ev:
+                v += ev["emissivity"](t) * STEFAN_BOLTZMANN * (ev["T_amb"](t) ** 4 - Tp**4)
+            out[members] = v
+        return out
+
+    def dflux(self, T_rows, t):
+        """d q_in / dT per patch: -h - 4 eps sigma T^3."""
+        out = np.zeros(len(self.rows))
+        for members, ev in self.groups:
+            v = np.zeros(len(members))
+            if "h" in ev:
+                v -= ev["h"](t)
+            if "emissivity" in ev:
+                v -= 4.0 * ev["emissivity"](t) * STEFAN_BOLTZMANN * T_rows[members] ** 3
+            out[members] = v
+        return out
+
+    def linear_reference(self, t=0.0):
+        """The field radiation is linearised about: ``reference``, or T_amb where none was set."""
+        if self.reference is not None:
+            return self.reference
+        ref = np.zeros(len(self.rows))
+        for members, ev in self.groups:
+            if "T_amb" in ev:
+                ref[members] = ev["T_amb"](t)
+        return ref
+
+    def gradient(self, T, t):
+        """g per patch for the field ``T`` (local points), as ``mode`` says."""
+        Tp = T[self.rows]
+        if self.mode is None:
+            return self.flux(Tp, t) / self.k
+        if self.mode == "linear":
+            return self.dflux(self.linear_reference(t), t) * Tp / self.k
+        if self.mode == "fixed":
+            return self.fixed
+        return np.zeros(len(self.rows))
+
+
+def _coefficient_values(expr: Expr, xyz, n: int):
+    """``t -> values`` of a flux coefficient on n patches: evaluated once unless it depends on t."""
+    if "t" in expr.variables:
+        return lambda t: expr.fn(*xyz, t)
+    values = np.broadcast_to(np.asarray(expr.fn(*xyz, 0.0), dtype=float), (n,)).copy()
+    return lambda t: values
+
+
+@njit
+def add_flux(pidx, normal, g, q3):
+    """q_i += n_p g_p for every flux patch p of particle i (``q3`` as (3, n): serial, patches share rows)."""
+    for m in range(len(pidx)):
+        i = pidx[m]
+        for a in range(3):
+            q3[a, i] += normal[m, a] * g[m]
+
+
+def affine_matrix(flux, S, exact, n_rows, free, x, reach):
+    """``Z`` (n_rows x flux patches): ``Z_ip = (exact_i - S_i) . n_p`` for p the flux patch of each face
+    nearest to row i, over the free rows within ``reach`` of that face's patches; S_i the operator applied to
+    the coordinates (``(n_rows, 3)``), ``exact`` its exact value on them (``a``, or zeros)."""
+    defect = exact - S
+    scale = max(float(np.abs(S).max()) if S.size else 0.0, float(np.abs(exact).max()) if exact.size else 0.0, 1e-300)
+    pt_faces = flux.face
+    rows_out, cols_out, vals_out = [], [], []
+    for f in np.unique(pt_faces):
+        cols = np.flatnonzero(pt_faces == f)
+        tree = cKDTree(flux.x[cols])
+        dist, nearest = tree.query(x[:n_rows], distance_upper_bound=reach)
+        ok = np.isfinite(dist) & free[:n_rows]
+        rows = np.flatnonzero(ok)
+        cols_f = cols[nearest[rows]]
+        vals = np.einsum("ij,ij->i", defect[rows], flux.normal[cols_f])
+        keep = np.abs(vals) > 1e-10 * scale
+        rows_out.append(rows[keep])
+        cols_out.append(cols_f[keep])
+        vals_out.append(vals[keep])
+    r, c, v = (np.concatenate(a) if a else np.zeros(0) for a in (rows_out, cols_out, vals_out))
+    return sparse.csr_matrix((v, (r.astype(np.int64), c.astype(np.int64))), shape=(n_rows, len(flux.rows)))
+
+
+def surface_matrix(flux, kc, V, n_rows):
+    """``Z_ip = A_p kc_i / V_i`` on each flux patch's own particle (traditional SPH)."""
+    rows = flux.rows
+    vals = flux.area * kc[rows] / V[rows]
+    return sparse.csr_matrix((vals, (rows, np.arange(len(rows)))), shape=(n_rows, len(rows)))
