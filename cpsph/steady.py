@@ -17,13 +17,15 @@ Linear solvers (the operator is not symmetric: the corrected weights are not, no
   (:func:`cpsph.system.general.operator_matrix`), for general-path systems of up to ``DIRECT_MAX`` free
   particles;
 - otherwise restarted GMRES (scipy), matrix-free through the system's own right-hand side (the stencil
-  path never stores a matrix), right-preconditioned by one V-cycle of algebraic multigrid (pyamg's
-  smoothed aggregation) on a compact operator: on a box lattice the 7-point Laplacian with the same
-  boundary conditions (mirror rows on the zero-flux and flux faces, their Robin terms, Dirichlet rows
-  removed), scaled by the trapezoidal weights so that it is symmetric positive definite, and by
-  ``k / (rho c)``; on other layouts the compact Laplacian of :mod:`cpsph.discretise.compact`. GMRES is
-  the Krylov method for a nonsymmetric operator; AMG on the 7-point Laplacian costs about as much as on
-  a finite-element matrix of the same nodes and sees every mode the scheme's operator does but one:
+  path never stores a matrix), preconditioned by the inverse of a compact operator with the same
+  boundary conditions, scaled by ``k / (rho c)`` (the schemes' operator is ``kc Lap + a . grad``):
+  on a box lattice whose faces are each wholly Dirichlet or not, the 7-point Laplacian (mirror rows on
+  the zero-flux and flux faces with the face's mean Robin term, Dirichlet rows removed) inverted
+  exactly through its tensor eigenvectors (``gmres+separable``: three m x m products per axis, no set-up
+  to speak of); elsewhere one V-cycle of algebraic multigrid (pyamg's smoothed aggregation,
+  ``gmres+amg``) on that Laplacian made symmetric by the trapezoidal weights, or on other layouts on the
+  compact Laplacian of :mod:`cpsph.discretise.compact`. GMRES is the Krylov method for a nonsymmetric
+  operator. The compact operator sees every mode the scheme's operator does but one:
   the two-pass schemes (cpsph, fo-ssph) are nearly blind to the lattice's checkerboard modes, so their
   steady operator is nearly singular and GMRES needs many more iterations (the measured counts are in
   docs/boundaries.md); taylor2 and taylor4, or the blend, do not have that defect.
@@ -57,7 +59,9 @@ def solve(case, system, particles, T, rtol: float = 1e-9, max_newton: int = 30) 
     F = np.zeros(system.N)
     info = {"solver": "splu" if direct else "gmres+amg", "unknowns": int(len(free)), "newton_steps": 0,
             "iterations": 0}  # fmt: skip
-    precondition = None if direct else _preconditioner(case, system, particles, free)
+    precondition = None
+    if not direct:
+        precondition, info["solver"] = _preconditioner(case, system, particles, free)
     info["setup_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     if nonlinear:  # a start below the surroundings' temperature (T0 = 0 by default) is far from the state
@@ -130,18 +134,87 @@ def _preconditioner(case, system, particles, free):
     import pyamg
 
     kc = system.kc[: system.n_rows]
+    separable = _separable(case, system, particles, free) if particles.lattice_shape is not None else None
+    if separable is not None:
+        return separable, "gmres+separable"
     if particles.lattice_shape is not None:
         A, W = lattice_laplacian(particles.lattice_shape, particles.d0, system)
         A = A[free][:, free].tocsr()
         ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
         cycle = ml.aspreconditioner(cycle="V")
         w = W[free] / kc[free]
-        return lambda r: -cycle.matvec(w * r)
+        return (lambda r: -cycle.matvec(w * r)), "gmres+amg"
     L = _compact(case, system, particles)
     A = (-L)[free][:, free].tocsr()
     ml = pyamg.smoothed_aggregation_solver(A, symmetry="nonsymmetric", max_coarse=500)
     cycle = ml.aspreconditioner(cycle="V")
-    return lambda r: -cycle.matvec(r / kc[free])
+    return (lambda r: -cycle.matvec(r / kc[free])), "gmres+amg"
+
+
+def _separable(case, system, particles, free):
+    """The 7-point Laplacian of the box lattice inverted exactly by its tensor eigenvectors, where the
+    free particles are a tensor product (every face wholly Dirichlet or wholly not): the 1-D operators
+    are tridiagonal (mirror rows on closed faces, with the face's mean Robin term ``2 lambda / d0``,
+    ``lambda = dq/dT / k``), symmetric under the trapezoidal weights, diagonalised once (m x m ``eigh``);
+    applying the inverse is three small matrix products per axis. None where it does not apply."""
+    from .discretise.patches import closures
+
+    kinds, _ = closures(case, particles)
+    if any(kind == "mixed" for kind in kinds.values()):
+        return None
+    shape, d0 = particles.lattice_shape, particles.d0
+    lam = dict.fromkeys(case.domain.faces, 0.0)
+    flux = system.flux
+    if flux is not None:
+        values = flux.dflux(flux.linear_reference(), 0.0) / flux.k
+        for f, face in enumerate(case.domain.faces):
+            on = flux.face == f
+            if on.any():
+                lam[face] = float(values[on].mean())
+    axes = []
+    for a, name in enumerate("xyz"):
+        m = shape[a]
+        lo, hi = kinds[f"{name}min"], kinds[f"{name}max"]
+        main = np.full(m, -2.0)
+        off = np.ones(m - 1)
+        w = np.ones(m)
+        if lo != "dirichlet":
+            w[0] = 0.5
+            main[0] += 2.0 * d0 * lam[f"{name}min"]
+        if hi != "dirichlet":
+            w[-1] = 0.5
+            main[-1] += 2.0 * d0 * lam[f"{name}max"]
+        # W L is symmetric: its off-diagonal is 1 (the mirror row's 2 halved); S = W^1/2 L W^-1/2
+        WL = np.diag(w * main) + np.diag(off, 1) + np.diag(off, -1)
+        keep = np.ones(m, dtype=bool)
+        keep[0] &= lo != "dirichlet"
+        keep[-1] &= hi != "dirichlet"
+        WL, w = WL[np.ix_(keep, keep)], w[keep]
+        S = WL / np.sqrt(np.outer(w, w))
+        evals, Q = np.linalg.eigh(S / d0**2)
+        axes.append((keep, evals, (Q / np.sqrt(w)[:, None]), (Q.T * np.sqrt(w)[None, :])))
+    (kx, ex, Bx, Fx), (ky, ey, By, Fy), (kz, ez, Bz, Fz) = axes
+    denom = ez[:, None, None] + ey[None, :, None] + ex[None, None, :]
+    if np.any(np.abs(denom) < 1e-12 * np.abs(denom).max()):
+        return None  # a singular Laplacian (no face fixes the level): left to AMG, which reports it
+    inside = np.zeros(shape[::-1], dtype=bool)
+    inside[np.ix_(kz, ky, kx)] = True
+    if not np.array_equal(np.flatnonzero(inside.ravel()), free):
+        return None
+    kc = system.kc[free]
+    dims = (int(kz.sum()), int(ky.sum()), int(kx.sum()))
+
+    def apply(r):
+        v = (r / kc).reshape(dims)
+        v = v @ Fx.T
+        v = np.einsum("ij,ajk->aik", Fy, v, optimize=True)
+        v = np.tensordot(Fz, v, axes=(1, 0))
+        v /= denom
+        v = np.tensordot(Bz, v, axes=(1, 0))
+        v = np.einsum("ij,ajk->aik", By, v, optimize=True)
+        return (v @ Bx.T).ravel()
+
+    return apply
 
 
 def lattice_laplacian(shape, d0, system):

@@ -17,4 +17,5 @@ dt = cpsph.run(probe).dt  # serial estimate on every rank: the same dt everywher
 case = case.replace(dt=dt, t_end=steps * dt, outputs=(steps * dt,))
 result = cpsph.run(case, comm=comm)
 if comm.rank == 0:
-    np.savez(out, T=result.fields[-1], x=result.x, e2=np.array([e["e2"] or 0.0 for e in result.errors]))
+    flows = np.array([e["flow"] for e in result.reports[-1]["regions"]])
+    np.savez(out, T=result.fields[-1], x=result.x, e2=np.array([e["e2"] or 0.0 for e in result.errors]), flows=flows)

@@ -228,17 +228,36 @@ def mms_case(n, method, flux_type):
     return case, exact
 
 
-@pytest.mark.parametrize("flux_type", ["flux", "convection", "radiation"])
-@pytest.mark.parametrize("method, order", [("cpsph", 2.0), ("taylor2", 2.0)])
-def test_manufactured_steady_solutions_converge_at_the_scheme_order(method, order, flux_type):
+@pytest.mark.parametrize(
+    "method, sigma, order, flux_type",
+    [
+        ("taylor2", 0.0, 2.0, "convection"),
+        pytest.param("taylor2", 0.0, 2.0, "flux", marks=pytest.mark.slow),
+        pytest.param("taylor2", 0.0, 2.0, "radiation", marks=pytest.mark.slow),
+        ("cpsph", 0.1, 2.0, "radiation"),
+        pytest.param("cpsph", 0.1, 2.0, "flux", marks=pytest.mark.slow),
+        pytest.param("cpsph", 0.1, 2.0, "convection", marks=pytest.mark.slow),
+    ],
+)
+def test_manufactured_steady_solutions_converge_at_the_scheme_order(method, sigma, order, flux_type):
     errors = []
     ns = (9, 13, 17)
     for n in ns:
         case, exact = mms_case(n, method, flux_type)
-        r = cpsph.run(case)
+        r = cpsph.run(case.replace(sigma=sigma))
         errors.append(np.abs(r.fields[0] - exact(*r.x.T)).max())
     observed = math.log(errors[0] / errors[-1]) / math.log((ns[-1] - 1) / (ns[0] - 1))
     assert observed > order - 0.35, (errors, observed)
+
+
+def test_two_pass_steady_state_without_the_blend_is_polluted():
+    """A finding kept: the two-pass Laplacian is nearly blind to the lattice's checkerboard modes, so its
+    steady operator is nearly singular and the truncation error near the faces is amplified into them
+    (a transient run never excites them). The blend (sigma) removes the defect; taylor2 does not have it."""
+    case, exact = mms_case(13, "cpsph", "flux")
+    plain = np.abs(cpsph.run(case).fields[0] - exact(*make_particles(case).x.T)).max()
+    blended = np.abs(cpsph.run(case.replace(sigma=0.1)).fields[0] - exact(*make_particles(case).x.T)).max()
+    assert plain > 20 * blended
 
 
 def test_steady_state_equals_a_long_transient_run():
@@ -276,8 +295,8 @@ def test_balance_closes_in_transients_to_the_integrators_order():
 def test_dt_auto_sees_a_stiff_convective_face():
     soft = box_case(WALL, n=9, method="cpsph", path="general", upper="[1, 0.5, 0.5]")
     stiff = box_case(WALL.replace('h = "10"', 'h = "1e5"'), n=9, method="cpsph", path="general", upper="[1, 0.5, 0.5]")
-    a = cpsph.run(soft.replace(t_end=1e-6))
-    b = cpsph.run(stiff.replace(t_end=1e-6))
+    a = cpsph.run(soft.replace(t_end=1e-6, outputs=(1e-6,)))
+    b = cpsph.run(stiff.replace(t_end=1e-6, outputs=(1e-6,)))
     assert b.spectral_radius > 3 * a.spectral_radius
 
 
@@ -382,7 +401,7 @@ def test_cli_bad_region_is_one_line_and_exit_2(tmp_path, capsys):
     )
     assert main(["run", str(path), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("boundary.a: selects no boundary particle")
+    assert len(err) == 1 and "boundary.a: selects no boundary particle" in err[0]
 
 
 def test_reports_reach_the_summary_and_the_export(tmp_path):

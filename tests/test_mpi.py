@@ -98,6 +98,54 @@ def test_one_pass_and_fo_ssph_equal_serial(tmp_path):
         np.testing.assert_allclose(np.load(parallel)["T"], np.load(serial)["T"], rtol=1e-12, atol=1e-12)
 
 
+FLUX_CASE = """
+name = "flux-regions"
+[domain]
+shape = "box"
+[particles]
+n = 11
+[material]
+k = "1 + 0.5*z"
+[initial]
+T = "300 + 10*x"
+[boundary.hot]
+faces = ["xmin"]
+type = "dirichlet"
+T = "320"
+[boundary.band]
+where = "nx > 0.5 and z < 0.5"
+type = "convection"
+h = "20"
+T_inf = "290"
+emissivity = "0.8"
+T_amb = "280"
+[boundary.lid]
+faces = ["zmax"]
+type = "flux"
+q = "50*y"
+[boundary.default]
+type = "neumann"
+"""
+
+
+@needs_mpi
+@pytest.mark.parametrize("method", ["cpsph", "taylor2"])
+def test_flux_regions_equal_serial(tmp_path, method):
+    """Flux, convective and radiating regions (a where on position and normal) under 2 ranks: the same
+    field and the same heat flows as one process."""
+    case = tmp_path / "flux-regions.toml"
+    case.write_text(FLUX_CASE)
+    serial, parallel = tmp_path / "s.npz", tmp_path / "p.npz"
+    subprocess.run(
+        [sys.executable, *map(str, [HERE / "mpi_driver.py", serial, case, 11, 20, method])], check=True, timeout=180
+    )
+    proc = mpiexec(2, sys.executable, HERE / "mpi_driver.py", parallel, case, 11, 20, method)
+    assert proc.returncode == 0, proc.stderr
+    a, b = np.load(serial), np.load(parallel)
+    np.testing.assert_allclose(b["T"], a["T"], rtol=1e-12, atol=1e-12 * np.abs(a["T"]).max())
+    np.testing.assert_allclose(b["flows"], a["flows"], rtol=1e-9, atol=1e-9 * np.abs(a["flows"]).max())
+
+
 @needs_mpi
 def test_cli_summary_matches_serial():
     args = ["run", "dirichlet-variable", "--n", 11, "--t-end", 0.05, "--json", "--quiet"]

@@ -8,7 +8,8 @@ for the domain the energy balance. The method is in docs/boundaries.md ("Heat fl
   kernel-weighted quadratic fit at its particles, exact for quadratics).
 - The equations fix the total: with ``w_i = V_i rho_i c_i`` (the trapezoidal volumes of
   :func:`cpsph.discretise.patches.quadrature_volumes`), ``E = sum_i w_i T_i`` and the sources
-  ``S = sum_free w_i f_i / (rho_i c_i)``,
+  ``S = sum_i w_i f_i / (rho_i c_i)`` (over every particle: a held boundary removes the heat released in
+  its particles' volumes, as a finite-element reaction does),
 
   .. math:: \\dot E = \\sum_{i\\,\\mathrm{free}} w_i F_i + \\sum_{j\\,\\mathrm{Dirichlet}} w_j \\dot T_j ,
             \\qquad D = \\dot E - S - \\sum_r Q_r .
@@ -154,7 +155,7 @@ class BoundaryReport:
         if s.source_fn is not None:
             src = np.zeros(self.n)
             add_source(s.source_fn, src, t)
-            sources = self._wdot(src)
+            sources = ctx.sum(float(np.dot(self.w, src)))  # every particle's, the Dirichlet ones' included
         else:
             sources = ctx.sum(0.0)
         return ctx.sum(float(np.dot(self.w, T[: self.n]))), rate, sources

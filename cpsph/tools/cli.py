@@ -60,6 +60,10 @@ def parser() -> argparse.ArgumentParser:
     from . import bench
 
     bench.add_arguments(b)
+    bs = sub.add_parser("bench-steady", help="the steady solve beside scikit-fem Q1 + AMG on the same nodes")
+    from . import steady_bench
+
+    steady_bench.add_arguments(bs)
     sp = sub.add_parser("spectrum", help="rightmost eigenvalues, spectral radius and the stable explicit step")
     from . import spectrum
 
@@ -112,10 +116,11 @@ def _dispatch(args, rank, observers, memory_available) -> int:
         if args.command == "show":
             print(builtin_text(args.case), end="")
             return EXIT_OK
-        if args.command in ("bench", "spectrum", "scaling"):
+        if args.command in ("bench", "spectrum", "scaling", "bench-steady"):
             from importlib import import_module
 
-            return import_module(f"{__package__}.{args.command}").run(args)
+            module = {"bench-steady": "steady_bench"}.get(args.command, args.command)
+            return import_module(f"{__package__}.{module}").run(args)
         return _run(args, rank, observers, memory_available)
     except CaseError as exc:
         if rank == 0:
