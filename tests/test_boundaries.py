@@ -234,9 +234,9 @@ def mms_case(n, method, flux_type):
         ("taylor2", 0.0, 2.0, "convection"),
         pytest.param("taylor2", 0.0, 2.0, "flux", marks=pytest.mark.slow),
         pytest.param("taylor2", 0.0, 2.0, "radiation", marks=pytest.mark.slow),
-        ("cpsph", 0.1, 2.0, "radiation"),
+        ("cpsph", 0.1, 2.0, "convection"),
         pytest.param("cpsph", 0.1, 2.0, "flux", marks=pytest.mark.slow),
-        pytest.param("cpsph", 0.1, 2.0, "convection", marks=pytest.mark.slow),
+        pytest.param("cpsph", 0.1, 2.0, "radiation", marks=pytest.mark.slow),  # Newton: four splu of n = 17
     ],
 )
 def test_manufactured_steady_solutions_converge_at_the_scheme_order(method, sigma, order, flux_type):
@@ -425,3 +425,87 @@ def test_reports_reach_the_summary_and_the_export(tmp_path):
     assert {"region", "normal", "area", "flux"} <= set(data)
     assert data["normal"].shape == (len(r.x), 3)
     assert np.nansum(data["area"]) == pytest.approx(2 * (0.25 + 0.5 + 0.5))
+
+
+def cylinder_mms_case(n, method, sigma):
+    """The manufactured field on the cylinder (rings): a convective side, a flux top, a Dirichlet bottom."""
+    import sympy as sp
+
+    x, y, z = sp.symbols("x y z", real=True)
+    T = sp.sympify(MMS, locals=dict(x=x, y=y, z=z))
+    k = 1 + x / 10
+    f = -sum(sp.diff(k * sp.diff(T, v), v) for v in (x, y, z))
+    q_side = k * (x * sp.diff(T, x) + y * sp.diff(T, y))  # R = 1: n = (x, y, 0)
+    text = f"""
+name = "cyl-mms"
+[domain]
+shape = "cylinder"
+radius = 1.0
+z = [0.0, 1.0]
+[particles]
+n = {n}
+[material]
+k = "1 + x/10"
+[source]
+f = "{f}"
+[boundary.side]
+type = "convection"
+h = "4"
+T_inf = "{T + q_side / 4}"
+[boundary.top]
+type = "flux"
+q = "{k * sp.diff(T, z)}"
+[boundary.bottom]
+type = "dirichlet"
+T = "{T}"
+[run]
+method = "{method}"
+sigma = {sigma}
+steady = true
+"""
+    return from_dict(tomllib.loads(text)), sp.lambdify((x, y, z), T, "numpy")
+
+
+@pytest.mark.parametrize(
+    "method, sigma, order", [("taylor2", 0.0, 2.0), pytest.param("cpsph", 0.1, 2.0, marks=pytest.mark.slow)]
+)
+def test_manufactured_steady_solution_on_the_cylinder(method, sigma, order):
+    """Measured (max error, n = 9, 13, 17): taylor2 orders 2.11, 2.09; cpsph with sigma 0.1 1.78, 1.89."""
+    ns, errors = (9, 13, 17), []
+    for n in ns:
+        case, exact = cylinder_mms_case(n, method, sigma)
+        r = cpsph.run(case)
+        errors.append(np.abs(r.fields[0] - exact(*r.x.T)).max())
+    observed = math.log(errors[0] / errors[-1]) / math.log((ns[-1] - 1) / (ns[0] - 1))
+    assert observed > order - 0.35, (errors, observed)
+
+
+@pytest.mark.parametrize("jitter", [0.0, 0.2])
+def test_krylov_steady_solves_equal_the_direct_one(monkeypatch, jitter):
+    """GMRES with the lattice (separable) or the AMG preconditioner on the compact Laplacian (jittered
+    particles, a face split between Dirichlet and convection) against splu of the same operator."""
+    import cpsph.steady as steady
+
+    text = """
+[boundary.held]
+faces = ["xmin"]
+where = "z < 0.5"
+type = "dirichlet"
+T = "10"
+[boundary.cooled]
+where = "nx < -0.5 and z >= 0.5"
+type = "convection"
+h = "10"
+T_inf = "0"
+[boundary.default]
+type = "neumann"
+[source]
+f = "1 + x"
+"""
+    case = box_case(text, n=9, method="taylor2", path="general", steady=True)
+    case = case.replace(jitter=jitter)
+    direct = cpsph.run(case)
+    monkeypatch.setattr(steady, "DIRECT_MAX", 0)
+    krylov = cpsph.run(case)
+    assert direct.steady["solver"] == "splu" and krylov.steady["solver"].startswith("gmres")
+    np.testing.assert_allclose(krylov.fields[0], direct.fields[0], atol=1e-6 * np.abs(direct.fields[0]).max())

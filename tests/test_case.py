@@ -50,6 +50,7 @@ def test_builtin_cases_load():
         "dirichlet-variable",
         "fgm",
         "neumann-cube",
+        "steady-block",
     ]
     for name in cpsph.builtin_names():
         case = load_case(name)

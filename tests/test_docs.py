@@ -20,7 +20,7 @@ PAGES = [README, *sorted(DOCS.glob("*.md"))]
 
 # docs/cases.md: "### Top level" and "### `[table]`" headings under "## Keys", one Markdown table each,
 # the key in backticks in the first column; `[boundary.<face>]` documents KNOWN["boundary"]
-TABLE_HEADING = re.compile(r"^### (?:Top level|`\[(?P<table>[a-z_]+)(?:\.<face>)?\]`)\s*$")
+TABLE_HEADING = re.compile(r"^### (?:Top level|`\[(?P<table>[a-z_]+)(?:\.<(?:face|name)>)?\]`)\s*$")
 KEY_ROW = re.compile(r"^\|\s*`(?P<key>[A-Za-z_][A-Za-z0-9_]*)`\s*\|(?P<rest>.*)\|\s*$")
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)(?:\s+\"[^\"]*\")?\)")
 
