@@ -255,23 +255,10 @@ def _compact(case, system, particles):
     mirrors on the zero-flux and flux patches."""
     from scipy import sparse
 
-    from .discretise.compact import compact_laplacian
-    from .system.general import _difference
+    from .system.general import _difference, compact_of
 
     n = system.n_rows
-    if system.compact is not None:
-        cp, ci, cw = system.compact
-    else:
-        normals = np.zeros((n, 3, 3))
-        count = np.zeros(n, dtype=np.int64)
-        pt, lp = system.patches
-        for p in np.flatnonzero(~pt.is_type("dirichlet") & (lp >= 0)):
-            i = lp[p]
-            if i < n and system.free[i] and count[i] < 3:
-                normals[i, count[i]] = pt.normal[p]
-                count[i] += 1
-        cp, ci, cw = compact_laplacian(system.indptr, system.indices, particles.x, particles.d0, normals, count,
-                                       system.free[:n])  # fmt: skip
+    cp, ci, cw = system.compact if system.compact is not None else compact_of(system, particles.x, particles.d0)
     L = _difference(cp, ci, cw, n, system.N)
     if system.flux is not None:
         flux = system.flux

@@ -73,37 +73,33 @@ def _linear(x):
     return 300 + 2 * x[:, 0] - x[:, 1] + 0.5 * x[:, 2]
 
 
+def _patch_residual(case):
+    """(max |F| of the linear field on case's particles, spacing, storage path)."""
+    p = make_particles(case)
+    system = make_system(case, p)
+    out = np.zeros(system.N)
+    system.rhs(_linear(p.x), 0.0, out)
+    return np.abs(out).max(), p.d0, system.path
+
+
 @pytest.mark.parametrize("path", ["general", "stencil"])
 @pytest.mark.parametrize("method", SCHEMES)
 def test_linear_field_with_every_face_type_is_a_steady_state(method, path):
     """The patch test: F(T) = 0 to round-off for the linear field and its consistent face data."""
-    case = box_case(PATCH, n=13 if path == "stencil" else 9, method=method, path=path)
-    p = make_particles(case)
-    system = make_system(case, p)
-    assert system.path == path
-    out = np.zeros(system.N)
-    system.rhs(_linear(p.x), 0.0, out)
-    assert np.abs(out).max() < 1e-9 * 300 / p.d0**2
+    residual, d0, taken = _patch_residual(box_case(PATCH, n=13 if path == "stencil" else 9, method=method, path=path))
+    assert taken == path and residual < 1e-9 * 300 / d0**2
 
 
 def test_blend_takes_flux_faces():
-    case = box_case(PATCH, method="cpsph", path="general", sigma=0.2)
-    p = make_particles(case)
-    system = make_system(case, p)
-    out = np.zeros(system.N)
-    system.rhs(_linear(p.x), 0.0, out)
-    assert np.abs(out).max() < 1e-9 * 300 / p.d0**2
+    residual, d0, _ = _patch_residual(box_case(PATCH, method="cpsph", path="general", sigma=0.2))
+    assert residual < 1e-9 * 300 / d0**2
 
 
 def test_traditional_sph_fails_the_patch_test():
     """A finding kept: the Brookshaw Laplacian is not consistent for a linear field by a face (its
     truncated kernel), zero-flux or not; its flux faces are a surface source."""
-    case = box_case(PATCH, method="sph", path="general")
-    p = make_particles(case)
-    system = make_system(case, p)
-    out = np.zeros(system.N)
-    system.rhs(_linear(p.x), 0.0, out)
-    assert np.abs(out).max() > 1.0
+    residual, _, _ = _patch_residual(box_case(PATCH, method="sph", path="general"))
+    assert residual > 1.0
 
 
 @pytest.mark.parametrize("method", ["cpsph", "taylor2", "taylor4"])
@@ -131,12 +127,8 @@ T = "{LINEAR}"
 [run]
 method = "{method}"
 """
-    case = from_dict(tomllib.loads(text))
-    p = make_particles(case)
-    system = make_system(case, p)
-    out = np.zeros(system.N)
-    system.rhs(_linear(p.x), 0.0, out)
-    assert np.abs(out).max() < 1e-9 * 300 / p.d0**2
+    residual, d0, _ = _patch_residual(from_dict(tomllib.loads(text)))
+    assert residual < 1e-9 * 300 / d0**2
 
 
 def test_areas_and_normals_of_the_patches():

@@ -200,22 +200,34 @@ def _affine(system: System, csr, x, a, reach):
     return affine_matrix(system.flux, S, exact, n, system.free, x, SUPPORT * reach)
 
 
-def _blend(system: System, case: Case, particles: Particles, x, local):
-    """The compact Laplacian of the stabilising blend, with mirror ghosts on the zero-flux faces."""
-    from ..discretise.compact import compact_laplacian
-
+def closed_normals(system):
+    """(normals (n, 3, 3), count (n,)): the outward normals of each free row's zero-flux and flux patches,
+    the mirror planes of the compact Laplacian (:mod:`cpsph.discretise.compact`)."""
     n = system.n_rows
-    local = np.arange(particles.N) if local is None else local
     normals = np.zeros((n, 3, 3))
     count = np.zeros(n, dtype=np.int64)
     free = system.free[:n]
     pt, lp = system.patches
-    for p in np.flatnonzero(~pt.is_type("dirichlet") & (lp >= 0)):  # zero-flux and flux patches of free rows
+    for p in np.flatnonzero(~pt.is_type("dirichlet") & (lp >= 0)):
         i = lp[p]
-        if i < n and free[i]:
+        if i < n and free[i] and count[i] < 3:
             normals[i, count[i]] = pt.normal[p]
             count[i] += 1
-    system.compact = compact_laplacian(system.indptr, system.indices, x, particles.d0, normals, count, free)
+    return normals, count
+
+
+def compact_of(system, x, d0):
+    """The compact Laplacian's CSR ``(indptr, indices, weights)`` on the system's neighbours."""
+    from ..discretise.compact import compact_laplacian
+
+    normals, count = closed_normals(system)
+    return compact_laplacian(system.indptr, system.indices, x, d0, normals, count, system.free[: system.n_rows])
+
+
+def _blend(system: System, case: Case, particles: Particles, x, local):
+    """The compact Laplacian of the stabilising blend, with mirror ghosts on the zero-flux and flux faces."""
+    n = system.n_rows
+    system.compact = compact_of(system, x, particles.d0)
     system.sigma = case.sigma
     system._lc = np.zeros(n)
 
