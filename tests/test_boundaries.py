@@ -501,3 +501,15 @@ f = "1 + x"
     krylov = cpsph.run(case)
     assert direct.steady["solver"] == "splu" and krylov.steady["solver"].startswith("gmres")
     np.testing.assert_allclose(krylov.fields[0], direct.fields[0], atol=1e-6 * np.abs(direct.fields[0]).max())
+
+
+def test_cli_steady_flag(capsys):
+    import json
+
+    from cpsph.tools.cli import main
+
+    assert main(["run", "steady-block", "--n", "9", "--steady", "--json", "--quiet"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["steady"]["solver"] == "splu" and summary["outputs"][0]["max_abs_error"] < 1e-9
+    flows = {r["region"]: r["flow"] for r in summary["boundary"][0]["regions"]}
+    assert flows["held"] == pytest.approx(-16 / 11, rel=1e-9) and flows["cooled"] == pytest.approx(5 / 11, rel=1e-9)

@@ -41,6 +41,9 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--outputs", type=times, help="comma-separated output times t1,t2,... (<= t_end)")
     r.add_argument("--sigma", type=number, help="stabilising blend: fraction of the compact Laplacian (0 = none)")
     r.add_argument("--integrator", choices=INTEGRATORS, help="pc (the paper's, default), rkc, cn")
+    r.add_argument(
+        "--steady", action="store_const", const=True, default=None, help="solve for the steady state ([run] steady)"
+    )
     r.add_argument("--out", metavar="DIR", help="write DIR/<case>.xdmf (+ .h5) and DIR/summary.json")
     r.add_argument("--path", choices=PATHS, help="operator storage: stencil (box lattices), general, auto (default)")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object (last line of stdout)")
@@ -128,7 +131,7 @@ def _dispatch(args, rank, observers, memory_available) -> int:
         return EXIT_BAD_INPUT
 
 
-OVERRIDES = ("n", "spacing", "method", "upwind", "dt", "t_end", "outputs", "path", "sigma", "integrator")
+OVERRIDES = ("n", "spacing", "method", "upwind", "dt", "t_end", "outputs", "path", "sigma", "integrator", "steady")
 
 
 def _run(args, rank, extra_observers, memory_available) -> int:
