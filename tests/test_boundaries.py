@@ -513,3 +513,9 @@ def test_cli_steady_flag(capsys):
     assert summary["steady"]["solver"] == "splu" and summary["outputs"][0]["max_abs_error"] < 1e-9
     flows = {r["region"]: r["flow"] for r in summary["boundary"][0]["regions"]}
     assert flows["held"] == pytest.approx(-16 / 11, rel=1e-9) and flows["cooled"] == pytest.approx(5 / 11, rel=1e-9)
+
+
+def test_sph_with_flux_faces_takes_the_general_path_by_itself():
+    case = box_case(WALL, n=13, method="sph", upper="[1, 0.5, 0.5]")
+    system = make_system(case, make_particles(case))
+    assert system.path == "general" and "volumes" in system.path_reason

@@ -62,6 +62,8 @@ def choose_path(case, shape: tuple | None, ranks: int = 1) -> Choice:
         return Choice("general", "not an unperturbed box lattice")
     if split:
         return Choice("general", f"regions split face {split[0]} between Dirichlet and other conditions")
+    if case.method == "sph" and case.volume == "density" and any(b.is_flux for b in case.boundary.values()):
+        return Choice("general", "sph's flux faces need the particles' own volumes (the general path)")
     need = 4 * stencil_radius(case.h_factor) + 1
     if min(shape) < need:
         return Choice("general", f"fewer than {need} particles on an axis")
