@@ -69,6 +69,9 @@ q = "1"
 EXACT_FLOWS = {"xmin": -4.0, "xmax": 4.0, "ymin": 2.0, "ymax": -2.0, "zmin": -1.0, "zmax": 1.0}
 
 
+CYLINDER = 'name = "{name}"\n[domain]\nshape = "cylinder"\nradius = 1.0\nz = [0.0, 1.0]\n[particles]'
+
+
 def _linear(x):
     return 300 + 2 * x[:, 0] - x[:, 1] + 0.5 * x[:, 2]
 
@@ -104,13 +107,9 @@ def test_traditional_sph_fails_the_patch_test():
 
 @pytest.mark.parametrize("method", ["cpsph", "taylor2", "taylor4"])
 def test_linear_field_on_the_cylinder_with_a_convective_side_and_flux_caps(method):
-    text = f"""
-name = "cyl"
-[domain]
-shape = "cylinder"
-radius = 1.0
-z = [0.0, 1.0]
-[particles]
+    text = (
+        CYLINDER.format(name="cyl")
+        + f"""
 n = 11
 [material]
 k = "2"
@@ -127,6 +126,7 @@ T = "{LINEAR}"
 [run]
 method = "{method}"
 """
+    )
     residual, d0, _ = _patch_residual(from_dict(tomllib.loads(text)))
     assert residual < 1e-9 * 300 / d0**2
 
@@ -428,13 +428,9 @@ def cylinder_mms_case(n, method, sigma):
     k = 1 + x / 10
     f = -sum(sp.diff(k * sp.diff(T, v), v) for v in (x, y, z))
     q_side = k * (x * sp.diff(T, x) + y * sp.diff(T, y))  # R = 1: n = (x, y, 0)
-    text = f"""
-name = "cyl-mms"
-[domain]
-shape = "cylinder"
-radius = 1.0
-z = [0.0, 1.0]
-[particles]
+    text = (
+        CYLINDER.format(name="cyl-mms")
+        + f"""
 n = {n}
 [material]
 k = "1 + x/10"
@@ -455,6 +451,7 @@ method = "{method}"
 sigma = {sigma}
 steady = true
 """
+    )
     return from_dict(tomllib.loads(text)), sp.lambdify((x, y, z), T, "numpy")
 
 
