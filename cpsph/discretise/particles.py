@@ -55,13 +55,19 @@ def make_particles(case: Case) -> Particles:
     return cylinder(case)
 
 
-def box_counts(case: Case) -> tuple[tuple, float]:
-    """Particles per axis ``(nx, ny, nz)`` of the box lattice and its spacing d0, without generating it."""
+def box_axes(case: Case) -> tuple[list, float]:
+    """The lattice coordinates along each axis and the spacing d0 (from ``n`` along the longest edge or
+    ``spacing``).
+
+    Every edge must be a whole number of spacings. The faces of material boxes (``[material.<name>] box``)
+    inside the domain are lattice planes too, so that interfaces lie on them: each stretch between two such
+    planes takes the whole number of intervals nearest to its length over d0 (at least one), so the
+    spacing there may differ from d0 (docs/materials.md)."""
     lower, upper = np.array(case.domain.lower), np.array(case.domain.upper)
     lengths = upper - lower
     d0 = case.spacing if case.spacing is not None else lengths.max() / (case.n - 1)
-    counts = []
-    for axis, length in zip("xyz", lengths):
+    axes = []
+    for a, (axis, length) in enumerate(zip("xyz", lengths)):
         m = length / d0
         if abs(m - round(m)) > 1e-6 * max(1.0, m) or round(m) < 1:
             field = "particles.n" if case.spacing is None else "particles.spacing"
@@ -70,10 +76,32 @@ def box_counts(case: Case) -> tuple[tuple, float]:
                 f"edge {axis} (length {length:g}) is not a whole number of spacings {d0:g} ({m:.4g} spacings); "
                 "choose n or spacing so that every edge of the box is a multiple of the spacing",
             )
-        counts.append(int(round(m)) + 1)
-    if min(counts) < 2:
+        breaks = {float(lower[a]), float(upper[a])}
+        for region in getattr(case, "materials", ()):
+            if region.box is not None:
+                for v in (region.box[0][a], region.box[1][a]):
+                    if lower[a] + 1e-9 * length < v < upper[a] - 1e-9 * length:
+                        breaks.add(float(v))
+        breaks = sorted(breaks)
+        pieces = []
+        for lo, hi in zip(breaks[:-1], breaks[1:]):
+            if hi - lo <= 1e-9 * length:
+                continue
+            count = max(1, int(round((hi - lo) / d0)))
+            pieces.append(np.linspace(lo, hi, count + 1)[:-1])
+        coords = np.concatenate([*pieces, [upper[a]]])
+        even = np.linspace(lower[a], upper[a], len(coords))
+        if np.allclose(coords, even, rtol=0, atol=1e-9 * d0):  # the uniform lattice where the planes fall on it
+            coords = even
+        axes.append(coords)
+    if min(len(c) for c in axes) < 2:
         raise CaseError("particles.n", "every edge needs at least 2 particles")
-    return tuple(counts), float(d0)
+    return axes, float(d0)
+
+
+def uniform(axes) -> bool:
+    """Whether lattice coordinates are evenly spaced on every axis."""
+    return all(np.allclose(np.diff(c), (c[-1] - c[0]) / (len(c) - 1), rtol=1e-9, atol=0) for c in axes)
 
 
 def layout_size(case: Case) -> tuple[float, float, tuple | None]:
@@ -84,8 +112,9 @@ def layout_size(case: Case) -> tuple[float, float, tuple | None]:
     """
     d = case.domain
     if d.shape == "box":
-        counts, d0 = box_counts(case)
-        return float(np.prod(counts)), d0, (counts if case.jitter == 0 else None)
+        axes, d0 = box_axes(case)
+        counts = tuple(len(a) for a in axes)
+        return float(np.prod(counts)), d0, (counts if case.jitter == 0 and uniform(axes) else None)
     R, (z0, z1) = d.radius, d.z
     d0 = case.spacing if case.spacing is not None else 2 * R / (case.n - 1)
     layers = max(2, round((z1 - z0) / d0) + 1)
@@ -93,10 +122,11 @@ def layout_size(case: Case) -> tuple[float, float, tuple | None]:
 
 
 def box_lattice(case: Case) -> Particles:
-    """Uniform lattice on the box, x fastest; spacing from ``n`` (along the longest edge) or ``spacing``."""
+    """The lattice on the box, x fastest (:func:`box_axes`: uniform, spacing from ``n`` along the longest
+    edge or ``spacing``, with the faces of material boxes as lattice planes)."""
     lower, upper = np.array(case.domain.lower), np.array(case.domain.upper)
-    counts, d0 = box_counts(case)
-    axes = [np.linspace(lo, hi, m) for lo, hi, m in zip(lower, upper, counts)]
+    axes, d0 = box_axes(case)
+    counts = [len(a) for a in axes]
     Z, Y, X = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
     x = np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
     tol = _TOL * d0
@@ -105,7 +135,7 @@ def box_lattice(case: Case) -> Particles:
         faces[f"{name}min"] = np.abs(x[:, a] - lower[a]) < tol
         faces[f"{name}max"] = np.abs(x[:, a] - upper[a]) < tol
     n = max(counts)
-    shape = tuple(counts)
+    shape = tuple(counts) if uniform(axes) else None
     if case.jitter > 0:
         x = _jitter(x, faces, d0, case, fixed_axes={f: "xyz".index(f[0]) for f in faces})
         shape = None

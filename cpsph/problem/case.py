@@ -26,6 +26,7 @@ from .fields import one_line as _one_line
 from .fields import printable as _printable
 from .fields import show as _show
 from .fields import vector as _vector
+from .materials import MATERIAL_KEYS, Material, dump_material, parse_materials
 from .regions import (  # noqa: F401 (re-exported: the boundary's vocabulary)
     BC_TYPES,
     BOUNDARY_KEYS,
@@ -70,7 +71,7 @@ KNOWN = {
         "jitter",  # random displacement of the particles (boundary ones along their flat face), a fraction of d0
         "seed",  # seed of the jitter (default 0)
     ),
-    "material": ("rho", "c", "k"),
+    "material": MATERIAL_KEYS,  # and [material.<name>] regions: box, where, rho, c, k (docs/materials.md)
     "source": ("f",),
     "initial": ("T",),
     "boundary": BOUNDARY_KEYS,
@@ -128,7 +129,19 @@ class Case:
     integrator: str = "pc"
     steady: bool = False  # solve the steady problem F(T) = 0 directly (cpsph.steady) instead of marching
     description: str = ""
+    materials: tuple = ()  # Material regions ([material.<name>]), first match wins; rho, c, k: the default's
+    material_name: str = "default"  # the default material's name (what no region takes)
     source: str = ""  # where the case came from (file path or built-in name)
+
+    @property
+    def default_material(self) -> Material:
+        """The default material ([material]): what no region of :attr:`materials` takes."""
+        return Material(self.material_name, self.rho, self.c, self.k)
+
+    @property
+    def layered(self) -> bool:
+        """True when the case has material regions (then interfaces are treated sharply)."""
+        return bool(self.materials)
 
     def face_types(self) -> dict:
         """Per face, the types of the regions that may take patches of it (known before any particle exists)."""
@@ -290,7 +303,7 @@ def _check_keys(table, where):
 def from_dict(doc: dict, source: str = "<dict>") -> Case:
     """Build a :class:`Case` from a parsed TOML document (the schema: docs/cases.md)."""
     _check_keys(doc, "")
-    for table in ("domain", "particles", "material", "source", "initial", "exact", "run"):
+    for table in ("domain", "particles", "source", "initial", "exact", "run"):
         _check_keys(doc.get(table, {}), table)
     space, space_time = ("x", "y", "z"), ("x", "y", "z", "t")
 
@@ -330,6 +343,7 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
     mat, src, ini, ex, run = (doc.get(t, {}) for t in ("material", "source", "initial", "exact", "run"))
 
     boundary = parse_regions(doc.get("boundary", {}), domain.faces, shape)
+    default_material, materials = parse_materials(mat, EXPRESSION_DEFAULTS)
 
     exact = ex.get("T")
     if exact is not None:
@@ -342,9 +356,11 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
         name=name,
         description=description,
         domain=domain,
-        rho=_expression(mat.get("rho", EXPRESSION_DEFAULTS["rho"]), "material.rho", space),
-        c=_expression(mat.get("c", EXPRESSION_DEFAULTS["c"]), "material.c", space),
-        k=_expression(mat.get("k", EXPRESSION_DEFAULTS["k"]), "material.k", space),
+        rho=default_material.rho,
+        c=default_material.c,
+        k=default_material.k,
+        materials=materials,
+        material_name=default_material.name,
         f=_expression(src.get("f", EXPRESSION_DEFAULTS["f"]), "source.f", space_time),
         T0=_expression(ini.get("T", EXPRESSION_DEFAULTS["T0"]), "initial.T", space),
         boundary=boundary,
@@ -509,6 +525,12 @@ def dump_summary(case: Case) -> dict:
         value = getattr(case, f.name)
         if f.name == "boundary":
             value = {name: dump_region(b) for name, b in value.items()}
+        elif f.name == "materials":
+            if not value:  # one material: the description (and fingerprint) of the cases before regions
+                continue
+            value = {m.name: dump_material(m) for m in value}
+        elif f.name == "material_name" and value == "default":
+            continue
         elif isinstance(value, _expr.Expr):
             value = str(value)
         elif isinstance(value, Domain):

@@ -51,6 +51,8 @@ def choose_path(case, shape: tuple | None, ranks: int = 1) -> Choice:
             raise CaseError("run.path", '"stencil" has no stabilising blend yet; use "general" or "auto" with sigma')
         if ranks > 1:
             raise CaseError("run.path", '"stencil" runs in one process; under MPI use "general" or "auto"')
+        if case.layered:
+            raise CaseError("run.path", '"stencil" has one material; material regions need "general" or "auto"')
         return Choice("stencil", "asked for (run.path)")
     if case.path == "general":
         return Choice("general", "asked for (run.path)")
@@ -60,6 +62,8 @@ def choose_path(case, shape: tuple | None, ranks: int = 1) -> Choice:
         return Choice("general", "the blend (run.sigma) lives on the general path")
     if shape is None:
         return Choice("general", "not an unperturbed box lattice")
+    if case.layered:
+        return Choice("general", "material regions (sharp interfaces) live on the general path")
     if split:
         return Choice("general", f"regions split face {split[0]} between Dirichlet and other conditions")
     if case.method == "sph" and case.volume == "density" and any(b.is_flux for b in case.boundary.values()):

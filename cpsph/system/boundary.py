@@ -17,35 +17,79 @@ import sympy
 from numba import prange
 
 from ..config import njit
+from ..discretise.interfaces import heat_capacity, interfaces_of
 from ..discretise.particles import Particles
 from ..discretise.patches import patches_of
 from ..errors import CaseError
 from ..problem.case import FLUX_TYPES, Case
 from ..problem.expr import Expr
+from ..problem.fields import key
+from ..problem.materials import all_materials, assign
+from ..problem.materials import values as material_values
 from .flux import FluxTerms
 
 
-def coefficient(case: Case, name: str, x) -> np.ndarray:
-    """Evaluate material ``name`` on the particles; must be finite and > 0 everywhere."""
-    values = getattr(case, name).fn(x[:, 0], x[:, 1], x[:, 2])
+def coefficient(case: Case, name: str, x, ids=None) -> np.ndarray:
+    """Evaluate material coefficient ``name`` at the points ``x``, each from the material holding it
+    (``ids``: :func:`cpsph.problem.materials.assign`, computed when not given); must be finite and > 0."""
+    if not case.layered:
+        values = getattr(case, name).fn(x[:, 0], x[:, 1], x[:, 2])
+        ids = np.zeros(len(x), dtype=np.int64)
+    else:
+        ids = assign(case, x) if ids is None else ids
+        values = material_values(case, name, x, ids)
     bad = ~(np.isfinite(values) & (values > 0))
     if bad.any():
         i = int(np.argmax(bad))
         raise CaseError(
-            f"material.{name}",
+            _field(case, ids[i], name),
             f"must be finite and > 0 at every particle; {name} = {values[i]:g} at ({x[i, 0]:g}, {x[i, 1]:g}, {x[i, 2]:g})",
         )
     return values
 
 
-def material(case: Case, x) -> tuple:
+def _field(case: Case, m: int, name: str) -> str:
+    """The case-file field of coefficient ``name`` of material number ``m`` (0: the default)."""
+    return f"material.{name}" if m == 0 else f"material.{key(case.materials[m - 1].name)}.{name}"
+
+
+def material(case: Case, x, particles: Particles | None = None, rows=None) -> tuple:
     """``(rho c, k / (rho c), a)`` on the particles ``x``, with ``a = grad k / (rho c)`` as (n, 3), or None
-    when k is constant (then there is no convection term)."""
+    when k is constant (then there is no convection term).
+
+    With material regions (``case.layered``) the particles' own materials (``rows``: the particle numbers
+    of ``x`` in ``particles``), rho c averaged over an interface particle's cell
+    (:mod:`cpsph.discretise.interfaces`), and ``a`` from each material's own k."""
+    if case.layered:
+        return _layered(case, particles, np.arange(particles.N) if rows is None else rows)
     rho, c, k = (coefficient(case, name, x) for name in ("rho", "c", "k"))
     rho_c = rho * c
     if case.k.is_constant:
         return rho_c, k / rho_c, None
     a = np.column_stack([case.k.diff(axis).fn(x[:, 0], x[:, 1], x[:, 2]) / rho_c for axis in "xyz"])
+    if not np.all(np.isfinite(a)):
+        raise CaseError("material.k", "its gradient is not finite at every particle")
+    return rho_c, k / rho_c, a
+
+
+def _layered(case: Case, particles: Particles, rows) -> tuple:
+    itf = interfaces_of(case, particles)
+    x = particles.x
+    for name in ("rho", "c", "k"):
+        coefficient(case, name, x, itf.ids)  # every material positive where it holds a particle
+    rho_c = heat_capacity(case, particles, itf.ids)[rows]
+    k = itf.k_own[rows]
+    ids = itf.ids[rows]
+    materials = all_materials(case)
+    if all(m.k.is_constant for m in materials):
+        return rho_c, k / rho_c, None
+    a = np.zeros((len(rows), 3))
+    xr = x[rows]
+    for m, mat in enumerate(materials):
+        on = ids == m
+        if on.any() and not mat.k.is_constant:
+            a[on] = np.column_stack([mat.k.diff(axis).fn(xr[on, 0], xr[on, 1], xr[on, 2]) for axis in "xyz"])
+    a /= rho_c[:, None]
     if not np.all(np.isfinite(a)):
         raise CaseError("material.k", "its gradient is not finite at every particle")
     return rho_c, k / rho_c, a

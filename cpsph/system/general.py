@@ -23,6 +23,7 @@ import numpy as np
 
 from ..discretise import operators as op
 from ..discretise import taylor
+from ..discretise.interfaces import extend, interfaces_of
 from ..discretise.kernels import SUPPORT
 from ..discretise.particles import Particles
 from ..errors import CaseError
@@ -47,6 +48,9 @@ class System(Semidiscrete):
     indices: np.ndarray
     kc: np.ndarray  # k / (rho c) per row
     w: np.ndarray | None = None  # (nnz, 3) corrected-gradient weights (two-pass schemes)
+    w_div: np.ndarray | None = None  # material interfaces: the divergence pass's own weights ...
+    div_b: np.ndarray | None = None  # ... and its diagonal term b_i . q_i (cpsph.discretise.interfaces)
+    interfaces: object = None  # cpsph.discretise.interfaces.Interfaces of a case with material regions
     c: np.ndarray | None = None  # (nnz,) convection weights, None when k is constant (two-pass schemes)
     e: np.ndarray | None = None  # (nnz,) sph, taylor2, taylor4: kc Lap + convection
     degree: np.ndarray | None = None  # taylor2, taylor4: the degree of each row's fit (0: Dirichlet)
@@ -95,8 +99,10 @@ class System(Semidiscrete):
                 add_flux(self.flux.rows, self.flux.normal, self.flux.gradient(T, t), self._q.T)
             if self.exchange is not None:
                 self.exchange(self._q)
-            op.divergence(ip, ix, self.w, self._q, out)
+            op.divergence(ip, ix, self.w if self.w_div is None else self.w_div, self._q, out)
             rows = out[:n]
+            if self.div_b is not None:
+                rows += np.einsum("ia,ia->i", self.div_b, self._q[:n])
             if self.compact is not None:
                 cp, ci, cw = self.compact
                 op.scalar(_unsigned(cp), _unsigned(ci), cw, T, self._lc)
@@ -144,7 +150,7 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
     else:
         V = np.full(len(x), d0**3)
     x_rows = x[:n_rows]
-    rho_c, kc, a = material(case, x_rows)
+    rho_c, kc, a = material(case, x_rows, particles, None if local is None else local[:n_rows])
     system = System(
         case.method, len(x), nb.indptr, nb.indices, kc, neighbours=nb, h=h, n_rows=n_rows, exchange=exchange
     )
@@ -178,12 +184,36 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
         _blend(system, case, particles, x, local)
         if system.flux is not None:
             system.compact_flux = _affine(system, system.compact, x, None, particles.d0)
+    if case.layered:  # after the flux maps, which the fit's closure sets for the row's own material's field
+        _sharp_interfaces(system, case, particles, local)
     source(system, case, x_rows, rho_c)
     system.rho_c = rho_c
     if len(x) < 2**31:  # the passes then stream half the index bytes (at 81^3: 297 MB less, 1.2x faster passes)
         system.indices = system.indices.astype(np.int32)
         system.neighbours = op.Neighbours(system.indptr, system.indices)
     return system
+
+
+def _sharp_interfaces(system: System, case: Case, particles: Particles, local):
+    """Every row sees its neighbours across a material interface as its own material would
+    (:func:`cpsph.discretise.interfaces.extend`): the one-pass weights, the gradient and convection weights
+    of the two-pass schemes and their divergence pass, and the blend's compact Laplacian."""
+    itf = interfaces_of(case, particles)
+    itf.unextended = 0
+    csr = (system.indptr, system.indices)
+    n = system.n_rows
+    if system.e is not None:
+        system.e = extend(itf, *csr, system.e, local, n)
+    else:
+        raw = system.w
+        system.w = extend(itf, *csr, raw, local, n)
+        system.w_div, system.div_b = extend(itf, *csr, raw, local, n, second_pass=True)
+        if system.c is not None:
+            system.c = extend(itf, *csr, system.c, local, n)
+    if system.compact is not None:
+        cp, ci, cw = system.compact
+        system.compact = (cp, ci, extend(itf, cp, ci, cw, local, n))
+    system.interfaces = itf
 
 
 def _affine(system: System, csr, x, a, reach):
@@ -275,7 +305,15 @@ def operator_matrix(system: System):
                 (flux.normal[:, a], (flux.rows, np.arange(len(flux.rows)))), shape=(n, len(flux.rows))
             )
             Q[a] = Q[a] + Na @ S
-    D = sum(G[a] @ Q[a] for a in range(3))  # the divergence blocks are the gradient blocks (same weights)
+    if system.w_div is None:
+        D = sum(G[a] @ Q[a] for a in range(3))  # the divergence blocks are the gradient blocks (same weights)
+    else:  # material interfaces: the divergence pass's own weights and diagonal term
+        Dv = [
+            _difference(ip, ix, np.ascontiguousarray(system.w_div[:, a]), n, N)
+            + sparse.diags(system.div_b[:, a], 0, shape=(n, N))
+            for a in range(3)
+        ]
+        D = sum(Dv[a] @ Q[a] for a in range(3))
     if system.compact is not None:
         cp, ci, cw = system.compact
         Lc = _difference(cp, ci, cw, n, N)

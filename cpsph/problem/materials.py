@@ -1,0 +1,153 @@
+"""Materials by region: the ``[material]`` table and its ``[material.<name>]`` regions (docs/materials.md).
+
+``[material]`` is the default material (``rho``, ``c``, ``k`` and an optional ``name``): what no region
+takes. Each ``[material.<name>]`` table is a region, selected by a closed ``box = [[x0, y0, z0], [x1, y1,
+z1]]``, a condition ``where`` in x, y, z (the expression language of :mod:`.expr`), or both (both must
+hold); the first region in the file that holds a point takes it. A region's ``rho``, ``c`` or ``k`` left out
+is the default material's. Jumps between regions are sharp interfaces (:mod:`cpsph.discretise.interfaces`);
+here the tables are read and checked, and :func:`assign` says which material holds a point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import CaseError
+from . import expr as _expr
+from .fields import expression, key, show, vector
+
+COEFFICIENTS = ("rho", "c", "k")
+MATERIAL_KEYS = ("name", *COEFFICIENTS)  # the keys of [material] besides its region tables
+REGION_KEYS = ("box", "where", *COEFFICIENTS)  # the keys of [material.<name>]
+DEFAULT_NAME = "default"
+BOX_TOLERANCE = 1e-9  # a box is closed: points within this fraction of its size outside its faces are in it
+
+
+@dataclass(frozen=True)
+class Material:
+    """One material: its coefficients (expressions in x, y, z) and, for a region, what selects it."""
+
+    name: str
+    rho: _expr.Expr
+    c: _expr.Expr
+    k: _expr.Expr
+    box: tuple | None = None  # ((x0, y0, z0), (x1, y1, z1)), closed; None: no box
+    where: _expr.Expr | None = None  # condition in x, y, z; None: no condition
+
+    def contains(self, x) -> np.ndarray:
+        """Whether the region holds each point of ``x`` (n, 3): inside the closed box and where the condition
+        holds (the default material, with neither, holds every point)."""
+        inside = np.ones(len(x), dtype=bool)
+        if self.box is not None:
+            lo, hi = np.asarray(self.box[0]), np.asarray(self.box[1])
+            tol = BOX_TOLERANCE * max(float(np.max(hi - lo)), 1e-300)
+            inside &= np.all((x >= lo - tol) & (x <= hi + tol), axis=1)
+        if self.where is not None and inside.any():
+            inside[inside] = self.where.test({"x": x[inside, 0], "y": x[inside, 1], "z": x[inside, 2]})
+        return inside
+
+
+def parse_materials(doc, defaults: dict) -> tuple:
+    """``(default Material, regions tuple)`` from the ``[material]`` table. ``defaults``: the coefficients'
+    default expression strings (a key the table leaves out)."""
+    if not isinstance(doc, dict):
+        raise CaseError("material", "must be a table")
+    space = ("x", "y", "z")
+    for name, value in doc.items():
+        if not isinstance(value, dict) and name not in MATERIAL_KEYS:
+            raise CaseError(
+                f"material.{key(name)}",
+                f"unknown key; known keys of [material]: {', '.join(MATERIAL_KEYS)}, or a region table "
+                f"[material.<name>] with {', '.join(REGION_KEYS)}",
+            )
+    name = doc.get("name", DEFAULT_NAME)
+    if not isinstance(name, str) or not name or not name.isprintable() or len(name) > 100 or "." in name:
+        raise CaseError("material.name", f"must be a short printable name without '.', got {show(name)}")
+    base = {c: expression(doc.get(c, defaults[c]), f"material.{c}", space) for c in COEFFICIENTS}
+    default = Material(name, **base)
+    regions = []
+    seen = {name}
+    for region, table in doc.items():
+        if not isinstance(table, dict):
+            continue
+        field = f"material.{key(region)}"
+        if region in seen:
+            raise CaseError(field, f"a material is named {region!r} already; give each material its own name")
+        seen.add(region)
+        for k in table:
+            if k not in REGION_KEYS:
+                raise CaseError(
+                    f"{field}.{key(k)}", f"unknown key; known keys of a material region: {', '.join(REGION_KEYS)}"
+                )
+        if "box" not in table and "where" not in table:
+            raise CaseError(field, 'selects nothing; give box = [[x0, y0, z0], [x1, y1, z1]] or where = "..."')
+        box = _box(table["box"], f"{field}.box") if "box" in table else None
+        where = _condition(table["where"], f"{field}.where") if "where" in table else None
+        coefficients = {c: expression(table[c], f"{field}.{c}", space) if c in table else base[c] for c in COEFFICIENTS}
+        regions.append(Material(region, box=box, where=where, **coefficients))
+    return default, tuple(regions)
+
+
+def _box(value, field):
+    if not isinstance(value, list) or len(value) != 2:
+        raise CaseError(field, f"must be [[x0, y0, z0], [x1, y1, z1]], got {show(value)}")
+    lo, hi = vector(value[0], field, 3), vector(value[1], field, 3)
+    for axis, a, b in zip("xyz", lo, hi):
+        if not b > a:
+            raise CaseError(field, f"its upper corner must exceed its lower one along {axis}, got {a} .. {b}")
+    return lo, hi
+
+
+def _condition(value, field):
+    if not isinstance(value, str):
+        raise CaseError(field, f'must be a condition in x, y, z such as "x < 0.5", got {show(value)}')
+    try:
+        return _expr.parse_condition(value, ("x", "y", "z"))
+    except _expr.ExprError as exc:
+        raise CaseError(field, str(exc)) from None
+
+
+def all_materials(case) -> tuple:
+    """Every material of ``case``: the default first, then its regions in the file's order."""
+    return (case.default_material, *case.materials)
+
+
+def assign(case, x) -> np.ndarray:
+    """The index into :func:`all_materials` of the material holding each point of ``x`` (n, 3): the first
+    region that holds it, else 0 (the default material)."""
+    x = np.asarray(x, dtype=float)
+    ids = np.zeros(len(x), dtype=np.int64)
+    free = np.ones(len(x), dtype=bool)
+    for m, region in enumerate(case.materials, start=1):
+        if not free.any():
+            break
+        take = np.zeros(len(x), dtype=bool)
+        take[free] = region.contains(x[free])
+        ids[take] = m
+        free &= ~take
+    return ids
+
+
+def values(case, name: str, x, ids=None) -> np.ndarray:
+    """Coefficient ``name`` (rho, c or k) at the points ``x`` (n, 3), each from the material holding it
+    (``ids`` from :func:`assign`, computed when not given)."""
+    x = np.asarray(x, dtype=float)
+    ids = assign(case, x) if ids is None else ids
+    out = np.empty(len(x))
+    for m, mat in enumerate(all_materials(case)):
+        on = ids == m
+        if on.any():
+            out[on] = getattr(mat, name).fn(x[on, 0], x[on, 1], x[on, 2])
+    return out
+
+
+def dump_material(m: Material) -> dict:
+    """A material as plain data (summaries, cache keys)."""
+    out = {c: str(getattr(m, c)) for c in COEFFICIENTS}
+    if m.box is not None:
+        out["box"] = [list(m.box[0]), list(m.box[1])]
+    if m.where is not None:
+        out["where"] = str(m.where)
+    return out
