@@ -30,6 +30,8 @@ import numpy as np
 from numba import prange
 
 from ..config import njit
+from ..errors import CaseError
+from ..problem.fields import key
 from ..problem.materials import all_materials, assign
 from ..problem.materials import values as material_values
 
@@ -47,6 +49,7 @@ class Interfaces:
     seg_mat: np.ndarray  # (N, 3) material of the segment from each particle along +axis (-1: none)
     seg_k: np.ndarray  # (N, 3) its k at the midpoint
     k_own: np.ndarray  # (N,) k of each particle's own material at the particle
+    on_plane: np.ndarray  # (N,) bool: the particle lies on an interface (a segment beside it is another material's)
     off_plane: int  # lattice segments that a material boundary cuts strictly inside
     unextended: int = 0  # cross-material pairs no lattice walk joins (corners, off-lattice particles)
 
@@ -58,6 +61,23 @@ def material_ids(case, particles) -> np.ndarray:
     if ids is None:
         ids = particles.cache[key] = assign(case, particles.x)
     return ids
+
+
+def check_materials(case, particles):
+    """Refuse (CaseError, naming the region) a material region that takes no particle: outside the domain,
+    between the particles, or behind the regions listed before it (the first that holds a point takes it)."""
+    ids = material_ids(case, particles)
+    taken = np.bincount(ids, minlength=len(case.materials) + 1)
+    for m, region in enumerate(case.materials, start=1):
+        if taken[m] == 0:
+            holds = int(np.count_nonzero(region.contains(particles.x)))
+            why = (
+                f"the regions listed before it take all {holds} particles it holds (the first region that holds "
+                "a particle takes it)"
+                if holds
+                else "it holds no particle (outside the domain or between the particles)"
+            )
+            raise CaseError(f"material.{key(region.name)}", f"selects no particle: {why}")
 
 
 def _materials_key(case) -> tuple:
@@ -94,7 +114,20 @@ def interfaces_of(case, particles) -> Interfaces:
         off_plane += int(np.count_nonzero(near != far))
     k_own = material_values(case, "k", x, ids)
     names = tuple(m.name for m in all_materials(case))
-    found = Interfaces(ids, names, ijk, grid, seg_mat, seg_k, k_own, off_plane)
+    on_plane = np.zeros(len(x), dtype=bool)
+    for a in range(3):
+        up = seg_mat[:, a]
+        on_plane |= (up >= 0) & (up != ids)
+        below = ijk.copy()
+        below[:, a] -= 1
+        has = on & (below[:, a] >= 0)
+        q = np.full(len(x), -1, dtype=np.int64)
+        q[has] = grid[tuple(below[has].T)]
+        has &= q >= 0
+        dn = np.full(len(x), -1, dtype=np.int64)
+        dn[has] = seg_mat[q[has], a]
+        on_plane |= (dn >= 0) & (dn != ids)
+    found = Interfaces(ids, names, ijk, grid, seg_mat, seg_k, k_own, on_plane, off_plane)
     particles.cache[key] = found
     return found
 
@@ -120,16 +153,29 @@ def lattice_of(x, d0) -> tuple:
 
 def heat_capacity(case, particles, ids) -> np.ndarray:
     """rho c per particle: its own material's, or the mean over its cell's eight octants (at +-d0/4 on each
-    axis, weighted by their volumes; those inside the domain) where they differ (cached on the particles)."""
-    key = ("heat_capacity", _materials_key(case))
+    axis, weighted by their volumes; those inside the domain) where they differ."""
+    return shares(case, particles, ids)[1].sum(axis=1)
+
+
+def shares(case, particles, ids=None) -> tuple:
+    """``(volume fraction, rho c contribution)``, each (N, materials): how much of each particle's cell
+    each material fills (by the octants of :func:`heat_capacity`) and its share of the particle's rho c.
+    The per-material reports split an interface particle's volume and heat by them (cached)."""
+    ids = material_ids(case, particles) if ids is None else ids
+    key = ("shares", _materials_key(case))
     if key not in particles.cache:
-        particles.cache[key] = _heat_capacity(case, particles, ids)
+        particles.cache[key] = _shares(case, particles, ids)
     return particles.cache[key]
 
 
-def _heat_capacity(case, particles, ids) -> np.ndarray:
+def _shares(case, particles, ids) -> tuple:
     x = particles.x
-    rho_c = material_values(case, "rho", x, ids) * material_values(case, "c", x, ids)
+    n_mat = len(all_materials(case))
+    rows = np.arange(len(x))
+    fraction = np.zeros((len(x), n_mat))
+    fraction[rows, ids] = 1.0
+    capacity = np.zeros((len(x), n_mat))
+    capacity[rows, ids] = material_values(case, "rho", x, ids) * material_values(case, "c", x, ids)
     itf = interfaces_of(case, particles)
     ijk, grid = itf.ijk, itf.grid
     on = ijk[:, 0] >= 0
@@ -144,10 +190,9 @@ def _heat_capacity(case, particles, ids) -> np.ndarray:
             q[has] = grid[tuple(nxt[has].T)]
             has &= q >= 0
             gap[has, a, side] = np.abs(x[q[has], a] - x[has, a])
-    total = np.zeros(len(x))
-    weight = np.zeros(len(x))
     differ = np.zeros(len(x), dtype=bool)
     samples = []
+    particles.cache[("octant_samples", _materials_key(case))] = samples
     for sx in (0, 1):
         for sy in (0, 1):
             for sz in (0, 1):
@@ -158,27 +203,117 @@ def _heat_capacity(case, particles, ids) -> np.ndarray:
                 m = assign(case, p)
                 differ |= (vol > 0) & (m != ids)
                 samples.append((p, m, vol))
+    particles.cache[("octant_rows", _materials_key(case))] = np.flatnonzero(differ)
     if not differ.any():
-        return rho_c
+        return fraction, capacity
+    fraction[differ] = 0.0
+    capacity[differ] = 0.0
+    weight = np.zeros(len(x))
     for p, m, vol in samples:
-        sel = differ & (vol > 0)
-        total[sel] += (
-            vol[sel] * material_values(case, "rho", p[sel], m[sel]) * material_values(case, "c", p[sel], m[sel])
-        )
+        sel = np.flatnonzero(differ & (vol > 0))
+        ms = m[sel]
+        rc = material_values(case, "rho", p[sel], ms) * material_values(case, "c", p[sel], ms)
+        np.add.at(fraction, (sel, ms), vol[sel])
+        np.add.at(capacity, (sel, ms), vol[sel] * rc)
         weight[sel] += vol[sel]
-    rho_c[differ] = total[differ] / weight[differ]
-    return rho_c
+    fraction[differ] /= weight[differ, None]
+    capacity[differ] /= weight[differ, None]
+    return fraction, capacity
 
 
-def extend(itf: Interfaces, indptr, indices, weights, local=None, n_rows=None, second_pass=False):
+def octants(case, particles, local=None, n_rows=None) -> tuple:
+    """``(rows, points (8, m, 3), volumes (8, m))``: the rows (of ``local[:n_rows]``, default every
+    particle) whose cell holds several materials, with their octants' centres and volumes
+    (:func:`heat_capacity`); the source is averaged over them."""
+    shares(case, particles)
+    key = _materials_key(case)
+    rows = particles.cache[("octant_rows", key)]
+    samples = particles.cache[("octant_samples", key)]
+    local = np.arange(particles.N) if local is None else np.asarray(local)
+    n_rows = len(local) if n_rows is None else n_rows
+    inv = np.full(particles.N, -1, dtype=np.int64)
+    inv[local[:n_rows]] = np.arange(n_rows)
+    mine = rows[inv[rows] >= 0]
+    pts = np.array([p[mine] for p, _, _ in samples]).reshape(8, len(mine), 3)
+    vols = np.array([v[mine] for _, _, v in samples]).reshape(8, len(mine))
+    return inv[mine], pts, vols
+
+
+def one_sided(itf: Interfaces, indptr, indices, local=None, n_rows=None) -> np.ndarray:
+    """(nnz,) bool: the pairs a row keeps when its fit is one-sided. A row off the interfaces drops the
+    neighbours across one (those the walk would extend) and keeps the interface planes' particles, which
+    close its material's side as a held face would: the fit is then exact for its own side's quadratics,
+    not only its linears. Rows on an interface keep every pair (they carry the flux balance)."""
+    n_rows = len(indptr) - 1 if n_rows is None else n_rows
+    local = np.arange(len(itf.ids)) if local is None else np.asarray(local, dtype=np.int64)
+    keep = np.ones(len(indices), dtype=bool)
+    _one_sided(indptr, indices, keep, local, itf.ids, itf.ijk, itf.grid, itf.seg_mat, itf.seg_k, itf.on_plane, n_rows)
+    return keep
+
+
+@njit(parallel=True)
+def _one_sided(indptr, indices, keep, local, ids, ijk, grid, seg_mat, seg_k, on_plane, n_rows):
+    for i in prange(n_rows):
+        gi = local[i]
+        if on_plane[gi] or ijk[gi, 0] < 0:
+            continue
+        M = ids[gi]
+        pts = np.empty(64, dtype=np.int64)
+        coefs = np.empty(64)
+        axis_out = np.empty(1, dtype=np.int64)
+        for p in range(indptr[i], indptr[i + 1]):
+            gj = local[indices[p]]
+            if ijk[gj, 0] < 0:
+                keep[p] = ids[gj] == M
+                continue
+            K = _walk(gi, gj, M, ijk, grid, seg_mat, seg_k, pts, coefs, axis_out)
+            keep[p] = K == 0 or (K < 0 and ids[gj] == M)
+
+
+def symmetric(case, particles, itf: Interfaces, indptr, indices, weights, local=None, n_rows=None):
+    """One-pass weights extended as :func:`extend` does, with the rows on an interface made the mean over
+    the materials filling their cell: ``sum_m f_m (k_m / k_i) E_m(w)``, ``E_m`` seeing every neighbour as
+    material m would and ``f_m`` its volume fraction (:func:`shares`).
+
+    A row on the plane fitted for one side sees the curvature along the plane with that side's k only;
+    the cell's flux balance has each half's. Each ``k_m E_m`` gives the same normal balance
+    ``(k_A T''_A + k_B T''_B) / 2`` and its own side's tangential term, so their mean has the cell's
+    ``(f_A k_A + f_B k_B)`` along the plane: consistent for fields curved along the interface as well."""
+    n_rows = len(indptr) - 1 if n_rows is None else n_rows
+    local = np.arange(len(itf.ids)) if local is None else np.asarray(local, dtype=np.int64)
+    rows = local[:n_rows]
+    out = extend(itf, indptr, indices, weights, local, n_rows)
+    on = np.flatnonzero(itf.on_plane[rows])
+    if not len(on):
+        return out
+    fraction, _ = shares(case, particles)
+    entries = np.concatenate([np.arange(indptr[i], indptr[i + 1]) for i in on])
+    mean = np.zeros(len(entries))
+    g = rows[on]
+    xg = particles.x[g]
+    per_entry = np.repeat(np.arange(len(on)), np.diff(indptr)[on])
+    for m, mat in enumerate(all_materials(case)):
+        part = fraction[g, m]
+        if not part.any():
+            continue
+        target = itf.ids[rows].copy()
+        target[on] = m
+        scale = part * np.broadcast_to(mat.k.fn(xg[:, 0], xg[:, 1], xg[:, 2]), (len(on),)) / itf.k_own[g]
+        mean += scale[per_entry] * extend(itf, indptr, indices, weights, local, n_rows, target=target)[entries]
+    out[entries] = mean
+    return out
+
+
+def extend(itf: Interfaces, indptr, indices, weights, local=None, n_rows=None, second_pass=False, target=None):
     """The weights of ``sum_j w_ij (T_j - T_i)`` rewritten so that each row sees its neighbours across an
     interface as its own material would (the module's walk), on the same CSR pattern.
 
     ``weights``: (nnz,) or (nnz, m). ``local``: the rows' and columns' particle numbers (MPI; default the
     identity). With ``second_pass`` the (nnz, 3) weights of the divergence pass are returned as
     ``(w2, b)``: ``w2`` with each cross pair's normal component scaled by ``k_j / k_i`` and the per-row
-    vector ``b = sum_j (w2_ij - w_ij)`` that keeps ``sum_j w_ij q_i`` on the diagonal. Counts the
-    cross-material pairs it could not join into ``itf.unextended``.
+    vector ``b = sum_j (w2_ij - w_ij)`` that keeps ``sum_j w_ij q_i`` on the diagonal. ``target``: the
+    material each row sees its neighbours as (default its own). Counts the cross-material pairs it could
+    not join into ``itf.unextended``.
     """
     n_rows = len(indptr) - 1 if n_rows is None else n_rows
     local = np.arange(len(itf.ids)) if local is None else np.asarray(local, dtype=np.int64)
@@ -209,8 +344,23 @@ def extend(itf: Interfaces, indptr, indices, weights, local=None, n_rows=None, s
         )
         itf.unextended += int(fails.sum())
         return out, b
+    target = itf.ids[local[:n_rows]] if target is None else np.asarray(target, dtype=np.int64)
     _extend_rows(
-        indptr, indices, w2d, out, local, inv, itf.ids, itf.ijk, itf.grid, itf.seg_mat, itf.seg_k, n_rows, fails
+        indptr,
+        indices,
+        w2d,
+        out,
+        local,
+        inv,
+        target,
+        itf.ids,
+        itf.ijk,
+        itf.grid,
+        itf.seg_mat,
+        itf.seg_k,
+        itf.on_plane,
+        n_rows,
+        fails,
     )
     itf.unextended += int(fails.sum())
     return out.ravel() if flat else out
@@ -313,13 +463,13 @@ def _walk(gi, gj, M, ijk, grid, seg_mat, seg_k, pts, coefs, axis_out):
 
 
 @njit(parallel=True)
-def _extend_rows(indptr, indices, w, out, local, inv, ids, ijk, grid, seg_mat, seg_k, n_rows, fails):
+def _extend_rows(indptr, indices, w, out, local, inv, target, ids, ijk, grid, seg_mat, seg_k, on_plane, n_rows, fails):
     m = w.shape[1]
     for i in prange(n_rows):
         gi = local[i]
         if ijk[gi, 0] < 0:
             continue
-        M = ids[gi]
+        M = target[i]
         pts = np.empty(64, dtype=np.int64)
         coefs = np.empty(64)
         axis_out = np.empty(1, dtype=np.int64)
@@ -334,8 +484,8 @@ def _extend_rows(indptr, indices, w, out, local, inv, ids, ijk, grid, seg_mat, s
             K = _walk(gi, gj, M, ijk, grid, seg_mat, seg_k, pts, coefs, axis_out)
             if K == 0:
                 continue
-            if K < 0:
-                if ids[gj] != M:
+            if K < 0:  # no walk: as it is (on an interface plane T is every side's)
+                if ids[gj] != M and not on_plane[gj]:
                     fails[i] += 1
                 continue
             slots = np.empty(K, dtype=np.int64)

@@ -4,9 +4,10 @@ A boundary particle on one face stands for one patch of it; on an edge or corner
 meet, it stands for one patch on each of them. A patch has the face's outward normal at the particle and
 an area, the particle's weight in the trapezoidal rule over the face:
 
-- box faces: the product over the face's two tangent axes of ``d0``, halved on the face's rim, so a
-  particle on an edge stands for ``d0^2/2`` on each of its two faces and one on a corner ``d0^2/4`` on each
-  of its three; the areas of a face sum to its area exactly;
+- box faces: the product over the face's two tangent axes of the trapezoidal weight (``d0``, halved on
+  the face's rim; half the two neighbouring spacings where material planes make the lattice uneven), so
+  a particle on an edge of a uniform lattice stands for ``d0^2/2`` on each of its two faces and one on a
+  corner ``d0^2/4`` on each of its three; the areas of a face sum to its area exactly;
 - the cylinder's side: ``2 pi R / m`` around (``m`` particles on the rim circle) times the axial spacing,
   halved at the caps;
 - the caps: the rings layout gives each ring the annulus between the midpoints to its neighbours, shared
@@ -29,7 +30,7 @@ import numpy as np
 
 from ..errors import CaseError
 from ..problem.case import Case
-from .particles import Particles
+from .particles import Particles, box_axes
 
 
 @dataclass(frozen=True)
@@ -77,23 +78,29 @@ class Patches:
 def face_areas(case: Case, particles: Particles) -> dict:
     """Per face, the area of each of its particles (aligned with ``np.flatnonzero(particles.faces[face])``)."""
     d = case.domain
-    d0 = particles.d0
     out = {}
     if d.shape == "box":
-        lower, upper = np.array(d.lower), np.array(d.upper)
-        counts = np.round((upper - lower) / d0).astype(np.int64) + 1
         for face in d.faces:
             idx = np.flatnonzero(particles.faces[face])
             axis = "xyz".index(face[0])
             area = np.ones(len(idx))
             for t in range(3):
-                if t == axis:
-                    continue
-                k = np.round((particles.x[idx, t] - lower[t]) / d0).astype(np.int64)
-                area *= np.where((k == 0) | (k == counts[t] - 1), 0.5 * d0, d0)
+                if t != axis:
+                    area *= _trapezoid_weights(case, t, particles.x[idx, t])
             out[face] = area
         return out
     return _cylinder_areas(case, particles)
+
+
+def _trapezoid_weights(case: Case, axis: int, values) -> np.ndarray:
+    """The trapezoidal weight along ``axis`` of the box lattice's plane nearest to each coordinate (half
+    the distance between its two neighbouring planes; half the one spacing at the box's faces): exact on
+    the lattices of :func:`cpsph.discretise.particles.box_axes`, uniform or not."""
+    coords = box_axes(case)[0][axis]
+    gaps = np.diff(coords)
+    weights = 0.5 * (np.concatenate([[0.0], gaps]) + np.concatenate([gaps, [0.0]]))
+    nearest = np.searchsorted(0.5 * (coords[:-1] + coords[1:]), values)
+    return weights[nearest]
 
 
 def _cylinder_areas(case: Case, particles: Particles) -> dict:
@@ -205,14 +212,10 @@ def quadrature_volumes(case: Case, particles: Particles) -> np.ndarray:
     axes' weights, ``d0`` halved on the faces; the cylinder: the cap area of its column times its axial
     weight, halved at the caps). The solver's own volumes (``particles.volume``) are the operator's."""
     d = case.domain
-    d0 = particles.d0
     if d.shape == "box":
-        lower, upper = np.array(d.lower), np.array(d.upper)
-        counts = np.round((upper - lower) / d0).astype(np.int64) + 1
         out = np.ones(particles.N)
         for t in range(3):
-            k = np.round((particles.x[:, t] - lower[t]) / d0).astype(np.int64)
-            out *= np.where((k == 0) | (k == counts[t] - 1), 0.5 * d0, d0)
+            out *= _trapezoid_weights(case, t, particles.x[:, t])
         return out
     key = ("quadrature", d, case.n, case.spacing, case.jitter, case.seed)
     if key not in particles.cache:

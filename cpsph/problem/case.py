@@ -42,7 +42,7 @@ from .regions import (  # noqa: F401 (re-exported: the boundary's vocabulary)
 UPWIND = ("consistent", "literal")
 BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 CYLINDER_FACES = ("side", "bottom", "top")
-REFERENCES = ("cylinder-series", "fgm-1d")
+REFERENCES = ("cylinder-series", "fgm-1d", "layered-1d")
 VOLUMES = ("density", "lattice")
 INTEGRATORS = ("pc", "rkc", "cn")  # predictor-corrector (the paper's), Runge-Kutta-Chebyshev, Crank-Nicolson
 PATHS = ("auto", "stencil", "general")  # operator storage: one stencil per lattice class, or weights per pair
@@ -469,11 +469,31 @@ def validate(case: Case) -> Case:
             raise CaseError("domain.z", f"must be [z_bottom, z_top] with z_top > z_bottom, got {list(d.z)}")
         _check_lengths("domain", [*d.centre, *d.z], [d.radius, d.z[1] - d.z[0]])
     _check_counts(case, changes.get("spacing"))
+    _check_material_boxes(case)
     if case.exact == "cylinder-series" and d.shape != "cylinder":
         raise CaseError("exact.T", 'the reference "cylinder-series" needs domain.shape = "cylinder"')
-    if case.exact == "fgm-1d" and d.shape != "box":
-        raise CaseError("exact.T", 'the reference "fgm-1d" needs domain.shape = "box"')
+    if case.exact in ("fgm-1d", "layered-1d") and d.shape != "box":
+        raise CaseError("exact.T", f'the reference "{case.exact}" needs domain.shape = "box"')
     return dataclasses.replace(case, **changes)
+
+
+def _check_material_boxes(case: Case):
+    """A material box must overlap the domain (its bounding box for the cylinder)."""
+    d = case.domain
+    if d.shape == "box":
+        lo, hi = d.lower, d.upper
+    else:
+        lo = (d.centre[0] - d.radius, d.centre[1] - d.radius, d.z[0])
+        hi = (d.centre[0] + d.radius, d.centre[1] + d.radius, d.z[1])
+    for m in case.materials:
+        if m.box is None:
+            continue
+        for axis, a0, a1, b0, b1 in zip("xyz", m.box[0], m.box[1], lo, hi):
+            if a1 < b0 or a0 > b1:
+                raise CaseError(
+                    f"material.{_key(m.name)}.box",
+                    f"lies outside the domain along {axis}: {a0:g} .. {a1:g} against the domain's {b0:g} .. {b1:g}",
+                )
 
 
 def _check_steady(case: Case):

@@ -267,6 +267,8 @@ def reference_fn(case: Case, x: np.ndarray):
         return _cylinder_reference(case, x)
     if case.exact == "fgm-1d":
         return _heat_1d_reference(case, x)
+    if case.exact == "layered-1d":
+        return _layered_reference(case, x)
     return lambda t: case.exact.fn(*cols, t)
 
 
@@ -335,3 +337,76 @@ def _heat_1d_reference(case: Case, x):
     )
     z = x[:, 2]
     return lambda t: ref(z, t)
+
+
+def _layered_reference(case: Case, x):
+    """The exact layered slab (:mod:`cpsph.problem.layered`) for a box whose materials are layers across
+    one axis: constant rho, c, k per layer, constant dirichlet, convection or zero-flux conditions on that
+    axis's two faces, zero flux on the four others, a uniform initial value and no source. A steady run
+    (run.steady) takes its steady profile."""
+    from . import materials
+    from .layered import LayeredSlab
+
+    d = case.domain
+    what = "layered-1d"
+    conditions = {face: case.face_condition(face) for face in d.faces}
+    for face, bc in conditions.items():
+        if bc is None:
+            raise CaseError("boundary", f"the reference {what} needs one condition on the whole of face {face}")
+    ends = [a for a in range(3) if any(conditions[f"{'xyz'[a]}{s}"].type != "neumann" for s in ("min", "max"))]
+    if len(ends) != 1:
+        raise CaseError("boundary", f"the reference {what} needs zero flux on the faces of two axes (a 1-D slab)")
+    axis = ends[0]
+    T0 = _constant(case.T0, "initial.T", what)
+    if _constant(case.f, "source.f", what) != 0.0:
+        raise CaseError("source.f", f"the reference {what} needs f = 0")
+    lo, hi = d.lower[axis], d.upper[axis]
+    planes = {lo, hi}
+    for m in case.materials:
+        if m.box is None:
+            raise CaseError(f"material.{m.name}", f"the reference {what} needs box regions (layers)")
+        planes |= {v for v in (m.box[0][axis], m.box[1][axis]) if lo < v < hi}
+    planes = sorted(planes)
+    mids = 0.5 * (np.array(planes[:-1]) + np.array(planes[1:]))
+    others = [a for a in range(3) if a != axis]
+    layer_ids = None
+    for corner in ((0, 0), (0, 1), (1, 0), (1, 1), (0.5, 0.5)):
+        pts = np.zeros((len(mids), 3))
+        pts[:, axis] = mids
+        for a, c in zip(others, corner):
+            pts[:, a] = d.lower[a] + c * (d.upper[a] - d.lower[a])
+        ids = materials.assign(case, pts)
+        if layer_ids is not None and not np.array_equal(ids, layer_ids):
+            raise CaseError("material", f"the reference {what} needs layers across {'xyz'[axis]} (1-D materials)")
+        layer_ids = ids
+    mats = materials.all_materials(case)
+    coef = {
+        name: [_constant(getattr(mats[i], name), f"material.{mats[i].name}.{name}", what) for i in layer_ids]
+        for name in ("rho", "c", "k")
+    }
+
+    def end(face):
+        bc = conditions[face]
+        if bc.type == "neumann":
+            return ("neumann",)
+        if bc.type == "dirichlet":
+            return ("dirichlet", _constant(bc.T, f"boundary.{bc.name}.T", what))
+        if bc.type == "convection" and bc.q is None:
+            h = _constant(bc.h, f"boundary.{bc.name}.h", what)
+            return ("convection", h, _constant(bc.T_inf, f"boundary.{bc.name}.T_inf", what))
+        raise CaseError(f"boundary.{bc.name}", f"the reference {what} takes dirichlet, convection or neumann ends")
+
+    name = "xyz"[axis]
+    slab = LayeredSlab(
+        k=coef["k"],
+        rho_c=[r * c for r, c in zip(coef["rho"], coef["c"])],
+        thickness=list(np.diff(planes)),
+        left=end(f"{name}min"),
+        right=end(f"{name}max"),
+        T0=T0,
+    )
+    s = x[:, axis] - lo
+    if case.steady:
+        steady = slab.T_steady(s)
+        return lambda t: steady
+    return lambda t: slab.T(s, t)

@@ -50,6 +50,8 @@ def point_data(result, k: int) -> dict:
         data["area"] = np.asarray(b["area"], dtype=float)
         if k < len(result.boundary_flux):
             data["flux"] = np.asarray(result.boundary_flux[k], dtype=float)
+        if "material" in b:  # each particle's material (index into summary.json's materials)
+            data["material"] = np.asarray(b["material"], dtype=np.int64)
     return data
 
 

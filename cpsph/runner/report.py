@@ -1,11 +1,13 @@
-"""What a run reports about its boundary: per region the heat flow, the area and the surface temperatures;
-for the domain the energy balance. The method is in docs/boundaries.md ("Heat flows").
+"""What a run reports about its boundary and materials: per region the heat flow, the area and the surface
+temperatures; per material the stored heat; for the domain the energy balance. The method is in docs/boundaries.md ("Heat flows").
 
 - A flux-type region's flow is its prescribed inward flux integrated over its patches,
   ``Q_r = sum_p A_p q_in(T_p)``: what the equations impose there. A zero-flux region's is 0.
 - A Dirichlet region's flow is a reaction, as in finite elements: the heat the boundary must supply to
   hold the values, estimated locally as ``k grad T . n`` integrated over its patches (the gradient of a
   kernel-weighted quadratic fit at its particles, exact for quadratics).
+- Per material: its volume, heat capacity and stored heat; an interface particle's cell is split between
+  the materials that fill it.
 - The equations fix the total: with ``w_i = V_i rho_i c_i`` (the trapezoidal volumes of
   :func:`cpsph.discretise.patches.quadrature_volumes`), ``E = sum_i w_i T_i`` and the sources
   ``S = sum_i w_i f_i / (rho_i c_i)`` (over every particle: a held boundary removes the heat released in
@@ -32,9 +34,11 @@ from numba import prange
 from scipy.spatial import cKDTree
 
 from ..config import njit
+from ..discretise.interfaces import material_ids, shares
 from ..discretise.kernels import SUPPORT, quintic_w
 from ..discretise.patches import patches_of, quadrature_volumes
 from ..problem.case import FLUX_TYPES
+from ..problem.materials import all_materials
 from ..system.boundary import add_source, coefficient
 from ..system.flux import FluxTerms
 
@@ -62,6 +66,47 @@ class BoundaryReport:
         self.k_patch[on] = coefficient(case, "k", self.x_local[self.lp[on]])
         sel = np.flatnonzero(self.rows_of_patch & pt.is_type(*FLUX_TYPES))
         self.flux = FluxTerms(case, pt, sel, self.lp, particles.x, self.k_patch[sel]) if len(sel) else None
+        self._materials_setup(case, particles, local[:n])
+
+    def _materials_setup(self, case, particles, rows):
+        """Each row's volume and heat capacity per material (an interface particle's split by the octants
+        of its cell, :func:`cpsph.discretise.interfaces.shares`)."""
+        V = quadrature_volumes(case, particles)[rows]
+        self.material_names = [m.name for m in all_materials(case)]
+        self.ids_local = material_ids(case, particles)[self.ctx.local] if case.layered else None
+        if case.layered:
+            fraction, capacity = shares(case, particles)
+            self.material_volume = V[:, None] * fraction[rows]
+            self.material_w = V[:, None] * capacity[rows]
+        else:
+            self.material_volume = V[:, None]
+            self.material_w = self.w[:, None]
+
+    def materials(self, T) -> list:
+        """Per material: name, volume, heat capacity (J/K), stored heat ``sum_i V_i (rho c)_i,m T_i`` and the
+        mean, min and max temperature of the particles it fills (the interface ones included)."""
+        ctx = self.ctx
+        Tn = T[: self.n]
+        out = []
+        for m, name in enumerate(self.material_names):
+            w = self.material_w[:, m]
+            mine = self.material_volume[:, m] > 0
+            capacity = ctx.sum(float(w.sum()))
+            stored = ctx.sum(float(np.dot(w, Tn)))
+            lo = float(Tn[mine].min()) if mine.any() else np.inf
+            hi = float(Tn[mine].max()) if mine.any() else -np.inf
+            out.append(
+                {
+                    "material": name,
+                    "volume": ctx.sum(float(self.material_volume[:, m].sum())),
+                    "heat_capacity": capacity,
+                    "stored": stored,
+                    "T_mean": stored / capacity if capacity > 0 else None,
+                    "T_min": -ctx.max(-lo),
+                    "T_max": ctx.max(hi),
+                }
+            )
+        return out
 
     # ---- pieces -----------------------------------------------------------------------------------
 
@@ -97,7 +142,7 @@ class BoundaryReport:
         dirichlet = [r for r, kind in enumerate(pt.types) if kind == "dirichlet"]
         if dirichlet:
             mine = pt.is_type("dirichlet") & self.rows_of_patch
-            grad = _fit_gradients(self.x_local, T, self.lp[mine], self.reach)
+            grad = _fit_gradients(self.x_local, T, self.lp[mine], self.reach, self.ids_local)
             estimate = self.k_patch[mine] * pt.area[mine] * np.einsum("ij,ij->i", grad, pt.normal[mine])
             self.patch_flux[mine] = estimate / pt.area[mine]
             for r in dirichlet:
@@ -179,6 +224,7 @@ class BoundaryReport:
         return {
             "t": t,
             "regions": self.regions(T, Q),
+            "materials": self.materials(T),
             "balance": {
                 "stored": stored,
                 "stored_rate": rate,
@@ -190,32 +236,38 @@ class BoundaryReport:
         }
 
 
-def _fit_gradients(x, T, idx, reach):
+def _fit_gradients(x, T, idx, reach, ids=None):
     """grad T at the points ``idx`` of ``x`` from a kernel-weighted least-squares quadratic (linear where
-    fewer than 12 neighbours lie within ``reach``) through T at the point: exact for quadratics."""
+    fewer than 12 neighbours lie within ``reach``) through T at the point: exact for quadratics. With
+    material ``ids`` only the neighbours of the point's own material count (the gradient jumps across an
+    interface)."""
     if not len(idx):
         return np.zeros((0, 3))
+    ids = np.zeros(len(x), dtype=np.int64) if ids is None else np.asarray(ids, dtype=np.int64)
     lists = cKDTree(x).query_ball_point(x[idx], reach)
     counts = np.array([len(nb) for nb in lists], dtype=np.int64)
     indptr = np.concatenate([[0], np.cumsum(counts)])
     indices = np.concatenate([np.asarray(nb, dtype=np.int64) for nb in lists])
-    return _fit(np.asarray(idx, dtype=np.int64), indptr, indices, x, np.asarray(T, dtype=float), reach)
+    return _fit(np.asarray(idx, dtype=np.int64), indptr, indices, x, np.asarray(T, dtype=float), reach, ids)
 
 
 @njit(parallel=True)
-def _fit(idx, indptr, indices, x, T, reach):
+def _fit(idx, indptr, indices, x, T, reach, ids):
     out = np.zeros((len(idx), 3))
     h = 0.5 * reach
     for m in prange(len(idx)):
         i = idx[m]
-        count = indptr[m + 1] - indptr[m] - 1
+        count = 0
+        for p in range(indptr[m], indptr[m + 1]):
+            if indices[p] != i and ids[indices[p]] == ids[i]:
+                count += 1
         k = 9 if count >= 12 else 3
         M = np.zeros((k, k))
         b = np.zeros(k)
         P = np.zeros(9)
         for p in range(indptr[m], indptr[m + 1]):
             j = indices[p]
-            if j == i:
+            if j == i or ids[j] != ids[i]:
                 continue
             u0, u1, u2 = (x[j, 0] - x[i, 0]) / reach, (x[j, 1] - x[i, 1]) / reach, (x[j, 2] - x[i, 2]) / reach
             r = np.sqrt(u0 * u0 + u1 * u1 + u2 * u2) * reach
@@ -233,8 +285,9 @@ def _fit(idx, indptr, indices, x, T, reach):
 
 
 def boundary_static(case, particles) -> dict:
-    """What the export shows of the boundary, per particle: region (index into ``names``, -1 inside), the
-    area-weighted outward normal (unit; 0 inside) and the area it stands for (0 inside)."""
+    """What the export shows of the boundary and the materials, per particle: region (index into ``names``,
+    -1 inside), the area-weighted outward normal (unit; 0 inside), the area it stands for (0 inside) and
+    its material (index into ``materials``)."""
     pt = patches_of(case, particles)
     N = particles.N
     area = np.bincount(pt.particle, pt.area, minlength=N)
@@ -249,4 +302,6 @@ def boundary_static(case, particles) -> dict:
         "region": pt.particle_region(N),
         "normal": normal,
         "area": area,
+        "materials": [m.name for m in all_materials(case)],
+        "material": material_ids(case, particles) if case.layered else np.zeros(N, dtype=np.int64),
     }

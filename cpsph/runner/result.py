@@ -108,7 +108,9 @@ def encode(result: Result, N: int | None = None) -> dict:
     ).reshape(-1, N)
     b = result.boundary
     meta = {
-        "boundary": {"names": b["names"], "types": b["types"]} if b is not None else None,
+        "boundary": {"names": b["names"], "types": b["types"], "materials": b.get("materials", [])}
+        if b is not None
+        else None,
         "summary": result.summary(),
         "times": [float(t) for t in result.times],
         "d0": result.d0,
@@ -121,6 +123,7 @@ def encode(result: Result, N: int | None = None) -> dict:
             "boundary_region": np.asarray(b["region"], dtype=np.int64),
             "boundary_normal": np.asarray(b["normal"], dtype=float),
             "boundary_area": np.asarray(b["area"], dtype=float),
+            "boundary_material": np.asarray(b.get("material", np.zeros(N)), dtype=np.int64),
             "boundary_flux": np.asarray(
                 [np.asarray(f, dtype=float) for f in result.boundary_flux], dtype=float
             ).reshape(-1, N),
@@ -178,4 +181,5 @@ def _boundary(meta, arrays):
         "region": np.array(arrays["boundary_region"]),
         "normal": np.array(arrays["boundary_normal"]),
         "area": np.array(arrays["boundary_area"]),
+        **({"material": np.array(arrays["boundary_material"])} if "boundary_material" in arrays else {}),
     }

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from ..discretise.interfaces import check_materials
 from ..discretise.kernels import SUPPORT
 from ..discretise.particles import Particles, make_particles
 from ..errors import CaseError
@@ -48,6 +49,8 @@ class Setup:
 def validate(case: Case, particles: Particles):
     """Reject bad data on the particles (CaseError); returns the reference function (or None)."""
     x = particles.x
+    if case.layered:
+        check_materials(case, particles)
     for name in ("rho", "c", "k"):
         coefficient(case, name, x)
     if not np.all(np.isfinite(case.T0.fn(x[:, 0], x[:, 1], x[:, 2]))):

@@ -60,6 +60,14 @@ def run(case: Case, *, quiet: bool = True, particles=None, comm=None, observers=
     ranks = f", {ctx.size} ranks" if ctx.size > 1 else ""
     log.info(f"{case.name}: {N} particles{ranks}, {result.path} path ({s.system.path_reason}), "
              f"{s.neighbours_mean:.1f} neighbours, dt = {s.dt:.4g}, set-up {result.setup_s:.2f} s")  # fmt: skip
+    itf = getattr(s.system, "interfaces", None)
+    if itf is not None and (itf.off_plane or itf.unextended):
+        log.warning(
+            f"material interfaces: {itf.off_plane} lattice segments cut between particles (a where region's edge "
+            f"off the lattice planes; box regions put their faces on them), {int(ctx.sum(itf.unextended))} pairs "
+            "across materials with no lattice path (corners, off-lattice particles): there the interface is not "
+            "sharp (docs/materials.md)"
+        )
     plan = segments(case.outputs, s.dt)
     state = LoopState(result, sum(m for _, m, _ in plan), dt=s.dt, rho=s.rho, rank=ctx.rank, ranks=ctx.size)
     first_segment, first_k = 0, 0

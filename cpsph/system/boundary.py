@@ -147,20 +147,31 @@ def boundaries(system, case: Case, particles: Particles, local=None):
     system.patches = (pt, lp)
 
 
-def source(system, case: Case, x, rho_c):
+def source(system, case: Case, x, rho_c, octants=None):
+    """``f / (rho c)`` on the rows ``x``. ``octants``: ``(rows, points (8, m, 3), volumes (8, m))`` of the
+    interface particles (:func:`cpsph.discretise.interfaces.octants`), where f is the volume mean over the
+    cell's octants, as rho c is (a source that jumps with the material enters each half of the cell)."""
     f = case.f
     if f.is_constant and float(f.sym) == 0.0:
         return
+
+    def at_rows(fn, *t):
+        values = np.broadcast_to(np.asarray(fn(x[:, 0], x[:, 1], x[:, 2], *t), dtype=float), (len(x),)).copy()
+        if octants is not None and len(octants[0]):
+            rows, pts, vols = octants
+            samples = np.array([np.broadcast_to(fn(p[:, 0], p[:, 1], p[:, 2], *t), (len(rows),)) for p in pts])
+            values[rows] = (vols * samples).sum(axis=0) / vols.sum(axis=0)
+        return values
+
     if "t" not in f.variables:
-        s = f.fn(x[:, 0], x[:, 1], x[:, 2]) / rho_c
+        s = at_rows(f.fn) / rho_c
         system.source_fn = lambda t: s
     else:
-        cols = (x[:, 0], x[:, 1], x[:, 2])
         parts = _separate_time(f.sym)
         if parts is None:
-            system.source_fn = lambda t: f.fn(*cols, t) / rho_c
+            system.source_fn = lambda t: at_rows(f.fn, t) / rho_c
         else:
-            S = np.array([Expr(str(s), s).fn(*cols) / rho_c for s, _ in parts])
+            S = np.array([at_rows(Expr(str(s), s).fn) / rho_c for s, _ in parts])
             system.source_fn = SeparableSource(S, [Expr(str(tau), tau) for _, tau in parts])
 
 

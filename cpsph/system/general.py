@@ -23,7 +23,7 @@ import numpy as np
 
 from ..discretise import operators as op
 from ..discretise import taylor
-from ..discretise.interfaces import extend, interfaces_of
+from ..discretise.interfaces import extend, interfaces_of, octants, one_sided, symmetric
 from ..discretise.kernels import SUPPORT
 from ..discretise.particles import Particles
 from ..errors import CaseError
@@ -160,13 +160,15 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
     elif sch.weights == "moment":
         rows = taylor.row_data(case, particles, sch.degree, local, n_rows)
         try:
-            w, system.degree, _ = taylor.moment_weights(x, nb, V, h, *rows)
+            w, system.degree = _moment_fit(case, particles, x, nb, V, h, rows, local, n_rows)
         except ValueError as exc:
             raise CaseError("particles", str(exc)) from None
         system.e = taylor.fold(w, np.repeat(np.arange(n_rows), np.diff(nb.indptr)), kc, a)
     else:
         try:
-            system.w = op.corrected_gradient_weights(x, nb, V, h)
+            system.w = _one_sided_fit(
+                case, particles, nb, local, n_rows, lambda reduced: op.corrected_gradient_weights(x, reduced, V, h)
+            )
         except ValueError as exc:
             raise CaseError("particles", str(exc)) from None
         if a is not None:
@@ -186,7 +188,7 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
             system.compact_flux = _affine(system, system.compact, x, None, particles.d0)
     if case.layered:  # after the flux maps, which the fit's closure sets for the row's own material's field
         _sharp_interfaces(system, case, particles, local)
-    source(system, case, x_rows, rho_c)
+    source(system, case, x_rows, rho_c, octants(case, particles, local, n_rows) if case.layered else None)
     system.rho_c = rho_c
     if len(x) < 2**31:  # the passes then stream half the index bytes (at 81^3: 297 MB less, 1.2x faster passes)
         system.indices = system.indices.astype(np.int32)
@@ -194,16 +196,43 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
     return system
 
 
+def _moment_fit(case, particles, x, nb, V, h, rows, local, n_rows):
+    """The moment weights (nnz, 4) and the degree per row (one-sided off the interfaces, :func:`_one_sided_fit`)."""
+    degree = []
+
+    def fit(neighbours):
+        w, used, _ = taylor.moment_weights(x, neighbours, V, h, *rows)
+        degree.append(used)
+        return w
+
+    return _one_sided_fit(case, particles, nb, local, n_rows, fit), degree[0]
+
+
+def _one_sided_fit(case, particles, nb, local, n_rows, fit):
+    """``fit(neighbours)`` -> per-pair weights; with material regions the rows off the interfaces fit on
+    their own side (:func:`cpsph.discretise.interfaces.one_sided`), their dropped pairs weighing 0."""
+    if not case.layered:
+        return fit(nb)
+    keep = one_sided(interfaces_of(case, particles), nb.indptr, nb.indices, local, n_rows)
+    counts = np.diff(np.concatenate([[0], np.cumsum(keep)])[nb.indptr])
+    indptr = np.concatenate([[0], np.cumsum(counts)]).astype(nb.indptr.dtype)
+    w_kept = fit(op.Neighbours(indptr, np.ascontiguousarray(nb.indices[keep])))
+    w = np.zeros((len(nb.indices), *w_kept.shape[1:]))
+    w[keep] = w_kept
+    return w
+
+
 def _sharp_interfaces(system: System, case: Case, particles: Particles, local):
     """Every row sees its neighbours across a material interface as its own material would
     (:func:`cpsph.discretise.interfaces.extend`): the one-pass weights, the gradient and convection weights
-    of the two-pass schemes and their divergence pass, and the blend's compact Laplacian."""
+    of the two-pass schemes and their divergence pass, and the blend's compact Laplacian; the one-pass rows
+    on an interface take the mean over their cell's materials (:func:`cpsph.discretise.interfaces.symmetric`)."""
     itf = interfaces_of(case, particles)
     itf.unextended = 0
     csr = (system.indptr, system.indices)
     n = system.n_rows
     if system.e is not None:
-        system.e = extend(itf, *csr, system.e, local, n)
+        system.e = symmetric(case, particles, itf, *csr, system.e, local, n)
     else:
         raw = system.w
         system.w = extend(itf, *csr, raw, local, n)

@@ -232,6 +232,18 @@ def _print_table(s: dict):
     fmt = lambda v: f"{v:12.4e}" if v is not None else f"{'-':>12}"  # noqa: E731
     for o in s["outputs"]:
         print(f"{o['t']:10.4g} {fmt(o['e2'])} {fmt(o['max_abs_error'])} {fmt(o['centre_error'])}")
+    last = s["boundary"][-1] if s.get("boundary") else None
+    if last is not None:  # the last output's heat flows and stored heat
+        print(f"at t = {last['t']:.4g}: {'region':>16} {'type':>10} {'area':>10} {'flow in':>12} {'T min':>10} {'T max':>10}")
+        for r in last["regions"]:
+            print(
+                f"{'':>13}  {r['region']:>16} {r['type']:>10} {r['area']:10.4g} {r['flow']:12.5g} "
+                f"{r['T_min']:10.5g} {r['T_max']:10.5g}"
+            )
+        print(f"{'':>15}{'material':>16} {'volume':>10} {'stored':>12} {'T mean':>10}")
+        for m in last.get("materials", []):
+            mean = f"{m['T_mean']:10.5g}" if m["T_mean"] is not None else f"{'-':>10}"
+            print(f"{'':>15}{m['material']:>16} {m['volume']:10.4g} {m['stored']:12.5g} {mean}")
 
 
 if __name__ == "__main__":
