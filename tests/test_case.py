@@ -51,6 +51,7 @@ def test_builtin_cases_load():
         "fgm",
         "neumann-cube",
         "steady-block",
+        "three-layer-wall",
     ]
     for name in cpsph.builtin_names():
         case = load_case(name)

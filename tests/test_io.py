@@ -82,5 +82,5 @@ def test_cylinder_export_has_reference(tmp_path):
 
     result = cpsph.run(cpsph.load_case("cylinder-mixed", n=7, t_end=0.01))
     back = read_run(write_run(result, tmp_path)["xdmf"])
-    assert set(back["point_data"][0]) == {"T", "T_exact", "error", "region", "normal", "area", "flux"}
+    assert set(back["point_data"][0]) == {"T", "T_exact", "error", "region", "normal", "area", "flux", "material"}
     np.testing.assert_allclose(back["x"], result.x)

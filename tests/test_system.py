@@ -43,6 +43,8 @@ def test_stencil_refused_where_it_cannot_run(overrides, ranks):
 @pytest.mark.parametrize("name", cpsph.builtin_names())
 @pytest.mark.parametrize("n", [9, 15])
 def test_the_system_built_is_the_path_chosen(name, n):
+    if name == "three-layer-wall":  # a 0.3 x 0.05 m strip: n - 1 a multiple of 6
+        n = {9: 7, 15: 13}[n]
     case = cpsph.load_case(name, n=n)
     particles = make_particles(case)
     N, _, shape = layout_size(case)

@@ -278,30 +278,38 @@ def symmetric(case, particles, itf: Interfaces, indptr, indices, weights, local=
     A row on the plane fitted for one side sees the curvature along the plane with that side's k only;
     the cell's flux balance has each half's. Each ``k_m E_m`` gives the same normal balance
     ``(k_A T''_A + k_B T''_B) / 2`` and its own side's tangential term, so their mean has the cell's
-    ``(f_A k_A + f_B k_B)`` along the plane: consistent for fields curved along the interface as well."""
+    ``(f_A k_A + f_B k_B)`` along the plane: consistent for fields curved along the interface as well.
+
+    Returns ``(weights, scale)``: ``scale`` (n_rows,) is ``sum_m f_m k_m / k_i`` (1 off the interfaces), by
+    which the row's flux terms are scaled too (each ``E_m`` comes with its own copy of them)."""
     n_rows = len(indptr) - 1 if n_rows is None else n_rows
     local = np.arange(len(itf.ids)) if local is None else np.asarray(local, dtype=np.int64)
     rows = local[:n_rows]
     out = extend(itf, indptr, indices, weights, local, n_rows)
+    total = np.ones(n_rows)
     on = np.flatnonzero(itf.on_plane[rows])
     if not len(on):
-        return out
+        return out, total
+    total[on] = 0.0
     fraction, _ = shares(case, particles)
     entries = np.concatenate([np.arange(indptr[i], indptr[i + 1]) for i in on])
     mean = np.zeros(len(entries))
     g = rows[on]
     xg = particles.x[g]
     per_entry = np.repeat(np.arange(len(on)), np.diff(indptr)[on])
+    counted = itf.unextended  # the rows' own views counted the pairs no walk joins; the other views repeat them
     for m, mat in enumerate(all_materials(case)):
         part = fraction[g, m]
         if not part.any():
             continue
         target = itf.ids[rows].copy()
-        target[on] = m
+        target[on[part > 0]] = m
         scale = part * np.broadcast_to(mat.k.fn(xg[:, 0], xg[:, 1], xg[:, 2]), (len(on),)) / itf.k_own[g]
         mean += scale[per_entry] * extend(itf, indptr, indices, weights, local, n_rows, target=target)[entries]
+        total[on] += scale
+    itf.unextended = counted
     out[entries] = mean
-    return out
+    return out, total
 
 
 def extend(itf: Interfaces, indptr, indices, weights, local=None, n_rows=None, second_pass=False, target=None):
@@ -317,8 +325,6 @@ def extend(itf: Interfaces, indptr, indices, weights, local=None, n_rows=None, s
     """
     n_rows = len(indptr) - 1 if n_rows is None else n_rows
     local = np.arange(len(itf.ids)) if local is None else np.asarray(local, dtype=np.int64)
-    inv = np.full(len(itf.ids), -1, dtype=np.int64)
-    inv[local] = np.arange(len(local))
     w = np.ascontiguousarray(weights, dtype=float)
     flat = w.ndim == 1
     w2d = w.reshape(len(w), -1)
@@ -351,7 +357,6 @@ def extend(itf: Interfaces, indptr, indices, weights, local=None, n_rows=None, s
         w2d,
         out,
         local,
-        inv,
         target,
         itf.ids,
         itf.ijk,
@@ -463,7 +468,7 @@ def _walk(gi, gj, M, ijk, grid, seg_mat, seg_k, pts, coefs, axis_out):
 
 
 @njit(parallel=True)
-def _extend_rows(indptr, indices, w, out, local, inv, target, ids, ijk, grid, seg_mat, seg_k, on_plane, n_rows, fails):
+def _extend_rows(indptr, indices, w, out, local, target, ids, ijk, grid, seg_mat, seg_k, on_plane, n_rows, fails):
     m = w.shape[1]
     for i in prange(n_rows):
         gi = local[i]
@@ -474,7 +479,9 @@ def _extend_rows(indptr, indices, w, out, local, inv, target, ids, ijk, grid, se
         coefs = np.empty(64)
         axis_out = np.empty(1, dtype=np.int64)
         lo, hi = indptr[i], indptr[i + 1]
-        row = indices[lo:hi]
+        row = np.empty(hi - lo, dtype=np.int64)  # the row's columns as particle numbers: ascending (serial and MPI)
+        for p in range(lo, hi):
+            row[p - lo] = local[indices[p]]
         for p in range(lo, hi):
             gj = local[indices[p]]
             if ijk[gj, 0] < 0:
@@ -491,12 +498,12 @@ def _extend_rows(indptr, indices, w, out, local, inv, target, ids, ijk, grid, se
             slots = np.empty(K, dtype=np.int64)
             found = True
             for q in range(K):
-                col = inv[pts[q]]
-                if col == i:
+                g = pts[q]
+                if g == gi:
                     slots[q] = -2  # the row itself: w (T_i - T_i) = 0
                     continue
-                t = np.searchsorted(row, col)
-                if col < 0 or t >= len(row) or row[t] != col:
+                t = np.searchsorted(row, g)
+                if t >= len(row) or row[t] != g:
                     found = False
                     break
                 slots[q] = lo + t

@@ -26,7 +26,7 @@ from .fields import one_line as _one_line
 from .fields import printable as _printable
 from .fields import show as _show
 from .fields import vector as _vector
-from .materials import MATERIAL_KEYS, Material, dump_material, parse_materials
+from .materials import MATERIAL_KEYS, Material, dump_material, parse_materials, tensor_text
 from .regions import (  # noqa: F401 (re-exported: the boundary's vocabulary)
     BC_TYPES,
     BOUNDARY_KEYS,
@@ -71,7 +71,8 @@ KNOWN = {
         "jitter",  # random displacement of the particles (boundary ones along their flat face), a fraction of d0
         "seed",  # seed of the jitter (default 0)
     ),
-    "material": MATERIAL_KEYS,  # and [material.<name>] regions: box, where, rho, c, k (docs/materials.md)
+    "material": MATERIAL_KEYS,  # and [material.<name>] regions: box, where, rho, c, k (docs/materials.md);
+    # k: an expression, or a tensor (3 expressions: diagonal; 3 lists of 3: symmetric), one material only
     "source": ("f",),
     "initial": ("T",),
     "boundary": BOUNDARY_KEYS,
@@ -107,7 +108,7 @@ class Case:
     domain: Domain
     rho: _expr.Expr
     c: _expr.Expr
-    k: _expr.Expr
+    k: _expr.Expr  # the isotropic conductivity; with a tensor k (k_tensor), its trace / 3
     f: _expr.Expr
     T0: _expr.Expr
     boundary: dict  # region name -> Boundary, in the file's order, "default" (if given) last
@@ -131,12 +132,13 @@ class Case:
     description: str = ""
     materials: tuple = ()  # Material regions ([material.<name>]), first match wins; rho, c, k: the default's
     material_name: str = "default"  # the default material's name (what no region takes)
+    k_tensor: tuple | None = None  # a tensor k: 6 Exprs xx, yy, zz, xy, xz, yz (cpsph.problem.materials); None: k
     source: str = ""  # where the case came from (file path or built-in name)
 
     @property
     def default_material(self) -> Material:
         """The default material ([material]): what no region of :attr:`materials` takes."""
-        return Material(self.material_name, self.rho, self.c, self.k)
+        return Material(self.material_name, self.rho, self.c, self.k, k_tensor=self.k_tensor)
 
     @property
     def layered(self) -> bool:
@@ -359,6 +361,7 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
         rho=default_material.rho,
         c=default_material.c,
         k=default_material.k,
+        k_tensor=default_material.k_tensor,
         materials=materials,
         material_name=default_material.name,
         f=_expression(src.get("f", EXPRESSION_DEFAULTS["f"]), "source.f", space_time),
@@ -425,6 +428,8 @@ def validate(case: Case) -> Case:
         takes = ", ".join(name for name, s in SCHEMES.items() if s.blend)
         raise CaseError("run.sigma", f"the blend is for the schemes {takes}, not {case.method}")
     changes["sigma"] = sigma
+    if case.k_tensor is not None:
+        _check_tensor(case, sigma)
     if case.dt != "auto":
         if isinstance(case.dt, str):
             try:
@@ -475,6 +480,25 @@ def validate(case: Case) -> Case:
     if case.exact in ("fgm-1d", "layered-1d") and d.shape != "box":
         raise CaseError("exact.T", f'the reference "{case.exact}" needs domain.shape = "box"')
     return dataclasses.replace(case, **changes)
+
+
+def _check_tensor(case: Case, sigma: float):
+    """Where a tensor k applies: the flux form ``div(K grad T)`` of the two-pass schemes (the corrected
+    weights: ``q = G T``, ``F = K q``, ``div F``) without the blend, on one material, without the 1-D
+    and series references (they assume an isotropic k)."""
+    takes = ", ".join(name for name, s in SCHEMES.items() if s.weights == "corrected")
+    if SCHEMES[case.method].weights != "corrected":
+        raise CaseError(
+            "material.k", f"a tensor k is taken by the two-pass schemes {takes} (run.sigma = 0), not {case.method}"
+        )
+    if sigma > 0:
+        raise CaseError(
+            "run.sigma", f"the blend does not take a tensor k (material.k); {takes} take it with run.sigma = 0"
+        )
+    if case.materials:
+        raise CaseError("material.k", "a tensor k is taken on a single material for now; drop the material regions")
+    if case.exact in REFERENCES:
+        raise CaseError("exact.T", f'the reference "{case.exact}" assumes an isotropic k; material.k is a tensor')
 
 
 def _check_material_boxes(case: Case):
@@ -551,6 +575,10 @@ def dump_summary(case: Case) -> dict:
             value = {m.name: dump_material(m) for m in value}
         elif f.name == "material_name" and value == "default":
             continue
+        elif f.name == "k_tensor":
+            if value is None:  # an isotropic k: the description (and fingerprint) of the cases before tensors
+                continue
+            value = tensor_text(value)
         elif isinstance(value, _expr.Expr):
             value = str(value)
         elif isinstance(value, Domain):

@@ -133,12 +133,14 @@ class BoundaryReport:
         pt, ctx, flux = self.pt, self.ctx, self.flux
         Q = np.zeros(len(pt.names))
         self.patch_flux = np.zeros(pt.P)  # W/m^2 per patch (the export's)
-        if flux is not None:  # every flux patch of the rows, those on Dirichlet particles (edges) included
-            q = flux.flux(T[flux.rows], t)
-            self.patch_flux[flux.sel] = q
-            q_in = q * flux.area
+        if any(kind in FLUX_TYPES for kind in pt.types):  # on every rank (a collective), flux patches or not
+            local = np.zeros(len(pt.names))
+            if flux is not None:  # every flux patch of the rows, those on Dirichlet particles (edges) included
+                q = flux.flux(T[flux.rows], t)
+                self.patch_flux[flux.sel] = q
+                local = np.bincount(pt.region[flux.sel], q * flux.area, minlength=len(pt.names))
             for r in range(len(pt.names)):
-                Q[r] = ctx.sum(float(q_in[pt.region[flux.sel] == r].sum()))
+                Q[r] = ctx.sum(float(local[r]))
         dirichlet = [r for r, kind in enumerate(pt.types) if kind == "dirichlet"]
         if dirichlet:
             mine = pt.is_type("dirichlet") & self.rows_of_patch

@@ -61,10 +61,11 @@ def run(case: Case, *, quiet: bool = True, particles=None, comm=None, observers=
     log.info(f"{case.name}: {N} particles{ranks}, {result.path} path ({s.system.path_reason}), "
              f"{s.neighbours_mean:.1f} neighbours, dt = {s.dt:.4g}, set-up {result.setup_s:.2f} s")  # fmt: skip
     itf = getattr(s.system, "interfaces", None)
-    if itf is not None and (itf.off_plane or itf.unextended):
+    unextended = int(ctx.sum(itf.unextended)) if itf is not None else 0  # a collective: on every rank
+    if itf is not None and (itf.off_plane or unextended):
         log.warning(
             f"material interfaces: {itf.off_plane} lattice segments cut between particles (a where region's edge "
-            f"off the lattice planes; box regions put their faces on them), {int(ctx.sum(itf.unextended))} pairs "
+            f"off the lattice planes; box regions put their faces on them), {unextended} pairs "
             "across materials with no lattice path (corners, off-lattice particles): there the interface is not "
             "sharp (docs/materials.md)"
         )

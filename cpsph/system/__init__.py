@@ -36,9 +36,11 @@ def choose_path(case, shape: tuple | None, ranks: int = 1) -> Choice:
     """The storage path of ``case`` on a layout of lattice ``shape`` (None: not an unperturbed box lattice).
 
     "auto" takes the stencil path on a lattice with ``4R + 1`` particles or more on every axis (13 at
-    ``h = 1.1 d0``: every class occurs); the blend and MPI runs take the general path.
+    ``h = 1.1 d0``: every class occurs); the blend, MPI runs and a tensor k (``case.k_tensor``: the flux
+    form ``div(K grad T)``, :mod:`.general`) take the general path.
     Raises CaseError where ``run.path = "stencil"`` cannot be honoured.
     """
+    tensor = getattr(case, "k_tensor", None) is not None
     split = [face for face, types in case.face_types().items() if "dirichlet" in types and len(types) > 1]
     if case.path == "stencil":
         if split:
@@ -53,11 +55,17 @@ def choose_path(case, shape: tuple | None, ranks: int = 1) -> Choice:
             raise CaseError("run.path", '"stencil" runs in one process; under MPI use "general" or "auto"')
         if case.layered:
             raise CaseError("run.path", '"stencil" has one material; material regions need "general" or "auto"')
+        if tensor:
+            raise CaseError(
+                "run.path", '"stencil" takes an isotropic k; a tensor k (material.k) needs "general" or "auto"'
+            )
         return Choice("stencil", "asked for (run.path)")
     if case.path == "general":
         return Choice("general", "asked for (run.path)")
     if ranks > 1:
         return Choice("general", "MPI runs take the general path")
+    if tensor:
+        return Choice("general", "a tensor k (material.k) lives on the general path")
     if case.sigma > 0:
         return Choice("general", "the blend (run.sigma) lives on the general path")
     if shape is None:

@@ -5,7 +5,8 @@ Boundary conditions (paper section 3.2, and docs/boundaries.md for the flux face
 are set to the prescribed value at every stage. On the other boundary particles, after the first pass the
 components of ``q = grad T`` along the outward normal of every zero-flux or flux patch the particle has are
 removed, and on a flux patch replaced by the prescribed normal gradient ``g = q_in / k``; those particles
-then evolve by the equation. On an edge or corner of orthogonal faces this imposes each face's condition
+then evolve by the equation. With a tensor k the same acts on the flux ``F = K q`` instead (its normal
+component removed, then ``n q_in`` added: ``n . K grad T = q_in``, the conormal condition). On an edge or corner of orthogonal faces this imposes each face's condition
 (the exact solution satisfies all of them), a stronger condition than one along the normalised sum of the
 normals.
 """
@@ -24,14 +25,20 @@ from ..errors import CaseError
 from ..problem.case import FLUX_TYPES, Case
 from ..problem.expr import Expr
 from ..problem.fields import key
-from ..problem.materials import all_materials, assign
+from ..problem.materials import TENSOR_INDEX, all_materials, assign
 from ..problem.materials import values as material_values
 from .flux import FluxTerms
+
+TENSOR_CHUNK = 65_536  # rows per eigenvalue solve of the positive-definiteness check (bounded memory)
 
 
 def coefficient(case: Case, name: str, x, ids=None) -> np.ndarray:
     """Evaluate material coefficient ``name`` at the points ``x``, each from the material holding it
-    (``ids``: :func:`cpsph.problem.materials.assign`, computed when not given); must be finite and > 0."""
+    (``ids``: :func:`cpsph.problem.materials.assign`, computed when not given); must be finite and > 0.
+    A tensor k (``case.k_tensor``) must be positive definite at every point (:func:`conductivity`); its
+    value here is the isotropic part ``tr K / 3``."""
+    if name == "k" and case.k_tensor is not None:
+        conductivity(case, x)
     if not case.layered:
         values = getattr(case, name).fn(x[:, 0], x[:, 1], x[:, 2])
         ids = np.zeros(len(x), dtype=np.int64)
@@ -48,6 +55,45 @@ def coefficient(case: Case, name: str, x, ids=None) -> np.ndarray:
     return values
 
 
+def conductivity(case: Case, x) -> np.ndarray | None:
+    """The tensor k at the points ``x`` as ``(n, 6)`` (xx, yy, zz, xy, xz, yz), or None for an isotropic k.
+
+    Refuses (CaseError, ``material.k``) a component that is not finite, or a tensor that is not positive
+    definite (smallest eigenvalue <= 0: heat would flow up the gradient along its eigenvector), naming the
+    point and the eigenvalue."""
+    if case.k_tensor is None:
+        return None
+    x = np.asarray(x, dtype=float)
+    K = np.empty((len(x), 6))
+    for m, e in enumerate(case.k_tensor):
+        K[:, m] = np.broadcast_to(e.fn(x[:, 0], x[:, 1], x[:, 2]), (len(x),))
+    finite = np.all(np.isfinite(K), axis=1)
+    if not finite.all():
+        i = int(np.argmin(finite))
+        raise CaseError("material.k", f"must be finite at every particle; not at ({_point(x[i])})")
+    for start in range(0, len(x), TENSOR_CHUNK):
+        block = K[start : start + TENSOR_CHUNK]
+        smallest = np.linalg.eigvalsh(tensor_matrices(block))[:, 0]
+        bad = ~(smallest > 0)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise CaseError(
+                "material.k",
+                f"must be positive definite at every particle; its smallest eigenvalue is {smallest[i]:g} "
+                f"at ({_point(x[start + i])})",
+            )
+    return K
+
+
+def tensor_matrices(K) -> np.ndarray:
+    """``(n, 3, 3)`` symmetric matrices from the ``(n, 6)`` components (xx, yy, zz, xy, xz, yz)."""
+    return np.asarray(K)[:, np.array(TENSOR_INDEX)]
+
+
+def _point(p) -> str:
+    return f"{p[0]:g}, {p[1]:g}, {p[2]:g}"
+
+
 def _field(case: Case, m: int, name: str) -> str:
     """The case-file field of coefficient ``name`` of material number ``m`` (0: the default)."""
     return f"material.{name}" if m == 0 else f"material.{key(case.materials[m - 1].name)}.{name}"
@@ -59,12 +105,15 @@ def material(case: Case, x, particles: Particles | None = None, rows=None) -> tu
 
     With material regions (``case.layered``) the particles' own materials (``rows``: the particle numbers
     of ``x`` in ``particles``), rho c averaged over an interface particle's cell
-    (:mod:`cpsph.discretise.interfaces`), and ``a`` from each material's own k."""
+    (:mod:`cpsph.discretise.interfaces`), and ``a`` from each material's own k.
+
+    A tensor k (checked positive definite here) has no convection term: its flux form ``div(K grad T)``
+    holds ``grad K . grad T`` already; ``k`` is then its isotropic part ``tr K / 3``."""
     if case.layered:
         return _layered(case, particles, np.arange(particles.N) if rows is None else rows)
     rho, c, k = (coefficient(case, name, x) for name in ("rho", "c", "k"))
     rho_c = rho * c
-    if case.k.is_constant:
+    if case.k.is_constant or case.k_tensor is not None:
         return rho_c, k / rho_c, None
     a = np.column_stack([case.k.diff(axis).fn(x[:, 0], x[:, 1], x[:, 2]) / rho_c for axis in "xyz"])
     if not np.all(np.isfinite(a)):

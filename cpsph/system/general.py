@@ -13,6 +13,19 @@ Brookshaw Laplacian and the uncorrected kernel gradient) and ``moment`` (the Tay
 the corrected-gradient weights for the two-pass Laplacian and, for variable k, one convection weight per
 pair (central or upwind). A constant ``k`` has no convection term, and none is computed. Boundary data
 come from :mod:`.boundary`.
+
+A tensor k (``case.k_tensor``, two-pass schemes without the blend) takes the flux form
+
+.. math::
+
+    T_t = \\frac{1}{\\rho c} \\left[ \\nabla \\cdot (K \\nabla T) + f \\right], \\qquad
+    q_i = (G T)_i, \\quad F_i = K_i q_i, \\quad T_t = \\frac{(D F)_i + f_i}{(\\rho c)_i}:
+
+the gradient pass as for a scalar k, the flux ``F = K q`` per particle (K at the particle), the boundary
+conditions on ``F`` (zero-flux and flux patches remove ``n . F`` and put back ``n q_in``: the conormal
+condition ``n . K grad T = q_in``), then the divergence pass with the same weights. ``div F`` holds
+``grad K . grad T`` itself: there is no convection term. A field linear in space has a constant ``F``
+and is reproduced exactly (``D`` of a constant is 0).
 """
 
 from __future__ import annotations
@@ -20,7 +33,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import prange
 
+from ..config import njit
 from ..discretise import operators as op
 from ..discretise import taylor
 from ..discretise.interfaces import extend, interfaces_of, octants, one_sided, symmetric
@@ -29,7 +44,7 @@ from ..discretise.particles import Particles
 from ..errors import CaseError
 from ..problem.case import Case
 from ..schemes import scheme
-from .boundary import add_source, boundaries, material, source, zero_dirichlet
+from .boundary import add_source, boundaries, conductivity, material, source, tensor_matrices, zero_dirichlet
 from .flux import add_flux, affine_matrix, surface_matrix
 from .semidiscrete import Semidiscrete
 
@@ -46,7 +61,7 @@ class System(Semidiscrete):
     N: int
     indptr: np.ndarray
     indices: np.ndarray
-    kc: np.ndarray  # k / (rho c) per row
+    kc: np.ndarray  # k / (rho c) per row (a tensor k: tr K / (3 rho c), the scale of preconditioners and spectra)
     w: np.ndarray | None = None  # (nnz, 3) corrected-gradient weights (two-pass schemes)
     w_div: np.ndarray | None = None  # material interfaces: the divergence pass's own weights ...
     div_b: np.ndarray | None = None  # ... and its diagonal term b_i . q_i (cpsph.discretise.interfaces)
@@ -70,6 +85,7 @@ class System(Semidiscrete):
     exchange: object = None  # MPI: fills halo entries of an (N,) or (N, 3) array; None in one process
     sigma: float = 0.0  # blend fraction of the compact Laplacian
     compact: tuple | None = None  # (indptr, indices, weights) of cpsph.discretise.compact
+    K: np.ndarray | None = None  # a tensor k: (n_rows, 6) xx, yy, zz, xy, xz, yz per row (flux form); None: scalar
     _q: np.ndarray | None = None
     _s: np.ndarray | None = None
     _lc: np.ndarray | None = None
@@ -93,30 +109,48 @@ class System(Semidiscrete):
                 op.gradient(ip, ix, self.w, T, self._q)
             else:
                 op.gradient_and_scalar(ip, ix, self.w, self.c, T, self._q, self._s)
+            if self.K is not None:  # a tensor k: q <- F = K q, on which the boundary conditions act
+                _conduct(self.K, self._q)
             if len(self.neumann_idx):
                 op.project(self.neumann_idx, self.neumann_P, self._q)
             if self.flux is not None:
-                add_flux(self.flux.rows, self.flux.normal, self.flux.gradient(T, t), self._q.T)
+                g = self.flux.gradient(T, t)
+                if self.K is not None:  # n . F = q_in (g = q_in / k, with k the flux terms' tr K / 3)
+                    g = g * self.flux.k
+                add_flux(self.flux.rows, self.flux.normal, g, self._q.T)
             if self.exchange is not None:
                 self.exchange(self._q)
             op.divergence(ip, ix, self.w if self.w_div is None else self.w_div, self._q, out)
             rows = out[:n]
             if self.div_b is not None:
                 rows += np.einsum("ia,ia->i", self.div_b, self._q[:n])
-            if self.compact is not None:
+            if self.K is not None:
+                rows /= self.rho_c
+            elif self.compact is not None:
                 cp, ci, cw = self.compact
                 op.scalar(_unsigned(cp), _unsigned(ci), cw, T, self._lc)
                 if self.flux is not None and self.compact_flux is not None:
                     self._lc += self.compact_flux @ self.flux.gradient(T, t)
                 rows *= 1.0 - self.sigma
                 rows += self.sigma * self._lc
-            rows *= self.kc
+            if self.K is None:
+                rows *= self.kc
             if self.c is not None:
                 rows += self._s
         if self.source_fn is not None:
             add_source(self.source_fn, out[:n], t)
         zero_dirichlet(self, out)
         return out
+
+
+@njit(parallel=True)
+def _conduct(K, q):
+    """q_i <- K_i q_i on the rows (``K`` as (n_rows, 6): xx, yy, zz, xy, xz, yz): the flux ``F = K grad T``."""
+    for i in prange(K.shape[0]):
+        a, b, c = q[i, 0], q[i, 1], q[i, 2]
+        q[i, 0] = K[i, 0] * a + K[i, 3] * b + K[i, 4] * c
+        q[i, 1] = K[i, 3] * a + K[i, 1] * b + K[i, 5] * c
+        q[i, 2] = K[i, 4] * a + K[i, 5] * b + K[i, 2] * c
 
 
 def _unsigned(a: np.ndarray) -> np.ndarray:
@@ -155,6 +189,12 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
         case.method, len(x), nb.indptr, nb.indices, kc, neighbours=nb, h=h, n_rows=n_rows, exchange=exchange
     )
     sch = scheme(case.method)
+    if case.k_tensor is not None:
+        if sch.weights != "corrected" or case.sigma > 0 or case.layered:  # validate refuses these first
+            raise CaseError(
+                "material.k", "a tensor k is taken by the two-pass schemes, without the blend, on one material"
+            )
+        system.K = np.ascontiguousarray(conductivity(case, x_rows))
     if sch.weights == "kernel":
         system.e = op.sph_weights(x, nb, V, h, kc, a if a is not None else np.zeros((len(x), 3)))
     elif sch.weights == "moment":
@@ -232,7 +272,11 @@ def _sharp_interfaces(system: System, case: Case, particles: Particles, local):
     csr = (system.indptr, system.indices)
     n = system.n_rows
     if system.e is not None:
-        system.e = symmetric(case, particles, itf, *csr, system.e, local, n)
+        system.e, scale = symmetric(case, particles, itf, *csr, system.e, local, n)
+        if system.flux_matrix is not None:  # each material's view of a row on an interface has its flux terms
+            from scipy import sparse
+
+            system.flux_matrix = (sparse.diags(scale) @ system.flux_matrix).tocsr()
     else:
         raw = system.w
         system.w = extend(itf, *csr, raw, local, n)
@@ -306,7 +350,9 @@ def operator_matrix(system: System):
     Built from the stored weights, term by term as :meth:`System.rhs` applies them: one-pass schemes
     ``E + Z diag(dq/dT / k) S``; two-pass schemes ``kc (D (P G + N Lambda S)) + C`` with the gradient blocks
     ``G_a``, the divergence blocks ``D_a``, the per-row projections ``P`` and the flux patches' normals;
-    the blend adds ``sigma kc (L_c - D...)`` as its rows do.
+    the blend adds ``sigma kc (L_c - D...)`` as its rows do. A tensor k: ``diag(1 / rho c) D (P K G + N Lambda S)``
+    with ``(K G)_a = sum_b diag(K_ab) G_b`` (the flux ``F = K q`` the projections and flux patches act on) and
+    ``Lambda = dq/dT`` (the flux patches add ``n q_in``, not ``n q_in / k``).
     """
     from scipy import sparse
 
@@ -316,8 +362,10 @@ def operator_matrix(system: System):
     ip, ix = system.indptr, system.indices
     flux = system.flux
     lam = None
-    if flux is not None:  # the linearised flux: g = (dq/dT / k) T at the patch's particle
-        lam = flux.dflux(flux.linear_reference(), 0.0) / flux.k
+    if flux is not None:  # the linearised flux: g = (dq/dT / k) T at the patch's particle (tensor: q_in = dq/dT T)
+        lam = flux.dflux(flux.linear_reference(), 0.0)
+        if system.K is None:
+            lam = lam / flux.k
         S = sparse.csr_matrix((lam, (np.arange(len(flux.rows)), flux.rows)), shape=(len(flux.rows), N))
     if system.e is not None:
         M = _difference(ip, ix, system.e, n, N)
@@ -327,7 +375,11 @@ def operator_matrix(system: System):
     G = [_difference(ip, ix, np.ascontiguousarray(system.w[:, a]), n, N) for a in range(3)]
     P = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
     P[system.neumann_idx] = system.neumann_P
-    Q = [sum(sparse.diags(P[:, a, b]) @ G[b] for b in range(3)) for a in range(3)]
+    F = G
+    if system.K is not None:  # the flux F = K q per row: (K G)_a = sum_b diag(K_ab) G_b
+        K = tensor_matrices(system.K)
+        F = [sum(sparse.diags(K[:, a, b]) @ G[b] for b in range(3)) for a in range(3)]
+    Q = [sum(sparse.diags(P[:, a, b]) @ F[b] for b in range(3)) for a in range(3)]
     if flux is not None:
         for a in range(3):
             Na = sparse.csr_matrix(
@@ -349,7 +401,7 @@ def operator_matrix(system: System):
         if flux is not None and system.compact_flux is not None:
             Lc = Lc + system.compact_flux @ S
         D = (1.0 - system.sigma) * D + system.sigma * Lc
-    M = sparse.diags(system.kc) @ D
+    M = sparse.diags(1.0 / system.rho_c if system.K is not None else system.kc) @ D
     if system.c is not None:
         M = M + _difference(ip, ix, system.c, n, N)
     return M.tocsr()

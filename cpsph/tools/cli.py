@@ -234,7 +234,9 @@ def _print_table(s: dict):
         print(f"{o['t']:10.4g} {fmt(o['e2'])} {fmt(o['max_abs_error'])} {fmt(o['centre_error'])}")
     last = s["boundary"][-1] if s.get("boundary") else None
     if last is not None:  # the last output's heat flows and stored heat
-        print(f"at t = {last['t']:.4g}: {'region':>16} {'type':>10} {'area':>10} {'flow in':>12} {'T min':>10} {'T max':>10}")
+        print(
+            f"at t = {last['t']:.4g}: {'region':>16} {'type':>10} {'area':>10} {'flow in':>12} {'T min':>10} {'T max':>10}"
+        )
         for r in last["regions"]:
             print(
                 f"{'':>13}  {r['region']:>16} {r['type']:>10} {r['area']:10.4g} {r['flow']:12.5g} "
