@@ -12,7 +12,8 @@ pytest.importorskip("pyamg")
 
 from cpsph.discretise.particles import box_axes, uniform  # noqa: E402
 from cpsph.problem.case import CaseError, from_dict  # noqa: E402
-from cpsph.tools.fem_case import SIGMA, solve_case_steady, solve_case_transient  # noqa: E402
+from cpsph.tools.fem_case import SIGMA, solve_case_steady  # noqa: E402
+from cpsph.tools.fem_transient import solve_case_transient  # noqa: E402
 
 # --- the three-layer wall: piecewise linear, exact on the aligned mesh ------------------------------------------
 

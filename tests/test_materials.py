@@ -110,6 +110,31 @@ def test_three_layer_wall_is_exact(method, sigma, n):
     assert result.errors[-1]["max_abs_error"] < 1e-10
 
 
+@pytest.mark.parametrize("method,sigma", [("taylor2", 0.0), ("cpsph", 0.1)])
+def test_a_layer_one_interval_thick_at_a_convective_face_is_exact(method, sigma):
+    """0.28 m of insulation (k 0.035) and 0.02 m of render (0.8) at a spacing of 0.02 m: the render is one
+    interval, its face row has two lattice levels on its side and the interface row sees the face's flux in
+    both materials' views (the flux is shared across a parallel interface; taylor2 lost 8.9 % before)."""
+    W = 0.04
+    doc = {
+        "particles": {"spacing": 0.02},
+        "domain": {"upper": [0.3, W, W]},
+        "material": {"name": "insulation", "k": "0.035", "render": {"box": [[0.28, 0, 0], [0.3, W, W]], "k": "0.8"}},
+        "boundary": {
+            "inside": {"type": "convection", "faces": ["xmin"], "h": "7.7", "T_inf": "20"},
+            "outside": {"type": "convection", "faces": ["xmax"], "h": "25", "T_inf": "-5"},
+            "default": {"type": "neumann"},
+        },
+        "run": {"method": method, "sigma": sigma, "steady": True},
+    }
+    report = run(from_dict(doc)).reports[-1]
+    exact = wall_steady([0.035, 0.8], [0.28, 0.02], h_left=7.7, T_left=20, h_right=25, T_right=-5)
+    regions = {r["region"]: r for r in report["regions"]}
+    assert regions["outside"]["T_mean"] == pytest.approx(exact.T_interfaces[-1], rel=1e-12)
+    assert regions["inside"]["flow"] / W**2 == pytest.approx(exact.q, rel=1e-11)  # left to right: inwards
+    assert abs(report["balance"]["defect"]) < 1e-12
+
+
 def test_three_layer_wall_materials_report():
     """Per material: the exact volume and the exact stored heat (T is linear in each layer, so the
     trapezoidal rule with each interface particle's cell split between its two materials is exact)."""

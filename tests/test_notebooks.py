@@ -28,10 +28,24 @@ BOUNDS = {
             and n["fem"]
         ),
     ),
+    # the bracket wall: cpsph's reported steady flows balance (its defect is spread over the convective regions);
+    # FEM Q1 and Q2 agree; cpsph's inside surface flux and coldest inside point near FEM Q2's (measured at tiny:
+    # +7.9% and 0.48 K; cpsph's defect there is 0.69 W, 37% of the inside flow); the cold bridge is there
+    "08_bracket_wall": (
+        "fig16",
+        lambda n: (
+            n["fem"]
+            and n["balance_rel"] < 1e-6
+            and abs(n["flows"]["fem_q1"]["inside"] / n["flows"]["fem_q2"]["inside"] - 1) < 0.05
+            and abs(n["flows"]["cpsph_surface_flux"]["inside"] / n["flows"]["fem_q2"]["inside"] - 1) < 0.15
+            and abs(n["T_min_inside"]["cpsph"] - n["T_min_inside"]["fem_q2"]) < 1.0
+            and n["T_min_inside"]["clear_wall"] - n["T_min_inside"]["cpsph"] > 4.0
+        ),
+    ),
 }
 
 
-def test_seven_notebooks():
+def test_eight_notebooks():
     assert [p.stem for p in NOTEBOOKS] == sorted(BOUNDS)
 
 

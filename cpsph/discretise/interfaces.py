@@ -243,7 +243,8 @@ def one_sided(itf: Interfaces, indptr, indices, local=None, n_rows=None) -> np.n
     """(nnz,) bool: the pairs a row keeps when its fit is one-sided. A row off the interfaces drops the
     neighbours across one (those the walk would extend) and keeps the interface planes' particles, which
     close its material's side as a held face would: the fit is then exact for its own side's quadratics,
-    not only its linears. Rows on an interface keep every pair (they carry the flux balance)."""
+    not only its linears. Rows on an interface keep every pair (they carry the flux balance), and so do
+    rows on a face of the domain one interval from an interface (:func:`_thin`)."""
     n_rows = len(indptr) - 1 if n_rows is None else n_rows
     local = np.arange(len(itf.ids)) if local is None else np.asarray(local, dtype=np.int64)
     keep = np.ones(len(indices), dtype=bool)
@@ -255,7 +256,7 @@ def one_sided(itf: Interfaces, indptr, indices, local=None, n_rows=None) -> np.n
 def _one_sided(indptr, indices, keep, local, ids, ijk, grid, seg_mat, seg_k, on_plane, n_rows):
     for i in prange(n_rows):
         gi = local[i]
-        if on_plane[gi] or ijk[gi, 0] < 0:
+        if on_plane[gi] or ijk[gi, 0] < 0 or _thin(grid, ijk, on_plane, gi):
             continue
         M = ids[gi]
         pts = np.empty(64, dtype=np.int64)
@@ -270,6 +271,44 @@ def _one_sided(indptr, indices, keep, local, ids, ijk, grid, seg_mat, seg_k, on_
             keep[p] = K == 0 or (K < 0 and ids[gj] == M)
 
 
+@njit
+def _thin(grid, ijk, on_plane, p):
+    """Whether particle p lies on a face of the domain one interval from an interface along its normal: its
+    own side then has two lattice levels only, too few for a one-sided quadratic, so its row keeps every
+    neighbour (and extends them)."""
+    for a in range(3):
+        c = ijk[p].copy()
+        c[a] += 1
+        up = _point(grid, c[0], c[1], c[2])
+        c[a] -= 2
+        dn = _point(grid, c[0], c[1], c[2])
+        if (up < 0 and dn >= 0 and on_plane[dn]) or (dn < 0 and up >= 0 and on_plane[up]):
+            return True
+    return False
+
+
+def normal_axes(itf: Interfaces, rows) -> np.ndarray:
+    """(len(rows), 3) bool: the axes along which each particle's two lattice segments are of different
+    materials (or one is missing and the other is not its own): the normals of the interfaces it lies on."""
+    ijk, grid, seg_mat, ids = itf.ijk, itf.grid, itf.seg_mat, itf.ids
+    out = np.zeros((len(rows), 3), dtype=bool)
+    for a in range(3):
+        up = seg_mat[rows, a]
+        below = ijk[rows].copy()
+        below[:, a] -= 1
+        has = (ijk[rows, 0] >= 0) & (below[:, a] >= 0)
+        q = np.full(len(rows), -1, dtype=np.int64)
+        q[has] = grid[tuple(below[has].T)]
+        dn = np.where(q >= 0, seg_mat[np.maximum(q, 0), a], -1)
+        own = ids[rows]
+        out[:, a] = (
+            ((up >= 0) & (dn >= 0) & (up != dn))
+            | ((up < 0) & (dn >= 0) & (dn != own))
+            | ((dn < 0) & (up >= 0) & (up != own))
+        )
+    return out
+
+
 def symmetric(case, particles, itf: Interfaces, indptr, indices, weights, local=None, n_rows=None):
     """One-pass weights extended as :func:`extend` does, with the rows on an interface made the mean over
     the materials filling their cell: ``sum_m f_m (k_m / k_i) E_m(w)``, ``E_m`` seeing every neighbour as
@@ -280,8 +319,10 @@ def symmetric(case, particles, itf: Interfaces, indptr, indices, weights, local=
     ``(k_A T''_A + k_B T''_B) / 2`` and its own side's tangential term, so their mean has the cell's
     ``(f_A k_A + f_B k_B)`` along the plane: consistent for fields curved along the interface as well.
 
-    Returns ``(weights, scale)``: ``scale`` (n_rows,) is ``sum_m f_m k_m / k_i`` (1 off the interfaces), by
-    which the row's flux terms are scaled too (each ``E_m`` comes with its own copy of them)."""
+    Returns ``(weights, scale)``: ``scale`` (n_rows,) is ``sum_m f_m k_m / k_i`` (1 off the interfaces).
+    Each ``E_m`` comes with its own copy of the row's flux terms: on a face across the interface the views
+    share the normal gradient g (their flux terms scale by ``scale``); on a face parallel to it they share
+    the flux ``q_in = k g`` (by ``k_patch / k_i``, :func:`cpsph.system.general` applies both)."""
     n_rows = len(indptr) - 1 if n_rows is None else n_rows
     local = np.arange(len(itf.ids)) if local is None else np.asarray(local, dtype=np.int64)
     rows = local[:n_rows]

@@ -38,7 +38,7 @@ from numba import prange
 from ..config import njit
 from ..discretise import operators as op
 from ..discretise import taylor
-from ..discretise.interfaces import extend, interfaces_of, octants, one_sided, symmetric
+from ..discretise.interfaces import extend, interfaces_of, normal_axes, octants, one_sided, symmetric
 from ..discretise.kernels import SUPPORT
 from ..discretise.particles import Particles
 from ..errors import CaseError
@@ -273,10 +273,8 @@ def _sharp_interfaces(system: System, case: Case, particles: Particles, local):
     n = system.n_rows
     if system.e is not None:
         system.e, scale = symmetric(case, particles, itf, *csr, system.e, local, n)
-        if system.flux_matrix is not None:  # each material's view of a row on an interface has its flux terms
-            from scipy import sparse
-
-            system.flux_matrix = (sparse.diags(scale) @ system.flux_matrix).tocsr()
+        if system.flux_matrix is not None:
+            system.flux_matrix = _interface_flux(system, itf, scale, local)
     else:
         raw = system.w
         system.w = extend(itf, *csr, raw, local, n)
@@ -287,6 +285,28 @@ def _sharp_interfaces(system: System, case: Case, particles: Particles, local):
         cp, ci, cw = system.compact
         system.compact = (cp, ci, extend(itf, cp, ci, cw, local, n))
     system.interfaces = itf
+
+
+def _interface_flux(system: System, itf, scale, local):
+    """The one-pass flux map with the rows on an interface scaled as their materials' views take it
+    (:func:`cpsph.discretise.interfaces.symmetric`): by ``scale`` for a patch across the interface (the
+    views share g), by ``k_patch / k_i`` for a patch parallel to it (they share the flux)."""
+    n = system.n_rows
+    rows = np.arange(len(itf.ids)) if local is None else np.asarray(local)
+    rows = rows[:n]
+    F = system.flux_matrix.tocoo()
+    flux = system.flux
+    factor = scale[F.row].copy()
+    on = itf.on_plane[rows[F.row]]
+    if on.any():
+        axes = normal_axes(itf, rows[F.row[on]])
+        axis = np.argmax(np.abs(flux.normal[F.col[on]]), axis=1)
+        parallel = axes[np.arange(len(axis)), axis]
+        ratio = flux.k[F.col[on]] / itf.k_own[rows[F.row[on]]]
+        factor[np.flatnonzero(on)[parallel]] = ratio[parallel]
+    from scipy import sparse
+
+    return sparse.csr_matrix((F.data * factor, (F.row, F.col)), shape=F.shape)
 
 
 def _affine(system: System, csr, x, a, reach):
