@@ -292,7 +292,7 @@ def test_export_names_each_particles_material(tmp_path):
 def test_materials_under_mpi_equal_serial(tmp_path, method):
     """Two ranks give the same field and flows as one process on a two-material case (a bar through a
     block, its edges included), the walks' points found in each rank's halo."""
-    from test_mpi import HERE, MPIEXEC, mpiexec
+    from test_mpi import MPIEXEC, assert_equal_serial
 
     if MPIEXEC is None:
         pytest.skip("no mpiexec")
@@ -302,17 +302,7 @@ def test_materials_under_mpi_equal_serial(tmp_path, method):
         '[boundary.hot]\nfaces = ["xmin"]\ntype = "dirichlet"\nT = "320"\n[boundary.cool]\nfaces = ["xmax"]\n'
         'type = "convection"\nh = "20"\nT_inf = "290"\n[boundary.default]\ntype = "neumann"\n'
     )
-    case = tmp_path / "mpi-materials.toml"
-    case.write_text(text)
-    serial, parallel = tmp_path / "s.npz", tmp_path / "p.npz"
-    subprocess.run(
-        [sys.executable, *map(str, [HERE / "mpi_driver.py", serial, case, 11, 20, method])], check=True, timeout=180
-    )
-    proc = mpiexec(2, sys.executable, HERE / "mpi_driver.py", parallel, case, 11, 20, method)
-    assert proc.returncode == 0, proc.stderr
-    a, b = np.load(serial), np.load(parallel)
-    np.testing.assert_allclose(b["T"], a["T"], rtol=1e-12, atol=1e-12 * np.abs(a["T"]).max())
-    np.testing.assert_allclose(b["flows"], a["flows"], rtol=1e-9, atol=1e-9 * np.abs(a["flows"]).max())
+    assert_equal_serial(tmp_path, "mpi-materials", text, method)
 
 
 BAD = [

@@ -133,13 +133,18 @@ type = "neumann"
 def test_flux_regions_equal_serial(tmp_path, method):
     """Flux, convective and radiating regions (a where on position and normal) under 2 ranks: the same
     field and the same heat flows as one process."""
-    case = tmp_path / "flux-regions.toml"
-    case.write_text(FLUX_CASE)
+    assert_equal_serial(tmp_path, "flux-regions", FLUX_CASE, method)
+
+
+def assert_equal_serial(tmp_path, name: str, text: str, method: str, n: int = 11, steps: int = 20):
+    """Case file ``text`` run in one process and on 2 ranks: the same field (1e-12) and heat flows (1e-9)."""
+    case = tmp_path / f"{name}.toml"
+    case.write_text(text)
     serial, parallel = tmp_path / "s.npz", tmp_path / "p.npz"
     subprocess.run(
-        [sys.executable, *map(str, [HERE / "mpi_driver.py", serial, case, 11, 20, method])], check=True, timeout=180
+        [sys.executable, *map(str, [HERE / "mpi_driver.py", serial, case, n, steps, method])], check=True, timeout=180
     )
-    proc = mpiexec(2, sys.executable, HERE / "mpi_driver.py", parallel, case, 11, 20, method)
+    proc = mpiexec(2, sys.executable, HERE / "mpi_driver.py", parallel, case, n, steps, method)
     assert proc.returncode == 0, proc.stderr
     a, b = np.load(serial), np.load(parallel)
     np.testing.assert_allclose(b["T"], a["T"], rtol=1e-12, atol=1e-12 * np.abs(a["T"]).max())

@@ -418,7 +418,7 @@ def validate(case: Case) -> Case:
     if not isinstance(case.steady, bool):
         raise CaseError("run.steady", f"must be true or false, got {_show(case.steady)}")
     if case.steady:
-        _check_steady(case)
+        check_steady(case)
     sigma = float(_number(case.sigma, "run.sigma"))
     if not 0.0 <= sigma <= 1.0:
         raise CaseError(
@@ -520,7 +520,7 @@ def _check_material_boxes(case: Case):
                 )
 
 
-def _check_steady(case: Case):
+def check_steady(case: Case):
     """A steady state needs data that do not change in time (the source, every region's coefficients)."""
     named = [("source.f", case.f)]
     for name, b in case.boundary.items():

@@ -68,7 +68,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from ..problem.case import BOX_FACES, Case, CaseError
+from ..problem.case import BOX_FACES, Case, CaseError, check_steady
 from ..problem.materials import all_materials, assign
 from ..problem.materials import values as material_values
 from ..problem.regions import check_flux_values
@@ -512,18 +512,6 @@ def _check_solver(solver):
         _require("pyamg", "pyamg")
 
 
-def _check_steady_data(case: Case):
-    """Steady data do not depend on t (as ``run.steady`` requires)."""
-    named = [("source.f", case.f)]
-    for name, b in case.boundary.items():
-        named += [(f"boundary.{name}.{k}", e) for k, e in b.coefficients().items()]
-        if b.T is not None:
-            named.append((f"boundary.{name}.T", b.T))
-    for where, e in named:
-        if "t" in e.variables:
-            raise CaseError(where, "depends on t; the steady state needs data constant in time")
-
-
 def solve_case_steady(case: Case, order: int = 1, solver: str = "direct", refine: int = 1) -> CaseSteadyResult:
     """The steady state G(T) = 0 of a box case by Q1 or Q2 hexahedra on the material-aligned mesh.
 
@@ -550,7 +538,7 @@ def solve_case_steady(case: Case, order: int = 1, solver: str = "direct", refine
     eps sigma T^4 ~ eps sigma T_amb^4 + 4 eps sigma T_amb^3 (T - T_amb), to max|dT| <= 1e-10 max|T|.
     """
     _check_solver(solver)
-    _check_steady_data(case)
+    check_steady(case)
     timings = {"assemble": 0.0, "setup": 0.0, "solve": 0.0, "report": 0.0}
     start = time.perf_counter()
     p = _Problem(case, order, refine)
