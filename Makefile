@@ -25,7 +25,7 @@ system-libs:
 $(STAMP): pyproject.toml | system-libs
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[test,mpi,viz,notebooks,compare]' mpich  # mpich's wheel puts mpiexec in .venv/bin
+	$(BIN)/python -m pip install -q -e '.[test,mpi,viz,geometry,notebooks,compare]' mpich  # mpich's wheel puts mpiexec in .venv/bin
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3  # "python3" resolves to the venv's python
 	touch $(STAMP)
 

@@ -1,8 +1,12 @@
-"""Particle layouts: box lattices and the cylinder's concentric rings, with boundary tags and normals.
+"""Particle layouts: box lattices, the cylinder's concentric rings, and lattices clipped by a closed
+surface, with boundary tags and normals.
 
 Particles are fixed (paper section 3.1): a uniform lattice of spacing d0 with particles ON the boundary
 faces. The cylinder of the paper's section 4.2 (example 2) uses a non-uniform layout of concentric rings;
 ``layout = "lattice"`` gives a box lattice clipped to the cylinder plus a ring of particles on its side.
+A surface or constructive domain (docs/geometry.md) gives the lattice inside its surface, no closer than
+``clearance * d0`` to it, and boundary particles on the surface, each with its patches (normal, area,
+face) and every particle with its quadrature volume (:mod:`cpsph.discretise.fill`).
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ class Particles:
     n: int  # box: particles along the longest edge; cylinder: across the diameter
     lattice_shape: tuple | None = None  # (nx, ny, nz) for an unperturbed box lattice, x fastest
     axis: tuple = (0.0, 0.0)  # cylinder: (x, y) of its axis
+    patch_data: tuple | None = None  # surface: (particle, normal, area, face index) per boundary patch
+    volumes: np.ndarray | None = None  # surface: the quadrature volume of each particle
     cache: dict = field(default_factory=dict, compare=False, repr=False)  # derived data (patches.patches_of)
 
     @property
@@ -37,6 +43,12 @@ class Particles:
         """Unit outward normals (N, 3) of ``face`` at every particle (meaningful where the mask is set)."""
         n = np.zeros_like(self.x)
         axis = {"x": 0, "y": 1, "z": 2}
+        if self.patch_data is not None:  # a surface: the mean normal of the particle's patches on the face
+            particle, normal, _, index = self.patch_data
+            on = index == list(self.faces).index(face)
+            np.add.at(n, particle[on], normal[on])
+            norm = np.linalg.norm(n, axis=1)
+            return n / np.where(norm > 0, norm, 1.0)[:, None]
         if face in ("side",):
             r = self.x[:, :2] - np.asarray(self.axis)
             norm = np.linalg.norm(r, axis=1)
@@ -52,7 +64,47 @@ def make_particles(case: Case) -> Particles:
     d = case.domain
     if d.shape == "box":
         return box_lattice(case)
+    if d.curved:
+        return surface_layout(case)
     return cylinder(case)
+
+
+def surface_spacing(case: Case) -> float:
+    """d0 of a surface or constructive domain: ``spacing``, or ``n`` particles along its bounding box's
+    longest edge."""
+    lo, hi = np.array(case.domain.lower), np.array(case.domain.upper)
+    return case.spacing if case.spacing is not None else float((hi - lo).max() / (case.n - 1))
+
+
+def surface_layout(case: Case) -> Particles:
+    """The lattice of spacing d0 (from the bounding box's lower corner) inside the domain's surface, no
+    closer than ``clearance * d0`` to it, then the boundary particles on the surface (:func:`fill.fill`).
+    Faces are the surface's named groups; jitter moves interior particles only (at most clearance / 2)."""
+    from ..problem.domain import surface_of
+    from .fill import fill
+
+    d = case.domain
+    d0 = surface_spacing(case)
+    if case.jitter > 0.5 * d.clearance:
+        raise CaseError(
+            "particles.jitter",
+            f"at most half domain.clearance ({0.5 * d.clearance:g}) on a surface domain, got {case.jitter:g}",
+        )
+    made = fill(surface_of(d), d0, clearance=d.clearance)
+    x = made.x
+    faces = {}
+    for g, name in enumerate(d.names):
+        mask = np.zeros(len(x), dtype=bool)
+        mask[made.patch_particle[made.patch_group == g]] = True
+        faces[name] = mask
+    if case.jitter > 0:
+        rng = np.random.default_rng(case.seed)
+        dx = rng.uniform(-1.0, 1.0, x.shape) * case.jitter * d0
+        dx[made.n_interior :] = 0.0
+        x = x + dx
+    n = int(round(float(np.max(np.array(d.upper) - np.array(d.lower))) / d0)) + 1
+    patch = (made.patch_particle.astype(np.int64), made.patch_normal, made.patch_area, made.patch_group.astype(np.int64))
+    return Particles(x, d0, faces, n, patch_data=patch, volumes=made.volume)
 
 
 def box_axes(case: Case) -> tuple[list, float]:
@@ -107,7 +159,7 @@ def uniform(axes) -> bool:
 def layout_size(case: Case) -> tuple[float, float, tuple | None]:
     """(particle count, spacing, lattice shape or None) of ``case``'s layout, without generating it.
 
-    Exact for boxes; for the cylinder the count of a disc of radius R + d0/2 times the layers (within a few
+    Exact for boxes; for a surface the volume over d0^3 plus the area over d0^2; for the cylinder the count of a disc of radius R + d0/2 times the layers (within a few
     percent). The shape is that of an unperturbed box lattice (what the stencil path needs), else None.
     """
     d = case.domain
@@ -115,6 +167,11 @@ def layout_size(case: Case) -> tuple[float, float, tuple | None]:
         axes, d0 = box_axes(case)
         counts = tuple(len(a) for a in axes)
         return float(np.prod(counts)), d0, (counts if case.jitter == 0 and uniform(axes) else None)
+    if d.curved:  # the volume's lattice points and the surface's
+        from ..problem.domain import surface_of
+
+        surface, d0 = surface_of(d), surface_spacing(case)
+        return surface.volume / d0**3 + surface.area / d0**2, d0, None
     R, (z0, z1) = d.radius, d.z
     d0 = case.spacing if case.spacing is not None else 2 * R / (case.n - 1)
     layers = max(2, round((z1 - z0) / d0) + 1)

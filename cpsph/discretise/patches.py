@@ -13,6 +13,8 @@ an area, the particle's weight in the trapezoidal rule over the face:
 - the caps: the rings layout gives each ring the annulus between the midpoints to its neighbours, shared
   equally by its particles (the outermost ring ``[R - d0/2, R]``); the clipped lattice gives its interior
   points ``d0^2`` each and shares the rest of the disc among the rim particles. Both sum to ``pi R^2``.
+- a surface (docs/geometry.md): the patches the layout brings (:mod:`cpsph.discretise.fill`), a
+  particle on a sharp edge or corner having one per side, their areas summing to the surface's.
 
 Regions own patches, not particles (docs/boundaries.md): a region selects the patches of its faces where
 its condition (in x, y, z and the patch's normal nx, ny, nz) holds, and every patch must be selected by
@@ -145,11 +147,16 @@ def make_patches(case: Case, particles: Particles) -> Patches:
     """The patches of ``particles`` with their regions; CaseError where a patch has no region or two, or a
     region takes no patch."""
     faces = case.domain.faces
-    areas = face_areas(case, particles)
-    parts = []
-    for f, face in enumerate(faces):
-        idx = np.flatnonzero(particles.faces[face])
-        parts.append((idx, np.full(len(idx), f), particles.outward_normal(face)[idx], areas[face]))
+    if particles.patch_data is not None:  # a surface layout brings its patches (cpsph.discretise.fill)
+        p, n, a, g = particles.patch_data
+        order = np.argsort(g, kind="stable")  # face order, as below
+        parts = [(p[order], g[order], n[order], a[order])]
+    else:
+        areas = face_areas(case, particles)
+        parts = []
+        for f, face in enumerate(faces):
+            idx = np.flatnonzero(particles.faces[face])
+            parts.append((idx, np.full(len(idx), f), particles.outward_normal(face)[idx], areas[face]))
     particle = np.concatenate([p[0] for p in parts]).astype(np.int64)
     face = np.concatenate([p[1] for p in parts]).astype(np.int64)
     normal = np.concatenate([p[2] for p in parts]).reshape(-1, 3)
@@ -210,8 +217,11 @@ def quadrature_volumes(case: Case, particles: Particles) -> np.ndarray:
     """The volume each particle stands for in the reports' integrals (stored heat, sources): the
     trapezoidal weights of the layout, summing to the domain's volume exactly (boxes: the product of the
     axes' weights, ``d0`` halved on the faces; the cylinder: the cap area of its column times its axial
-    weight, halved at the caps). The solver's own volumes (``particles.volume``) are the operator's."""
+    weight, halved at the caps; a surface layout: the volumes of :mod:`cpsph.discretise.fill`). The
+    solver's own volumes (``particles.volume``) are the operator's."""
     d = case.domain
+    if particles.volumes is not None:
+        return particles.volumes
     if d.shape == "box":
         out = np.ones(particles.N)
         for t in range(3):

@@ -366,7 +366,13 @@ def row_data(case, particles, degree: int, local=None, n_rows=None, closure=None
     n_cons = np.zeros(n_rows, dtype=np.int64)
     for face in curved:
         on = np.flatnonzero(particles.faces[face][rows] & (degree > 0) & ~dirichlet[rows])
-        cons_n[on, n_cons[on]] = particles.outward_normal(face)[rows[on]]
+        normal = particles.outward_normal(face)[rows[on]]
+        # a particle on the border of two faces in one plane (a surface's groups) has one constraint, not two;
+        # normals within 5 degrees of one already taken would leave the constraints' system near singular
+        same = np.einsum("ijk,ik->ij", cons_n[on], normal) > np.cos(np.radians(5.0))
+        fresh = ~same.any(axis=1) & (n_cons[on] < 3)
+        on, normal = on[fresh], normal[fresh]
+        cons_n[on, n_cons[on]] = normal
         n_cons[on] += 1
     return degree, plane_n, plane_c, cons_n, n_cons
 

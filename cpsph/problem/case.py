@@ -18,6 +18,16 @@ from pathlib import Path
 from ..errors import CaseError
 from ..schemes import METHODS, ONE_PASS, SCHEMES  # noqa: F401 (METHODS, ONE_PASS: re-exported)
 from . import expr as _expr
+from .domain import (  # noqa: F401 (BOX_FACES, CYLINDER_FACES: re-exported)
+    BOX_FACES,
+    CYLINDER_FACES,
+    DOMAIN_KEYS,
+    Domain,
+    check_domain,
+    dump_domain,
+    edges,
+    parse_domain,
+)
 from .fields import choice as _choice
 from .fields import expression as _expression
 from .fields import key as _key
@@ -25,7 +35,6 @@ from .fields import number as _number
 from .fields import one_line as _one_line
 from .fields import printable as _printable
 from .fields import show as _show
-from .fields import vector as _vector
 from .materials import MATERIAL_KEYS, Material, dump_material, parse_materials, tensor_text
 from .regions import (  # noqa: F401 (re-exported: the boundary's vocabulary)
     BC_TYPES,
@@ -40,8 +49,6 @@ from .regions import (  # noqa: F401 (re-exported: the boundary's vocabulary)
 )
 
 UPWIND = ("consistent", "literal")
-BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
-CYLINDER_FACES = ("side", "bottom", "top")
 REFERENCES = ("cylinder-series", "fgm-1d", "layered-1d")
 VOLUMES = ("density", "lattice")
 INTEGRATORS = ("pc", "rkc", "cn")  # predictor-corrector (the paper's), Runge-Kutta-Chebyshev, Crank-Nicolson
@@ -62,7 +69,7 @@ _NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}")  # a file stem: cpsph.r
 # Known keys per table, each with what it means (the comment is the documentation of the schema).
 KNOWN = {
     "": ("name", "description", "domain", "particles", "material", "source", "initial", "boundary", "exact", "run"),
-    "domain": ("shape", "lower", "upper", "centre", "radius", "z", "layout"),
+    "domain": DOMAIN_KEYS,  # and [domain.parts.<name>] (cpsph.problem.shapes), docs/geometry.md
     "particles": (
         "n",  # box: particles along the longest edge; cylinder: across the diameter
         "spacing",  # instead of n: the lattice spacing d0
@@ -79,27 +86,6 @@ KNOWN = {
     "exact": ("T",),
     "run": ("method", "upwind", "dt", "t_end", "outputs", "safety", "path", "sigma", "integrator", "steady"),
 }
-
-
-@dataclass(frozen=True)
-class Domain:
-    shape: str  # "box" | "cylinder"
-    lower: tuple = (0.0, 0.0, 0.0)  # box
-    upper: tuple = (1.0, 1.0, 1.0)
-    centre: tuple = (0.0, 0.0)  # cylinder
-    radius: float = 1.0
-    z: tuple = (0.0, 1.0)
-    layout: str = "rings"  # cylinder: "rings" (concentric, the paper's) | "lattice"
-
-    @property
-    def faces(self) -> tuple:
-        return BOX_FACES if self.shape == "box" else CYLINDER_FACES
-
-    @property
-    def centre_point(self) -> tuple:
-        if self.shape == "box":
-            return tuple(0.5 * (a + b) for a, b in zip(self.lower, self.upper))
-        return (*self.centre, 0.5 * (self.z[0] + self.z[1]))
 
 
 @dataclass(frozen=True)
@@ -175,7 +161,6 @@ class Case:
 
 # every default once: a key a case file leaves out takes the dataclass field's default
 _DEFAULT = {f.name: f.default for f in dataclasses.fields(Case) if f.default is not dataclasses.MISSING}
-_DOMAIN = {f.name: f.default for f in dataclasses.fields(Domain) if f.default is not dataclasses.MISSING}
 EXPRESSION_DEFAULTS = {"rho": "1", "c": "1", "k": "1", "f": "0", "T0": "0"}  # material, source, initial
 
 
@@ -305,7 +290,7 @@ def _check_keys(table, where):
 def from_dict(doc: dict, source: str = "<dict>") -> Case:
     """Build a :class:`Case` from a parsed TOML document (the schema: docs/cases.md)."""
     _check_keys(doc, "")
-    for table in ("domain", "particles", "source", "initial", "exact", "run"):
+    for table in ("particles", "source", "initial", "exact", "run"):
         _check_keys(doc.get(table, {}), table)
     space, space_time = ("x", "y", "z"), ("x", "y", "z", "t")
 
@@ -314,30 +299,8 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
     if not isinstance(description, str):
         raise CaseError("description", f"must be a string, got {_show(description)}")
 
-    dom = doc.get("domain", {})
-    shape = _choice(dom.get("shape", "box"), "domain.shape", ("box", "cylinder"))
-    if shape == "box":
-        extra = set(dom) & {"centre", "radius", "z", "layout"}
-        if extra:
-            raise CaseError(f"domain.{sorted(extra)[0]}", 'only for shape = "cylinder"; a box takes lower, upper')
-        domain = Domain(
-            "box",
-            _vector(dom.get("lower", list(_DOMAIN["lower"])), "domain.lower", 3),
-            _vector(dom.get("upper", list(_DOMAIN["upper"])), "domain.upper", 3),
-        )
-    else:
-        extra = set(dom) & {"lower", "upper"}
-        if extra:
-            raise CaseError(
-                f"domain.{sorted(extra)[0]}", 'only for shape = "box"; a cylinder takes centre, radius, z, layout'
-            )
-        domain = Domain(
-            "cylinder",
-            centre=_vector(dom.get("centre", list(_DOMAIN["centre"])), "domain.centre", 2),
-            radius=float(_number(dom.get("radius", _DOMAIN["radius"]), "domain.radius", positive=True)),
-            z=_vector(dom.get("z", list(_DOMAIN["z"])), "domain.z", 2),
-            layout=_choice(dom.get("layout", _DOMAIN["layout"]), "domain.layout", ("rings", "lattice")),
-        )
+    domain = parse_domain(doc.get("domain", {}), source)
+    shape = domain.shape
 
     part = doc.get("particles", {})
     if "n" in part and "spacing" in part:
@@ -464,15 +427,7 @@ def validate(case: Case) -> Case:
         outputs.append(t_end)
     changes["outputs"] = tuple(outputs)
     d = case.domain
-    if d.shape == "box":
-        for axis, (a, b) in zip("xyz", zip(d.lower, d.upper)):
-            if not b > a:
-                raise CaseError("domain.upper", f"must exceed domain.lower along {axis}, got {a} .. {b}")
-        _check_lengths("domain.upper", [*d.lower, *d.upper], [b - a for a, b in zip(d.lower, d.upper)])
-    else:
-        if not d.z[1] > d.z[0]:
-            raise CaseError("domain.z", f"must be [z_bottom, z_top] with z_top > z_bottom, got {list(d.z)}")
-        _check_lengths("domain", [*d.centre, *d.z], [d.radius, d.z[1] - d.z[0]])
+    check_domain(d, _check_lengths)
     _check_counts(case, changes.get("spacing"))
     _check_material_boxes(case)
     if case.exact == "cylinder-series" and d.shape != "cylinder":
@@ -503,12 +458,7 @@ def _check_tensor(case: Case, sigma: float):
 
 def _check_material_boxes(case: Case):
     """A material box must overlap the domain (its bounding box for the cylinder)."""
-    d = case.domain
-    if d.shape == "box":
-        lo, hi = d.lower, d.upper
-    else:
-        lo = (d.centre[0] - d.radius, d.centre[1] - d.radius, d.z[0])
-        hi = (d.centre[0] + d.radius, d.centre[1] + d.radius, d.z[1])
+    lo, hi = case.domain.bounds
     for m in case.materials:
         if m.box is None:
             continue
@@ -545,16 +495,13 @@ def _check_lengths(field: str, coordinates, lengths):
 def _check_counts(case: Case, spacing):
     """At most :data:`MAX_PER_AXIS` particles along each axis, before anything counts or allocates them."""
     d = case.domain
-    if d.shape == "box":
-        edges = {axis: b - a for axis, a, b in zip("xyz", d.lower, d.upper)}
-    else:
-        edges = {"the diameter": 2 * d.radius, "z": d.z[1] - d.z[0]}
-    if spacing is None:  # n along the longest edge (box) or across the diameter (cylinder)
+    lengths = edges(d)
+    if spacing is None:  # n along the longest edge (box, surface) or across the diameter (cylinder)
         field = "particles.n"
-        d0 = (max(edges.values()) if d.shape == "box" else edges["the diameter"]) / (case.n - 1)
+        d0 = (lengths["the diameter"] if d.shape == "cylinder" else max(lengths.values())) / (case.n - 1)
     else:
         field, d0 = "particles.spacing", spacing
-    for axis, length in edges.items():
+    for axis, length in lengths.items():
         count = length / d0 + 1
         if not count <= MAX_PER_AXIS:  # also NaN
             raise CaseError(
@@ -582,7 +529,7 @@ def dump_summary(case: Case) -> dict:
         elif isinstance(value, _expr.Expr):
             value = str(value)
         elif isinstance(value, Domain):
-            value = dataclasses.asdict(value)
+            value = dump_domain(value)
         out[f.name] = value
     return out
 

@@ -1,6 +1,6 @@
 """Output: a run as an XDMF/HDF5 time series of its particles (ParaView, ``pyvista``) and its JSON summary.
 
-The solver never picks a file format; this module is the one room that does (STYLE.md). meshio and h5py
+The solver never picks an output format; this module is the one room that does (STYLE.md). meshio and h5py
 load inside the functions, so ``import cpsph`` stays light.
 
 Layout written by :func:`write_run` (or, one output time at a time as the run reaches it, by
@@ -166,3 +166,50 @@ def read_run(path) -> dict:
     finally:
         os.chdir(cwd)
     return {"x": np.asarray(points), "times": times, "point_data": data}
+
+
+def write_particles(preview, out_dir) -> dict:
+    """Write a case's particle set for ParaView before any run (``cpsph particles CASE --out DIR``):
+
+    ``<case>-particles.vtu`` one vertex per particle with point data ``boundary`` (0/1), ``normal``,
+    ``area``, ``volume``, ``region`` and ``face`` (indices into particles.json's names, -1 inside) and
+    ``material``; ``<case>-patches.vtu`` one vertex per boundary patch (at its particle) with its
+    ``normal``, ``area``, ``region``, ``face`` and ``particle``; ``particles.json`` the names and
+    :meth:`cpsph.runner.preview.Preview.summary`. ParaView's Glyph filter on ``normal`` draws the normals.
+    """
+    import meshio
+
+    out_dir = Path(out_dir)
+    stem = safe_stem(preview.case.name)
+    pt = preview.patches
+    files = {
+        "particles": (
+            out_dir / f"{stem}-particles.vtu",
+            preview.x,
+            {
+                "boundary": preview.boundary.astype(np.int8),
+                "normal": preview.normal,
+                "area": preview.area,
+                "volume": preview.volume,
+                "region": preview.region,
+                "face": preview.face,
+                "material": preview.material,
+            },
+        ),
+        "patches": (
+            out_dir / f"{stem}-patches.vtu",
+            preview.x[pt["particle"]],
+            {k: np.asarray(pt[k]) for k in ("normal", "area", "region", "face", "particle")},
+        ),
+    }
+    written = {}
+    for kind, (path, points, data) in files.items():
+        cells = [("vertex", np.arange(len(points), dtype=np.int64).reshape(-1, 1))]
+        tmp = tmp_name(path)
+        meshio.write(tmp, meshio.Mesh(np.asarray(points, dtype=float), cells, point_data=data), file_format="vtu")
+        commit(tmp, path)
+        written[kind] = path
+    summary = preview.summary()
+    written["summary"] = out_dir / "particles.json"
+    write_text_atomic(written["summary"], json.dumps(summary) + "\n")
+    return written

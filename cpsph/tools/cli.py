@@ -59,6 +59,13 @@ def parser() -> argparse.ArgumentParser:
     sub.add_parser("cases", help="list the built-in cases")
     s = sub.add_parser("show", help="print a built-in case's TOML (a starting point for your own)")
     s.add_argument("case")
+    pa = sub.add_parser("particles", help="write a case's particle set for ParaView, before any run")
+    pa.add_argument("case", help="built-in case name or path to a .toml file")
+    pa.add_argument("--n", type=positive_int, help="particles along the longest edge (cylinder: across the diameter)")
+    pa.add_argument("--spacing", type=number, help="particle spacing d0 instead of --n")
+    pa.add_argument("--out", metavar="DIR", help="write DIR/<case>-particles.vtu, <case>-patches.vtu, particles.json")
+    pa.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    pa.add_argument("--force", action="store_true", help="write into another case's --out")
     b = sub.add_parser("bench", help="benchmark the step (a benchmark, not a test)")
     from . import bench
 
@@ -67,6 +74,10 @@ def parser() -> argparse.ArgumentParser:
     from . import steady_bench
 
     steady_bench.add_arguments(bs)
+    bf = sub.add_parser("bench-fill", help="particles for a sphere's surface: seconds per stage (a benchmark)")
+    from . import fill_bench
+
+    fill_bench.add_arguments(bf)
     sp = sub.add_parser("spectrum", help="rightmost eigenvalues, spectral radius and the stable explicit step")
     from . import spectrum
 
@@ -119,11 +130,13 @@ def _dispatch(args, rank, observers, memory_available) -> int:
         if args.command == "show":
             print(builtin_text(args.case), end="")
             return EXIT_OK
-        if args.command in ("bench", "spectrum", "scaling", "bench-steady"):
+        if args.command in ("bench", "spectrum", "scaling", "bench-steady", "bench-fill"):
             from importlib import import_module
 
-            module = {"bench-steady": "steady_bench"}.get(args.command, args.command)
+            module = {"bench-steady": "steady_bench", "bench-fill": "fill_bench"}.get(args.command, args.command)
             return import_module(f"{__package__}.{module}").run(args)
+        if args.command == "particles":
+            return _particles(args, memory_available)
         return _run(args, rank, observers, memory_available)
     except CaseError as exc:
         if rank == 0:
@@ -219,6 +232,45 @@ def _run(args, rank, extra_observers, memory_available) -> int:
     if comm is not None and result.status == "interrupted":
         comm.barrier()  # every rank exits together, after rank 0 has written and said everything
     return code
+
+
+def _particles(args, memory_available) -> int:
+    from ..errors import CaseError
+    from ..problem.case import load_case
+    from ..runner import guards
+    from ..runner.preview import preview
+
+    if args.n is not None and args.spacing is not None:
+        raise CaseError("--n", "give either --n or --spacing, not both")
+    case = load_case(args.case, n=args.n, spacing=args.spacing)
+    guards.guard_memory(case, available=memory_available)
+    if args.out is not None:
+        guards.guard_output_dir(args.out, case, force=args.force)
+    found = preview(case)
+    summary = found.summary()
+    if args.out is not None:
+        from ..runner.io import write_particles
+
+        written = write_particles(found, args.out)
+        summary["files"] = {k: str(v) for k, v in written.items()}
+    if args.json:
+        print(json.dumps(summary), flush=True)
+        return EXIT_OK
+    print(
+        f"{summary['case']} ({summary['shape']}): {summary['particles']} particles ({summary['interior']} inside, "
+        f"{summary['boundary']} on the boundary, {summary['patches']} patches), spacing {summary['spacing']:.4g}, "
+        f"made in {summary['seconds']:.2f} s"
+    )
+    exact = f" (surface: {summary['surface_volume']:.6g})" if "surface_volume" in summary else ""
+    print(f"volume {summary['volume']:.6g}{exact}, area {summary['area']:.6g}", end="")
+    print(f" (surface: {summary['surface_area']:.6g})" if "surface_area" in summary else "")
+    print(f"nearest neighbour: min {summary['nearest_min']:.3f} d0, median {summary['nearest_median']:.3f} d0")
+    print(f"{'region':>16} {'area':>12}")
+    for name, a in summary["regions"].items():
+        print(f"{name:>16} {a:12.5g}")
+    if "files" in summary:
+        print("wrote " + ", ".join(summary["files"].values()))
+    return EXIT_OK
 
 
 def _print_table(s: dict):

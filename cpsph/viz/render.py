@@ -255,3 +255,54 @@ def render_cylinder_section(
         p.view_xy()
         p.camera.zoom(0.95)
     return _finish(p, filename)
+
+
+def render_particles(
+    found, *, field="region", clip="x", normals=True, cmap=None, filename=None, window_size=(720, 560), title=None
+):
+    """A case's particle set before any run (:func:`cpsph.runner.preview.preview`): the particles coloured by
+    ``field`` (``region``, ``face``, ``material``, ``volume``, ``area`` or ``boundary``), cut by the plane
+    through the centre normal to ``clip`` (``None``: no cut) to show the interior, the boundary particles'
+    normals as arrows (``normals``). Regions, faces and materials get one colour each, with their names."""
+    pv = _pyvista()
+    x = np.asarray(found.x, float)
+    keep = np.ones(len(x), dtype=bool)
+    if clip is not None:
+        a = "xyz".index(clip)
+        keep = x[:, a] <= 0.5 * (x[:, a].min() + x[:, a].max()) + 1e-9 * found.d0
+    values = {
+        "region": found.region, "face": found.face, "material": found.material, "volume": found.volume,
+        "area": found.area, "boundary": found.boundary.astype(float),
+    }[field]  # fmt: skip
+    names = {"region": found.region_names, "face": found.face_names, "material": found.material_names}.get(field)
+    p = pv.Plotter(off_screen=pv.OFF_SCREEN, window_size=list(window_size))
+    p.set_background("white")
+    if names is not None:  # categories: one colour each ("inside" for -1), with a legend
+        from matplotlib import colormaps
+
+        palette = colormaps[cmap or "tab10"].colors
+        legend = []
+        for code in np.unique(values[keep]):
+            label = "inside" if code < 0 else names[code]
+            colour = (0.6, 0.6, 0.6) if code < 0 else palette[code % len(palette)][:3]
+            part = pv.PolyData(x[keep & (values == code)])
+            p.add_mesh(part, color=colour, point_size=6, render_points_as_spheres=True)
+            legend.append([label, colour])
+        p.add_legend(legend, bcolor="white", face="circle", size=(0.22, 0.05 * len(legend) + 0.04))
+    else:
+        cloud = pv.PolyData(x[keep])
+        cloud.point_data[field] = np.asarray(values, float)[keep]
+        p.add_mesh(
+            cloud, scalars=field, cmap=cmap or CMAP, point_size=6, render_points_as_spheres=True,
+            scalar_bar_args=_bar_args(field),
+        )  # fmt: skip
+    if normals:
+        on = keep & found.boundary
+        arrows = pv.PolyData(x[on])
+        arrows.point_data["normal"] = found.normal[on]
+        p.add_mesh(arrows.glyph(orient="normal", scale=False, factor=0.8 * found.d0), color="black", opacity=0.6)
+    p.add_text(title or f"{found.case.name}: {found.N} particles", position="upper_edge", font_size=12, color="black")
+    p.view_isometric()
+    img = p.screenshot(str(filename) if filename else None, return_img=True)
+    p.close()
+    return img
