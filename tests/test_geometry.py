@@ -208,6 +208,22 @@ def test_sphere_from_a_file_converges_at_second_order(tmp_path, method, sigma, a
     assert order(errors, ns) > at_least
 
 
+def test_a_radiating_sphere_from_a_file_converges(tmp_path):
+    """T = 300 + 10 sin(x + 2y) exp(z) kelvin, emissivity 0.8 to surroundings at the temperature that makes
+    it steady: taylor2's max errors 0.447, 0.217, 0.126 K at n = 9, 13, 17 (order 1.8, Newton's steady solve)."""
+    surface = shape_surface(SPHERE, segments=256)
+    T = f"300 + 10*{WAVE}"
+    T_amb = f"(({T})**4 + 10*({WAVE_N})/(0.8*5.670374419e-8))**0.25"
+    errors = []
+    for n in (9, 13, 17):
+        doc = surface_case(tmp_path, surface, {
+            "particles": {"n": n}, "source": {"f": f"40*{WAVE}"}, "exact": {"T": T},
+            "boundary": {"default": {"type": "radiation", "emissivity": "0.8", "T_amb": T_amb}},
+            "run": {"method": "taylor2", "steady": True}})  # fmt: skip
+        errors.append(run(load(tmp_path, doc)).errors[-1]["max_abs_error"])
+    assert np.all(np.diff(errors) < 0) and order(np.array(errors), [9, 13, 17]) > 1.7
+
+
 def test_two_pass_schemes_without_the_blend_do_not_converge_on_a_sphere(tmp_path):
     """A finding kept: cpsph (and fo-ssph, the same operator here) with sigma = 0 held on a curved surface has
     a steady solution swamped by the two-pass Laplacian's checkerboard modes, which the clipped lattice's
