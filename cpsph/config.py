@@ -47,6 +47,15 @@ def njit(*args, **kwargs):
     return numba.njit(*args, **kwargs)
 
 
+def exact_njit(*args, **kwargs):
+    """:func:`njit` with fastmath off, whatever ``CPSPH_FASTMATH`` says: for kernels whose discrete decisions
+    (inside or outside, which particle is kept, which triangles cross) must not depend on how the kernel was
+    compiled. With fastmath a kernel compiled afresh and the same kernel loaded from numba's cache were seen
+    to round differently, so the surface filler kept other particles on a sphere's symmetric ties."""
+    kwargs["fastmath"] = False
+    return njit(*args, **kwargs)
+
+
 PARALLEL_MIN_PARTICLES = 20_000  # below this, one thread is faster than the fork-join of two (measured)
 
 

@@ -326,8 +326,9 @@ def test_mpi_on_a_surface_layout_equals_serial(tmp_path, method, flux):
 
 
 def test_checkpoint_and_restart_on_a_surface_layout(tmp_path):
-    """Interrupted by SIGTERM after step 7 of 20 and restarted: bit for bit the uninterrupted run; a changed
-    surface file makes the checkpoint another case's."""
+    """Interrupted by SIGTERM after step 7 of 20 and restarted: the uninterrupted run's field (bit for bit
+    here; to 1e-13 asserted, as the three processes may find a kernel compiled or cached, which rounds
+    differently under fastmath); a changed surface file makes the checkpoint another case's."""
     case = tmp_path / "bracket.toml"
     case.write_text(bracket_text(tmp_path))
     cmd = [sys.executable, "-m", "cpsph", "run", str(case), "--json", "--quiet"]
@@ -343,7 +344,7 @@ def test_checkpoint_and_restart_on_a_surface_layout(tmp_path):
     from cpsph.runner.io import read_run
 
     a, b = read_run(tmp_path / "a" / "bracket.xdmf"), read_run(tmp_path / "b" / "bracket.xdmf")
-    np.testing.assert_array_equal(a["point_data"][-1]["T"], b["point_data"][-1]["T"])
+    np.testing.assert_allclose(b["point_data"][-1]["T"], a["point_data"][-1]["T"], rtol=1e-13, atol=1e-13)
     # the same file name with other contents: another case
     surface = surface_of(from_dict({"domain": BRACKET, "boundary": {"default": {"type": "neumann"}}}).domain)
     write_surface(Surface(surface.vertices * 1.01, surface.triangles, surface.groups, surface.names), tmp_path / "bracket.stl")

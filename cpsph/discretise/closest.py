@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from ..config import njit
+from ..config import exact_njit as njit  # discrete decisions: the same however compiled
 
 FACE = 0
 
@@ -252,6 +252,25 @@ def band_distances(cells, dims, o, i0, d0, C, cell_start, cell_tris):
     return dist, tri, bary, code, q
 
 
+@njit(inline="always")
+def _scan_cell(cell, px, py, pz, region, X, item_region, start, items, dense, use_dense, best, bi):
+    """The nearer of (bi, best) and the items of one cell (its dense one and its CSR ones of ``region``)."""
+    if use_dense:
+        j = dense[cell]
+        if j >= 0:
+            d2 = (X[j, 0] - px) ** 2 + (X[j, 1] - py) ** 2 + (X[j, 2] - pz) ** 2
+            if d2 < best or (d2 == best and j < bi):
+                best, bi = d2, j
+    for e in range(start[cell], start[cell + 1]):
+        j = items[e]
+        if region >= 0 and item_region[j] != region:
+            continue
+        d2 = (X[j, 0] - px) ** 2 + (X[j, 1] - py) ** 2 + (X[j, 2] - pz) ** 2
+        if d2 < best or (d2 == best and j < bi):
+            best, bi = d2, j
+    return best, bi
+
+
 @njit
 def ring_nearest(px, py, pz, region, X, item_region, start, items, dense, g, h, dims):
     """Nearest item to p (its index, squared distance; -1 if none) over the cells in growing rings: the CSR
@@ -268,21 +287,24 @@ def ring_nearest(px, py, pz, region, X, item_region, start, items, dense, g, h, 
         for jj in range(max(cj - 1, 0), min(cj + 2, ny)):
             for ii in range(max(ci - 1, 0), min(ci + 2, nx)):
                 cell = (kk * ny + jj) * nx + ii
-                if use_dense:
-                    j = dense[cell]
-                    if j >= 0:
-                        d2 = (X[j, 0] - px) ** 2 + (X[j, 1] - py) ** 2 + (X[j, 2] - pz) ** 2
-                        if d2 < best or (d2 == best and j < bi):
-                            best, bi = d2, j
-                for e in range(start[cell], start[cell + 1]):
-                    j = items[e]
-                    if region >= 0 and item_region[j] != region:
-                        continue
-                    d2 = (X[j, 0] - px) ** 2 + (X[j, 1] - py) ** 2 + (X[j, 2] - pz) ** 2
-                    if d2 < best or (d2 == best and j < bi):
-                        best, bi = d2, j
+                best, bi = _scan_cell(cell, px, py, pz, region, X, item_region, start, items, dense, use_dense, best, bi)
     if bi >= 0 and best <= h * h:
         return bi, best
+    for k in range(2, max(nx, ny, nz) + 1):
+        for kk in range(max(ck - k, 0), min(ck + k, nz - 1) + 1):
+            for jj in range(max(cj - k, 0), min(cj + k, ny - 1) + 1):
+                full = abs(kk - ck) == k or abs(jj - cj) == k
+                step = 1 if full or k == 0 else 2 * k
+                for ii in range(ci - k, ci + k + 1, step):
+                    if ii < 0 or ii >= nx:
+                        continue
+                    cell = (kk * ny + jj) * nx + ii
+                    best, bi = _scan_cell(
+                        cell, px, py, pz, region, X, item_region, start, items, dense, use_dense, best, bi
+                    )
+        if bi >= 0 and best <= (k * h) ** 2:
+            break
+    return bi, best
     for k in range(2, max(nx, ny, nz) + 1):
         for kk in range(max(ck - k, 0), min(ck + k, nz - 1) + 1):
             for jj in range(max(cj - k, 0), min(cj + k, ny - 1) + 1):

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import njit
+from ..config import exact_njit as njit  # discrete decisions: the same however compiled
 from ..errors import CaseError
 
 
