@@ -42,10 +42,31 @@ BOUNDS = {
             and n["T_min_inside"]["clear_wall"] - n["T_min_inside"]["cpsph"] > 4.0
         ),
     ),
+    # the heat sink read from its STL file: cpsph's reported steady flows balance; FEM P1 and P2 agree and their
+    # convective mean is the exact T_inf + P / (h A); cpsph's reported flows split the 10 W between the fins and the
+    # plate as FEM P2 does (measured at tiny: 0.07%); its surface fluxes and hottest point near FEM P2's (measured at
+    # tiny: the convective surface fluxes 8.6% short of FEM's, the hottest point 3.57 K colder; its defect -0.86 W)
+    "09_heat_sink": (
+        "fig19",
+        lambda n: (
+            n["fem"]
+            and n["balance_rel"] < 1e-6
+            and abs(n["T_max"]["fem_p1"] - n["T_max"]["fem_p2"]) < 0.1
+            and abs(n["T_conv_mean"]["fem_p2"] - n["T_conv_mean"]["exact"]) < 1e-6
+            and abs(n["flows"]["cpsph_reported"]["fins"] / n["flows"]["fem_p2"]["fins"] - 1) < 0.02
+            and abs(
+                sum(n["flows"]["cpsph_surface_flux"][r] for r in ("fins", "base"))
+                / sum(n["flows"]["fem_p2"][r] for r in ("fins", "base"))
+                - 1
+            )
+            < 0.12
+            and abs(n["T_max"]["cpsph"] - n["T_max"]["fem_p2"]) < 5.0
+        ),
+    ),
 }
 
 
-def test_eight_notebooks():
+def test_nine_notebooks():
     assert [p.stem for p in NOTEBOOKS] == sorted(BOUNDS)
 
 
