@@ -305,31 +305,6 @@ def ring_nearest(px, py, pz, region, X, item_region, start, items, dense, g, h, 
         if bi >= 0 and best <= (k * h) ** 2:
             break
     return bi, best
-    for k in range(2, max(nx, ny, nz) + 1):
-        for kk in range(max(ck - k, 0), min(ck + k, nz - 1) + 1):
-            for jj in range(max(cj - k, 0), min(cj + k, ny - 1) + 1):
-                full = abs(kk - ck) == k or abs(jj - cj) == k
-                step = 1 if full or k == 0 else 2 * k
-                for ii in range(ci - k, ci + k + 1, step):
-                    if ii < 0 or ii >= nx:
-                        continue
-                    cell = (kk * ny + jj) * nx + ii
-                    if use_dense:
-                        j = dense[cell]
-                        if j >= 0:
-                            d2 = (X[j, 0] - px) ** 2 + (X[j, 1] - py) ** 2 + (X[j, 2] - pz) ** 2
-                            if d2 < best or (d2 == best and j < bi):
-                                best, bi = d2, j
-                    for e in range(start[cell], start[cell + 1]):
-                        j = items[e]
-                        if region >= 0 and item_region[j] != region:
-                            continue
-                        d2 = (X[j, 0] - px) ** 2 + (X[j, 1] - py) ** 2 + (X[j, 2] - pz) ** 2
-                        if d2 < best or (d2 == best and j < bi):
-                            best, bi = d2, j
-        if bi >= 0 and best <= (k * h) ** 2:
-            break
-    return bi, best
 
 
 @njit(parallel=True)
