@@ -49,7 +49,7 @@ from ..problem.surface import Surface
 from .fem import INTORDER, ORDERS, _require, _time_grid
 from .fem_case import RTOL, Snapshot, _interpolation, _Problem, _Region
 from .fem_steady import NEWTON_MAX, NEWTON_RTOL, _SteadyLinear, _values
-from .fem_transient import RANNACHER_STEPS, SCHEMES, _MassSolver, default_step
+from .fem_transient import SCHEMES, _MassSolver, default_step, march
 
 MIN_DIHEDRAL = 10.0  # tetgen -q: the smallest dihedral angle (degrees) ...
 MIN_RATIO = 1.5  # ... and the largest radius-edge ratio it keeps
@@ -520,70 +520,9 @@ def _steady(p: _TetProblem, linear, timings) -> dict:
 
 
 def _transient(p: _TetProblem, linear, T0, times, marks, dt, scheme, timings) -> dict:
-    """Crank-Nicolson (Rannacher's start) or backward Euler: fem_transient.solve_case_transient's stepping."""
-    start = time.perf_counter()
-    free, fixed = p.free, p.fixed
-    M_ff, M_fd = p.M[free][:, free].tocsr(), p.M[free][:, fixed].tocsr()
-    constant_matrix = not p.radiating and not p.time_dependent_h
-    mass = _MassSolver(M_ff)
-    timings["assemble"] += time.perf_counter() - start
-    factored = {"key": None}
-    counts = {"newton": 0, "iterations": 0}
-
-    def solve_step(theta_dt, T, t, rhs):
-        """(M_ff + theta_dt J_ff)^-1 rhs, factorising again only when the matrix may have changed."""
-        key = theta_dt if constant_matrix else None
-        if key is None or factored["key"] != key:
-            tick = time.perf_counter()
-            factored.update(key=key, B=(M_ff + theta_dt * p.jacobian(T, t)[free][:, free]).tocsr())
-            linear.setup(factored["B"])
-            timings["setup"] += time.perf_counter() - tick
-        x, its = linear.solve(factored["B"], rhs)
-        counts["iterations"] += its
-        return x
-
-    def step(T0, t0, h, theta, G0):
-        """One theta-step of length h from (T0, t0): (T1, G(T1, t1)), Newton's method with radiation."""
-        t1, T1 = t0 + h, T0.copy()
-        T1[fixed] = p.dirichlet(t1)
-        for _ in range(NEWTON_MAX + 1):
-            G1 = p.G(T1, t1)
-            delta = solve_step(theta * h, T1, t1, -(p.M @ (T1 - T0))[free] - h * (theta * G1 + (1 - theta) * G0)[free])
-            T1[free] += delta
-            if not p.radiating:
-                break
-            counts["newton"] += 1
-            if np.max(np.abs(delta)) <= NEWTON_RTOL * max(np.max(np.abs(T1)), 1e-300):
-                break
-        else:
-            raise RuntimeError(f"radiation: Newton did not converge in {NEWTON_MAX} steps at t = {t1:g}")
-        return T1, p.G(T1, t1)
-
-    def snapshot(T, t):
-        """The reports with the semi-discrete rate: M_ff T'_f = -G_f(T) - M_fd g'(t), T'_d = g'(t)."""
-        tick = time.perf_counter()
-        rate = np.zeros(p.N)
-        rate[fixed] = p.dirichlet(t, derivative=True)
-        rate[free] = mass.solve(-p.G(T, t)[free] - M_fd @ rate[fixed])
-        out = p.report(T, t, rate, t)
-        timings["report"] += time.perf_counter() - tick
-        return out
-
+    """Crank-Nicolson (Rannacher's start) or backward Euler: :func:`cpsph.tools.fem_transient.march`."""
     T = _at(T0, p.x.T, "T0")
-    T[fixed] = p.dirichlet(0.0)
-    initial, G = snapshot(T, 0.0), p.G(T, 0.0)
-    snapshots, n = [], 0
-    for mark, t_out in zip(marks, times):
-        tick, setup = time.perf_counter(), timings["setup"]
-        while n < mark:
-            if scheme == "cn" and n < RANNACHER_STEPS:
-                for half in range(2):
-                    T, G = step(T, n * dt + half * dt / 2, dt / 2, 1.0, G)
-            else:
-                T, G = step(T, n * dt, dt, 0.5 if scheme == "cn" else 1.0, G)
-            n += 1
-        timings["solve"] += time.perf_counter() - tick - (timings["setup"] - setup)
-        snapshots.append(snapshot(T, t_out))
+    initial, snapshots, n, counts = march(p, linear, T, marks, times, dt, scheme, timings, "solve")
     return dict(snapshots=snapshots, initial=initial, steps=n, newton=counts["newton"], iterations=counts["iterations"])
 
 

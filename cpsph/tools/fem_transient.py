@@ -149,13 +149,45 @@ def solve_case_transient(
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
             raise CaseError("dt", f"must be a number > 0, got {dt!r}")
         dt, marks = _time_grid(case.outputs, float(dt), True)
+    free = p.free
+    timings["assemble"] = time.perf_counter() - start
+    linear = p.linear(solver, free)
+    T = np.asarray(p.case.T0.fn(*p.x.T), dtype=float) * np.ones(p.N)
+    if not np.isfinite(T).all():
+        raise CaseError("initial.T", "is not finite at every node")
+    initial, snapshots, n, counts = march(p, linear, T, marks, case.outputs, dt, scheme, timings, "step")
+    M_ff = p.M[free][:, free]
+    return CaseTransientResult(
+        x=p.x,
+        snapshots=snapshots,
+        initial=initial,
+        axes=p.axes,
+        order=order,
+        scheme=scheme,
+        dt=float(dt),
+        steps=n,
+        timings=timings,
+        dofs=int(p.N),
+        unknowns=int(free.size),
+        nnz=int(M_ff.nnz),
+        elements=int(p.mesh.nelements),
+        newton=counts["newton"],
+        iterations=counts["iterations"],
+    )
+
+
+def march(p, linear, T, marks, times, dt, scheme, timings, clock="step"):
+    """The time loop of a finite-element problem ``p`` (:class:`cpsph.tools.fem_case._Problem` or one built
+    like it): from ``T`` (Dirichlet values set here) to each output time ``times[k]`` at step ``marks[k]``,
+    Crank-Nicolson with Rannacher's start or backward Euler (``scheme``), each theta-step
+    ``(M_ff + theta h J_ff) delta = -(M (T1 - T0) + h (theta G1 + (1 - theta) G0))_f`` (Newton's method
+    with radiation), factorised again only when the matrix may change. The stepping's seconds go to
+    ``timings[clock]`` (the factorisations to ``timings["setup"]``, the reports to ``timings["report"]``).
+    Returns (the snapshot at t = 0, one per output time, the steps, the Newton and linear iteration counts)."""
     free, fixed = p.free, p.fixed
     M_ff = p.M[free][:, free].tocsr()
     M_fd = p.M[free][:, fixed].tocsr()
     constant_matrix = not p.radiating and not p.time_dependent_h
-    timings["assemble"] = time.perf_counter() - start
-
-    linear = p.linear(solver, free)
     mass = _MassSolver(M_ff)
     factored = {"key": None}
     counts = {"newton": 0, "iterations": 0}
@@ -203,14 +235,12 @@ def solve_case_transient(
         timings["report"] += time.perf_counter() - tick
         return out
 
-    T = np.asarray(p.case.T0.fn(*p.x.T), dtype=float) * np.ones(p.N)
-    if not np.isfinite(T).all():
-        raise CaseError("initial.T", "is not finite at every node")
+    T = np.array(T, dtype=float)
     T[fixed] = p.dirichlet(0.0)
     initial = snapshot(T, 0.0)
     G = p.G(T, 0.0)
     snapshots, n = [], 0
-    for mark, t_out in zip(marks, case.outputs):
+    for mark, t_out in zip(marks, times):
         tick, setup = time.perf_counter(), timings["setup"]
         while n < mark:
             t = n * dt
@@ -220,22 +250,6 @@ def solve_case_transient(
             else:
                 T, G = step(T, t, dt, 0.5 if scheme == "cn" else 1.0, G)
             n += 1
-        timings["step"] += time.perf_counter() - tick - (timings["setup"] - setup)  # factorisations: "setup"
+        timings[clock] += time.perf_counter() - tick - (timings["setup"] - setup)  # factorisations: "setup"
         snapshots.append(snapshot(T, t_out))
-    return CaseTransientResult(
-        x=p.x,
-        snapshots=snapshots,
-        initial=initial,
-        axes=p.axes,
-        order=order,
-        scheme=scheme,
-        dt=float(dt),
-        steps=n,
-        timings=timings,
-        dofs=int(p.N),
-        unknowns=int(free.size),
-        nnz=int(M_ff.nnz),
-        elements=int(p.mesh.nelements),
-        newton=counts["newton"],
-        iterations=counts["iterations"],
-    )
+    return initial, snapshots, n, counts
