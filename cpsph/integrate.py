@@ -201,6 +201,7 @@ def crank_nicolson(system, rtol: float = 1e-10):
 
 
 INTEGRATORS = {"pc": predictor_corrector, "rkc": rkc, "cn": crank_nicolson}
+ORDER = {"pc": 2.0, "rkc": 2.0, "cn": 2.0}  # each integrator's order in dt (the time-step study's formal order)
 
 
 def spectral_radius(system, ctx, N_total: int, iterations: int = 40, seed: int = 0) -> float:

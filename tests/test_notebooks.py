@@ -9,7 +9,7 @@ import pytest
 
 pytestmark = pytest.mark.notebook  # the module executes the notebooks (the pairing checks ride along: same files)
 
-NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("0*.py"))
+NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("[0-9][0-9]_*.py"))
 # figure -> (the number recorded, its bound at the tiny size)
 BOUNDS = {
     "01_dirichlet_constant": ("fig03", lambda n: n["e2_finest"][-1] < 0.05 and min(n["orders"].values()) > 0.8),
@@ -63,10 +63,25 @@ BOUNDS = {
             and abs(n["T_max"]["cpsph"] - n["T_max"]["fem_p2"]) < 5.0
         ),
     ),
+    # refinement studies: where the fgm study (its 1-D reference set aside) gives a band, the band covers the
+    # reference error; on the built-in cases with an exact solution, every effectivity (band / true error) of a
+    # quantity in the asymptotic range lies in 0.5-3 (measured at tiny: 13 of them, 0.76-1.97); the run to a
+    # tolerance meets it against the exact solution
+    "10_verification": (
+        "fig23",
+        lambda n: (
+            n["fgm_covered"]
+            and all(n["fgm_covered"].values())
+            and len(n["asymptotic_effectivities"]) >= 5
+            and all(0.5 <= e <= 3.0 for e in n["asymptotic_effectivities"])
+            and n["tolerance"]["status"] == "met"
+            and n["tolerance"]["true_error"] <= n["tolerance"]["tol"]
+        ),
+    ),
 }
 
 
-def test_nine_notebooks():
+def test_ten_notebooks():
     assert [p.stem for p in NOTEBOOKS] == sorted(BOUNDS)
 
 

@@ -36,6 +36,7 @@ from .fields import one_line as _one_line
 from .fields import printable as _printable
 from .fields import show as _show
 from .materials import MATERIAL_KEYS, Material, dump_material, parse_materials, tensor_text
+from .quantities import REPORT_KEYS, Report, check_time, dump_report, parse_report
 from .regions import (  # noqa: F401 (re-exported: the boundary's vocabulary)
     BC_TYPES,
     BOUNDARY_KEYS,
@@ -68,7 +69,19 @@ _NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}")  # a file stem: cpsph.r
 
 # Known keys per table, each with what it means (the comment is the documentation of the schema).
 KNOWN = {
-    "": ("name", "description", "domain", "particles", "material", "source", "initial", "boundary", "exact", "run"),
+    "": (
+        "name",
+        "description",
+        "domain",
+        "particles",
+        "material",
+        "source",
+        "initial",
+        "boundary",
+        "exact",
+        "run",
+        "report",
+    ),
     "domain": DOMAIN_KEYS,  # and [domain.parts.<name>] (cpsph.problem.shapes), docs/geometry.md
     "particles": (
         "n",  # box: particles along the longest edge; cylinder: across the diameter
@@ -85,6 +98,7 @@ KNOWN = {
     "boundary": BOUNDARY_KEYS,
     "exact": ("T",),
     "run": ("method", "upwind", "dt", "t_end", "outputs", "safety", "path", "sigma", "integrator", "steady"),
+    "report": REPORT_KEYS,  # the quantities of interest (cpsph.problem.quantities): not in the fingerprint
 }
 
 
@@ -120,6 +134,7 @@ class Case:
     material_name: str = "default"  # the default material's name (what no region takes)
     k_tensor: tuple | None = None  # a tensor k: 6 Exprs xx, yy, zz, xy, xz, yz (cpsph.problem.materials); None: k
     source: str = ""  # where the case came from (file path or built-in name)
+    report: Report | None = None  # the quantities of interest ([report]); does not change the run
 
     @property
     def default_material(self) -> Material:
@@ -314,6 +329,10 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
     if exact is not None:
         exact = exact if exact in REFERENCES else _expression(exact, "exact.T", space_time)
 
+    report = None
+    if "report" in doc:
+        names = (default_material.name, *(m.name for m in materials))
+        report = parse_report(doc["report"], bounds=domain.bounds, regions=tuple(boundary), materials=names)
     outputs = run.get("outputs")
     if outputs is not None and not isinstance(outputs, list):
         raise CaseError("run.outputs", f"must be a list of times, got {_show(outputs)}")
@@ -348,6 +367,7 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
         integrator=run.get("integrator", _DEFAULT["integrator"]),
         steady=run.get("steady", _DEFAULT["steady"]),
         source=source,
+        report=report,
     )
     return validate(case)
 
@@ -426,6 +446,7 @@ def validate(case: Case) -> Case:
     if abs(outputs[-1] - t_end) > 1e-12 * t_end:
         outputs.append(t_end)
     changes["outputs"] = tuple(outputs)
+    check_time(case.report, changes["outputs"])
     d = case.domain
     check_domain(d, _check_lengths)
     _check_counts(case, changes.get("spacing"))
@@ -522,6 +543,10 @@ def dump_summary(case: Case) -> dict:
             value = {m.name: dump_material(m) for m in value}
         elif f.name == "material_name" and value == "default":
             continue
+        elif f.name == "report":
+            if value is None:  # no [report]: the description of the cases before it
+                continue
+            value = dump_report(value)
         elif f.name == "k_tensor":
             if value is None:  # an isotropic k: the description (and fingerprint) of the cases before tensors
                 continue
@@ -545,5 +570,6 @@ def fingerprint(case: Case) -> str:
 
     description = dump_summary(case)
     description.pop("source", None)
+    description.pop("report", None)  # what a case reports does not change its run: cached runs are reused
     text = json.dumps(description, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:24]
