@@ -10,17 +10,36 @@ SCALING_N_tiny := 21
 SCALING_N_quick := 41,61
 SCALING_N_paper := 61,81,101
 SCALING_RANKS ?= 1,2
-NOTEBOOKS := $(sort $(wildcard notebooks/0*.py))
+NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]_*.py))
 # off-screen rendering (pyvista): Mesa's EGL, installed when missing on Debian/Ubuntu (we may be root)
 SYSTEM_LIBS := libegl1 libgl1-mesa-dri
+# the browser tests (tests/test_browser.py, marker `browser`): Debian's Chromium and its WebDriver
+BROWSER_PKGS := chromium chromium-driver
+# make test-all: pvpython (tests/test_paraview.py); Debian's ParaView renders through X only, hence xvfb-run
+PARAVIEW_PKGS := paraview xvfb xauth
+# the Debian packages $(1) when dpkg says any is missing, as root or through sudo; a failure leaves the
+# tests that need them skipping, it does not stop the target
+define apt_optional
+	@if command -v dpkg >/dev/null && command -v apt-get >/dev/null && ! dpkg -s $(1) >/dev/null 2>&1; then \
+		echo "installing $(1) ($(2))"; \
+		{ $$( [ "$$(id -u)" = 0 ] || echo sudo ) apt-get update -qq || true; } && \
+		$$( [ "$$(id -u)" = 0 ] || echo sudo ) apt-get install -y -qq $(1) \
+		|| echo "could not install $(1): $(2) will skip"; fi
+endef
 
-.PHONY: test test-all gallery notebooks system-libs lint clean
+.PHONY: test test-all gallery notebooks lab system-libs system-browser system-paraview lint clean
 
 system-libs:
 	@if command -v dpkg >/dev/null && ! dpkg -s $(SYSTEM_LIBS) >/dev/null 2>&1; then \
 		echo "installing $(SYSTEM_LIBS) (off-screen rendering)"; \
 		{ $$( [ "$$(id -u)" = 0 ] || echo sudo ) apt-get update -qq || true; } && \
 		$$( [ "$$(id -u)" = 0 ] || echo sudo ) apt-get install -y -qq $(SYSTEM_LIBS); fi
+
+system-browser:
+	$(call apt_optional,$(BROWSER_PKGS),the browser tests)
+
+system-paraview:
+	$(call apt_optional,$(PARAVIEW_PKGS),the ParaView tests)
 
 $(STAMP): pyproject.toml | system-libs
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -29,10 +48,10 @@ $(STAMP): pyproject.toml | system-libs
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3  # "python3" resolves to the venv's python
 	touch $(STAMP)
 
-test: $(STAMP)
-	$(BIN)/python -m pytest -q
+test: $(STAMP) | system-browser
+	$(BIN)/python -m pytest -q --durations=25  # the slowest 25 in the log: what to move under `slow`
 
-test-all: $(STAMP)
+test-all: $(STAMP) | system-browser system-paraview
 	$(BIN)/python -m pytest -q -m ''
 
 # every notebook off-screen at $(SIZE): gallery/fig01.png ... fig14.png, table1-3.md, README.md
@@ -51,6 +70,14 @@ gallery: $(STAMP)
 # the paired .ipynb files from the # %% scripts (outputs stripped); edit the .py, then run this
 notebooks: $(STAMP)
 	$(BIN)/jupytext --sync $(NOTEBOOKS)
+
+# JupyterLab on notebooks/, on this machine only (127.0.0.1), no browser opened: open the URL it prints
+# (with its token); explore(result) in a cell gives the live 3-D view (docs/exploring.md). As root (a
+# container) JupyterLab wants --allow-root.
+LAB_PORT ?= 8888
+lab: $(STAMP)
+	CPSPH_HEADLESS=0 $(BIN)/jupyter-lab --ip=127.0.0.1 --port=$(LAB_PORT) --no-browser \
+		--ServerApp.root_dir=$(CURDIR)/notebooks $$( [ "$$(id -u)" = 0 ] && echo --allow-root )
 
 lint: $(STAMP)
 	$(BIN)/ruff check cpsph tests notebooks

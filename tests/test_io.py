@@ -24,7 +24,11 @@ def exported(tmp_path_factory):
 def test_files_and_summary(exported):
     result, paths = exported
     assert paths["xdmf"].name == "dirichlet-constant.xdmf" and paths["h5"].exists()
-    assert json.loads(paths["summary"].read_text()) == json.loads(json.dumps(result.summary()))
+    written = json.loads(paths["summary"].read_text())
+    from cpsph.runner.quantities import evaluate
+
+    assert written.pop("quantities") == json.loads(json.dumps(evaluate(result)))
+    assert written == json.loads(json.dumps(result.summary()))
 
 
 def test_meshio_time_series_round_trip(exported):
@@ -62,10 +66,10 @@ def test_pyvista_reads_times_and_values(exported):
     assert reader.time_values == pytest.approx(result.times)
     for k, t in enumerate(result.times):
         reader.set_active_time_value(t)
-        grid = reader.read()["TimeSeries_meshio"]
+        grid = reader.read()  # one grid, not a MultiBlock with a stale copy of the particles
         assert grid.n_points == len(result.x)
         np.testing.assert_array_equal(grid.point_data["T"], result.fields[k])
-    first = pv.read(str(paths["xdmf"]))["TimeSeries_meshio"]  # pyvista.read: the first output time
+    first = pv.read(str(paths["xdmf"]))  # pyvista.read: the first output time
     np.testing.assert_array_equal(first.point_data["T"], result.fields[0])
 
 

@@ -54,11 +54,12 @@ def _load(case, path: Path):
     return result
 
 
-def cached_run(case, *, directory=None, refresh: bool = False, quiet: bool = True):
+def cached_run(case, *, directory=None, refresh: bool = False, quiet: bool = True, observers=()):
     """``cpsph.run(case)``, or its stored result when this case has been run under this code version.
 
     ``refresh=True`` (or ``$CPSPH_REFRESH=1``) runs again and overwrites the entry. The returned
-    :class:`~cpsph.runner.result.Result` has ``from_cache`` set to True or False.
+    :class:`~cpsph.runner.result.Result` has ``from_cache`` set to True or False. ``observers`` see the
+    loop of a run that is computed (a progress bar), none of a cached one.
     """
     from .solver import run
 
@@ -66,7 +67,7 @@ def cached_run(case, *, directory=None, refresh: bool = False, quiet: bool = Tru
     refresh = refresh or env("CPSPH_REFRESH") not in ("", "0")
     if path.exists() and not refresh:
         return _load(case, path)
-    result = run(case, quiet=quiet)
+    result = run(case, quiet=quiet, observers=observers)
     path.parent.mkdir(parents=True, exist_ok=True)
     _save(result, path)
     result.from_cache = False

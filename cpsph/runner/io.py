@@ -6,8 +6,8 @@ load inside the functions, so ``import cpsph`` stays light.
 Layout written by :func:`write_run` (or, one output time at a time as the run reaches it, by
 :class:`SeriesWriter`) into ``out_dir``::
 
-    <case>.xdmf         the time series (XDMF 3, meshio's layout): one grid of N vertex cells (one per
-                        particle), per output time
+    <case>.xdmf         the time series (XDMF 3): a temporal collection of one grid of N vertex cells (one
+                        per particle) per output time, each naming the same points and cells in <case>.h5
     <case>.h5           the points and cells
     <case>-<k>.h5       output k's point data (k = 0000, 0001, ...): T, and where the case has an exact or
                         reference solution T_exact and error = T - T_exact; the boundary: region (the
@@ -20,7 +20,8 @@ index is rewritten the same way to list it. After a ``kill -9`` at any moment th
 complete files: every output time already reported reads back, a half-written one is never visible.
 
 Read it back with :func:`read_run`, ``meshio.xdmf.TimeSeriesReader``, ``pyvista.get_reader`` (all times)
-or ``pyvista.read`` (the first time).
+or ``pyvista.read`` (the first time): one UnstructuredGrid. ParaView 5.11's three XDMF readers (XDMF Reader,
+Xdmf3ReaderS, Xdmf3ReaderT) give the same arrays and times (tests/test_paraview.py).
 """
 
 from __future__ import annotations
@@ -101,36 +102,46 @@ class SeriesWriter:
             f"{_data_item(file, n, v)}</Attribute>"
             for n, v in data.items()
         )
-        include = (
-            '<xi:include xpointer="xpointer(//Grid[@Name=&quot;mesh&quot;]/*[self::Topology or self::Geometry])" />'
+        # each time's grid names the points and cells itself (a few hundred bytes of XML, no data copied): meshio's
+        # layout (a separate "mesh" grid XIncluded by every time) reads as a second, frozen block of all the
+        # particles in ParaView's "XDMF Reader" (XDMF 2; also pyvista's reader), drawn over the series
+        h5 = self.h5.name
+        grid = (
+            f'<Grid Name="t{k:04d}" GridType="Uniform"><Geometry GeometryType="XYZ">'
+            f"{_data_item(h5, 'points', self.points)}</Geometry>"
+            f'<Topology TopologyType="Polyvertex" NumberOfElements="{len(self.points)}">'
+            f"{_data_item(h5, 'cells', self.cells)}</Topology>"
+            f'<Time Value="{float(result.times[k])!r}" />{attrs}</Grid>'
         )
-        grid = f'<Grid>{include}<Time Value="{float(result.times[k])!r}" />{attrs}</Grid>'
         del self.grids[k:]
         self.grids.append(grid)
         self._write_index()
 
     def _write_index(self):
-        h5 = self.h5.name
-        mesh = (
-            '<Grid Name="mesh" GridType="Uniform"><Geometry GeometryType="XYZ">'
-            f"{_data_item(h5, 'points', self.points)}</Geometry>"
-            f'<Topology TopologyType="Polyvertex" NumberOfElements="{len(self.points)}">'
-            f"{_data_item(h5, 'cells', self.cells)}</Topology></Grid>"
-        )
         text = (
-            '<?xml version="1.0"?>\n<Xdmf xmlns:xi="http://www.w3.org/2001/XInclude" Version="3.0"><Domain>'
+            '<?xml version="1.0"?>\n<Xdmf Version="3.0"><Domain>'
             '<Grid Name="TimeSeries_meshio" GridType="Collection" CollectionType="Temporal">'
             + "".join(self.grids)
-            + "</Grid>"
-            + mesh
-            + "</Domain></Xdmf>\n"
+            + "</Grid></Domain></Xdmf>\n"
         )
         write_text_atomic(self.xdmf, text)
 
 
-def write_summary(result, out_dir) -> Path:
+def write_summary(result, out_dir, quantities=None) -> Path:
+    """``out_dir/summary.json``: ``result.summary()`` with the run's ``quantities`` (default: those of
+    :func:`cpsph.runner.quantities.evaluate`, none where they cannot be evaluated)."""
+    from ..errors import CaseError
+    from .quantities import evaluate
+
+    data = result.summary()
+    if quantities is None:
+        try:
+            quantities = evaluate(result)
+        except CaseError:  # a point outside the part, a report.time the run did not reach: the caller says so
+            quantities = None
+    data["quantities"] = quantities
     summary = Path(out_dir) / "summary.json"
-    write_text_atomic(summary, json.dumps(result.summary()) + "\n")
+    write_text_atomic(summary, json.dumps(data) + "\n")
     return summary
 
 

@@ -1,7 +1,7 @@
 """The ``cpsph`` command: argument parsing and wiring only.
 
 Exit codes: 0 ok, 2 bad input (one line on stderr, ``cpsph: error: <field>: <what is accepted>``),
-3 unstable (the summary is still printed), 130 / 143 interrupted by SIGINT / SIGTERM (after a checkpoint,
+3 unstable (the summary is still printed), 4 a tolerance (``run --tol``) refused with its reason, 130 / 143 interrupted by SIGINT / SIGTERM (after a checkpoint,
 with the command that resumes on stderr).
 """
 
@@ -34,7 +34,9 @@ def parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--n", type=positive_int, help="particles along the longest edge (cylinder: across the diameter)")
     r.add_argument("--spacing", type=number, help="particle spacing d0 instead of --n")
-    r.add_argument("--method", choices=METHODS, help="scheme (default: the case's, else cpsph)")
+    r.add_argument(
+        "--method", choices=(*METHODS, "auto"), help="scheme (default: the case's, else cpsph); auto: with --tol only"
+    )
     r.add_argument("--upwind", choices=UPWIND, help="upwind variant for cpsph (default consistent)")
     r.add_argument("--dt", type=time_step, help="time step, or 'auto' (from the operator's spectral radius)")
     r.add_argument("--t-end", type=number, help="final time")
@@ -55,6 +57,10 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--force", action="store_true", help="restart from another case's checkpoint, or overwrite another case's --out"
     )
+    r.add_argument("--tol", type=number, help="refine until the estimated error (docs/verification.md) is below TOL")
+    r.add_argument("--rtol", type=number, help="with or instead of --tol: a tolerance relative to the value")
+    r.add_argument("--quantity", action="append", metavar="NAME", help="the quantity --tol applies to (default: all)")
+    r.add_argument("--n-start", type=positive_int, default=15, help="--tol: the finest of the three start levels")
     r.epilog = "Under mpiexec (mpiexec -n N cpsph run ...) the particles are split among the ranks."
     sub.add_parser("cases", help="list the built-in cases")
     s = sub.add_parser("show", help="print a built-in case's TOML (a starting point for your own)")
@@ -66,6 +72,10 @@ def parser() -> argparse.ArgumentParser:
     pa.add_argument("--out", metavar="DIR", help="write DIR/<case>-particles.vtu, <case>-patches.vtu, particles.json")
     pa.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     pa.add_argument("--force", action="store_true", help="write into another case's --out")
+    v = sub.add_parser("verify", help="a refinement study: observed order, extrapolation and GCI per quantity")
+    from . import verify
+
+    verify.add_arguments(v)
     b = sub.add_parser("bench", help="benchmark the step (a benchmark, not a test)")
     from . import bench
 
@@ -86,6 +96,10 @@ def parser() -> argparse.ArgumentParser:
     from . import scaling
 
     scaling.add_arguments(sc)
+    ex = sub.add_parser("explore", help="the case explorer: choose, run, compare, in the browser (127.0.0.1)")
+    from . import explore
+
+    explore.add_arguments(ex)
     return p
 
 
@@ -130,13 +144,17 @@ def _dispatch(args, rank, observers, memory_available) -> int:
         if args.command == "show":
             print(builtin_text(args.case), end="")
             return EXIT_OK
-        if args.command in ("bench", "spectrum", "scaling", "bench-steady", "bench-fill"):
+        if args.command in ("bench", "spectrum", "scaling", "bench-steady", "bench-fill", "verify"):
             from importlib import import_module
 
             module = {"bench-steady": "steady_bench", "bench-fill": "fill_bench"}.get(args.command, args.command)
             return import_module(f"{__package__}.{module}").run(args)
         if args.command == "particles":
             return _particles(args, memory_available)
+        if args.command == "explore":
+            from . import explore
+
+            return explore.main(args)
         return _run(args, rank, observers, memory_available)
     except CaseError as exc:
         if rank == 0:
@@ -162,6 +180,13 @@ def _run(args, rank, extra_observers, memory_available) -> int:
     ):
         if value is not None and not value > 0:
             raise CaseError(flag, f"must be > 0, got {value!r}")
+    if args.tol is not None or args.rtol is not None:
+        return _run_to_tolerance(args, memory_available)
+    for flag in ("quantity",):
+        if getattr(args, flag):
+            raise CaseError(f"--{flag}", "is taken with --tol or --rtol")
+    if args.method == "auto":
+        raise CaseError("--method", "auto (the scheme chosen for the cost) is taken with --tol or --rtol")
     overrides = {name: getattr(args, name) for name in OVERRIDES}
     state, every, seconds, out = None, args.checkpoint_every, args.checkpoint_seconds, args.out
     if args.restart is not None:
@@ -220,18 +245,54 @@ def _run(args, rank, extra_observers, memory_available) -> int:
                 resume = "no checkpoint (no --out DIR)"
             log.warning(f"interrupted by {name} after step {result.steps}; {resume}")
     if rank == 0:
+        from ..runner.quantities import evaluate
+
+        summary, refused = result.summary(), None
+        try:  # the quantities of interest ([report], else the default set), from the fields just computed
+            summary["quantities"] = evaluate(result)
+        except CaseError as exc:  # a point outside the part; a report.time an interrupted run did not reach
+            summary["quantities"], refused = None, exc
         if out is not None:
             from ..runner.io import write_summary
 
-            write_summary(result, out)
+            write_summary(result, out, quantities=summary["quantities"])
         if args.json:
-            print(json.dumps(result.summary()), flush=True)
+            print(json.dumps(summary), flush=True)
         else:
-            _print_table(result.summary())
+            _print_table(summary)
         sys.stdout.flush()
+        if refused is not None and result.status == "ok":
+            log.error(f"error: {refused}")
+            code = EXIT_BAD_INPUT
     if comm is not None and result.status == "interrupted":
         comm.barrier()  # every rank exits together, after rank 0 has written and said everything
     return code
+
+
+def _run_to_tolerance(args, memory_available) -> int:
+    """``cpsph run CASE --tol``: refine until the estimate meets the tolerance (cpsph.runner.tolerance)."""
+    from ..errors import CaseError
+    from ..problem.case import load_case
+    from ..runner.tolerance import run_to_tolerance
+    from . import verify
+
+    for flag in ("restart", "out", "checkpoint_every", "checkpoint_seconds", "n", "spacing"):
+        if getattr(args, flag) is not None:
+            name = "--" + flag.replace("_", "-")
+            raise CaseError(name, "is not taken with --tol (the levels are chosen; --n-start sets the first)")
+    if args.case is None:
+        raise CaseError("case", "give a built-in case name or a .toml file")
+    overrides = {k: getattr(args, k) for k in OVERRIDES if k not in ("n", "spacing", "method")}
+    case = load_case(args.case, **overrides)
+    out = run_to_tolerance(
+        case, tol=args.tol, rtol=args.rtol, quantity=args.quantity, method=args.method, n_start=args.n_start,
+        memory_available=memory_available,
+    )  # fmt: skip
+    if args.json:
+        print(json.dumps(verify._plain(out)), flush=True)
+    else:
+        verify.print_tolerance(out)
+    return EXIT_OK if out["status"] == "met" else verify.EXIT_NOT_MET
 
 
 def _particles(args, memory_available) -> int:
@@ -298,6 +359,20 @@ def _print_table(s: dict):
         for m in last.get("materials", []):
             mean = f"{m['T_mean']:10.5g}" if m["T_mean"] is not None else f"{'-':>10}"
             print(f"{'':>15}{m['material']:>16} {m['volume']:10.4g} {m['stored']:12.5g} {mean}")
+    quantities = s.get("quantities")
+    if quantities:  # value, exact and error of each quantity of interest (a profile: its largest error)
+        g = lambda v: f"{v:14.7g}" if v is not None else f"{'-':>14}"  # noqa: E731
+        print(f"quantities at t = {quantities[0]['t']:.4g}: {'name':>24} {'value':>14} {'exact':>14} {'error':>11}")
+        for q in quantities:
+            value, exact = q["value"], q["exact"]
+            if q["kind"] == "line":
+                error = max((abs(a - b) for a, b in zip(value, exact)), default=None) if exact is not None else None
+                shown = f"{len(value)} points, max |error|"
+                print(f"{'':>18} {q['name']:>24} {shown:>29} {fmt(error)[1:]}")
+                continue
+            error = value - exact if value is not None and exact is not None else None
+            unit = q["unit"]
+            print(f"{'':>18} {q['name']:>24} {g(value)} {g(exact)} {fmt(error)[1:]} {unit}")
 
 
 if __name__ == "__main__":

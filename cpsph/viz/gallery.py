@@ -26,6 +26,16 @@ PAPER_FIRST_STEP_81 = {cpus: s for (n, cpus), s in paper.FIRST_STEP.items() if n
 
 
 EXTRA_FIGURES = ("stability", "speed_accuracy")  # past the paper: notebooks 06 and 07
+# screenshots of the interactive views and of ParaView, copied here from the tests' build/browser and
+# build/paraview (not drawn by `make gallery`): listed when present
+SCREENSHOTS = (
+    ("explore_notebook.png", "`explore(result)` in JupyterLab, headless Chromium (`tests/test_browser.py`): "
+     "dirichlet-constant, n = 9, after the test dragged the time slider to t = 0.02 and the plane to x = 0.26."),
+    ("explore_app.png", "The case explorer, `cpsph explore dirichlet-constant` (`tests/test_browser.py`): "
+     "n = 9 run from the page, its field and its red star on the speed-accuracy chart."),
+    ("paraview.png", "ParaView 5.11 (Debian 12), `pvpython cpsph/tools/paraview_view.py DIR --screenshot` "
+     "(`tests/test_paraview.py`): the XDMF of `cpsph run dirichlet-constant --n 9 --out DIR` at t = 0.5."),
+)  # fmt: skip
 
 
 def gallery_dir() -> Path:
@@ -212,6 +222,11 @@ def readme(folder, *, command: str = "make gallery", minutes: float | None = Non
             f"- Against the paper: {e['comparison']}",
             "",
         ]
+    shots = [(name, caption) for name, caption in SCREENSHOTS if (folder / name).exists()]
+    if shots:
+        out += ["## Interactive views and ParaView", ""]
+        for name, caption in shots:
+            out += [f"![{name[:-4]}]({name})", "", caption, ""]
     text = "\n".join(out)
     (folder / "README.md").write_text(text)
     return text

@@ -1,39 +1,19 @@
 """Interactive exploration in Jupyter, static images everywhere else.
 
-``explore(result)`` opens a 3-D view (particles, box cut-away or section) with a time slider over the stored
-outputs and a choice of field (``T``, ``T_exact``, ``error``); ``profiles(result, lines)`` gives the linked
-profile plots (same slider and field, matplotlib). In a Jupyter kernel with ipywidgets they return an
-``ipywidgets.VBox``; the 3-D view is pyvista's Jupyter backend (``trame`` when installed, else its
-``static`` backend: a picture redrawn at each change). With no front end (scripts, the gallery's renders,
-tests, CI) the same calls return the static picture: an image array (explore) or a matplotlib Figure
-(profiles). ``frontend=True``/``False`` forces either path.
+``explore(result)`` opens the 3-D explorer (:mod:`cpsph.viz.explore`: a live pyvista view through trame with
+a draggable cutting plane, a time slider, the field and colour range, a probe's history and a line's
+profile in linked plots); ``profiles(result, lines)`` gives the linked profile plots (time slider and field,
+matplotlib). In a Jupyter kernel with ipywidgets they return widgets. With no front end (scripts, the
+gallery's renders, tests, CI, ``CPSPH_HEADLESS=1``) the same calls return the static picture: an image
+array (explore) or a matplotlib Figure (profiles). ``frontend=True``/``False`` forces either path.
 """
 
 from __future__ import annotations
 
-from ..config import env
+from .explore import Explorer, in_jupyter
 from .sample import available_fields, lattice
 
-
-def in_jupyter() -> bool:
-    """True inside a Jupyter kernel with ipywidgets importable, unless ``CPSPH_HEADLESS=1``.
-
-    Headless execution (``make gallery``, the tests: :mod:`cpsph.viz.notebook` sets it) takes the static
-    path: a cell that displays ipywidgets can leave nbclient waiting for a reply forever (jupyter/nbclient#312;
-    seen here twice), and there is nobody to move a slider anyway.
-    """
-    if env("CPSPH_HEADLESS") == "1":
-        return False
-    try:
-        from IPython import get_ipython
-
-        shell = get_ipython()
-        if shell is None or not hasattr(shell, "kernel"):
-            return False
-        import ipywidgets  # noqa: F401
-    except ImportError:
-        return False
-    return True
+__all__ = ["Explorer", "Profiles", "explore", "in_jupyter", "profiles"]
 
 
 def _controls(result, field):
@@ -46,6 +26,8 @@ def _controls(result, field):
         continuous_update=False,
     )
     fields = w.Dropdown(options=list(available_fields(result)), value=field, description="field")
+    times.add_class("cpsph-time")
+    fields.add_class("cpsph-field")
     return times, fields
 
 
@@ -57,87 +39,21 @@ def _static_3d(result, k, field, view, **kw):
     return render_points(result, [result.times[k]], field=field, **kw)
 
 
-class Explorer:
-    """The widget behind :func:`explore`: ``.widget`` (a VBox), ``.times``, ``.fields`` and ``.update()``."""
+def explore(result, *, field: str = "T", view: str = "cutaway", frontend: bool | None = None, backend=None,
+            **static):  # fmt: skip
+    """The 3-D explorer of ``result`` (Jupyter: an :class:`~cpsph.viz.explore.Explorer`) or its static render
+    at the last output (elsewhere).
 
-    def __init__(self, result, field="T", view="cutaway", backend=None):
-        import ipywidgets as w
-
-        self.result, self.view = result, view
-        self.backend = backend or _backend()
-        self.times, self.fields = _controls(result, field)
-        # the static backend draws into an Image widget (a PNG), not display() into an Output widget: an
-        # Output widget's clear_output(wait=True) under nbclient/nbconvert can leave execution waiting forever
-        self.output = w.Image(format="png") if self.backend == "static" else w.Output()
-        self.widget = w.VBox([w.HBox([self.times, self.fields]), self.output])
-        self.times.observe(lambda _change: self.update(), names="value")
-        self.fields.observe(lambda _change: self.update(), names="value")
-        self.update()
-
-    def plotter(self):
-        """A pyvista Plotter of the current time and field (not shown)."""
-        from .offscreen import pyvista
-        from .render import CMAP, box_mesh, colour_limits, to_image, to_points
-
-        pv = pyvista()
-        r, k, field = self.result, self.times.value, self.fields.value
-        clim = colour_limits(r, range(len(r.times)), field)  # fixed over the slider: the series compares
-        p = pv.Plotter(notebook=self.backend != "none", off_screen=pv.OFF_SCREEN or self.backend == "static")
-        if lattice(r.x) is not None:
-            grid = to_image(r, k)
-            p.add_mesh(box_mesh(grid, self.view), scalars=field, clim=clim, cmap=CMAP)
-            p.add_mesh(grid.outline(), color="black")
-        else:
-            p.add_mesh(to_points(r, k), scalars=field, clim=clim, cmap=CMAP, point_size=5)
-        p.add_text(f"{r.case.name}: {field}, t = {r.times[k]:g}", font_size=10)
-        p.view_isometric()
-        return p
-
-    def update(self):
-        from IPython.display import display
-
-        if self.backend == "static":
-            import io
-
-            import matplotlib.image
-
-            p = self.plotter()
-            image = p.screenshot(return_img=True)
-            p.close()
-            buf = io.BytesIO()
-            matplotlib.image.imsave(buf, image, format="png")
-            self.output.value = buf.getvalue()
-            return
-        self.output.clear_output(wait=True)
-        with self.output:
-            display(self.plotter().show(jupyter_backend=self.backend, return_viewer=True))
-
-    def _ipython_display_(self):
-        from IPython.display import display
-
-        display(self.widget)
-
-
-def _backend() -> str:
-    try:
-        import trame  # noqa: F401
-
-        return "trame"
-    except ImportError:
-        return "static"
-
-
-def explore(result, *, field: str = "T", view: str = "cutaway", frontend: bool | None = None, **static):
-    """An interactive 3-D view of ``result`` (Jupyter) or its static render at the last output (elsewhere).
-
-    ``static`` keywords go to :func:`cpsph.viz.render.render_box` (or ``render_points``) on the static path,
-    e.g. ``filename="view.png"``.
+    ``view`` is the initial cut: ``"cutaway"``/``"clip"``, ``"section"``/``"slice"`` or ``"surface"``/``"none"``.
+    ``backend``: ``"trame"`` (the live view, default in a kernel with trame-pyvista), ``"static"`` (a picture
+    redrawn at each change) or ``"none"`` (controls and plots only). ``static`` keywords go to
+    :func:`cpsph.viz.render.render_box` (or ``render_points``) on the static path, e.g. ``filename="view.png"``.
     """
     if frontend is None:
         frontend = in_jupyter()
     if not frontend:
         return _static_3d(result, len(result.times) - 1, field, view, **static)
-    return Explorer(result, field=field, view=view)
+    return Explorer(result, field=field, view=view, backend=backend)
 
 
 class Profiles:

@@ -134,3 +134,62 @@ def disk_section(result, k: int, z: float, name: str = "T", nr: int = 60, ntheta
     if bad.any():
         V[bad] = NearestNDInterpolator(xy, v)(pts[bad])
     return X, Y, V.reshape(X.shape), xy
+
+
+def point_weights(x: np.ndarray, pts, neighbours: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """``(idx, w)``, each ``(len(pts), m)``: a field ``v`` on the particles at ``pts`` is ``(w * v[idx]).sum(1)``.
+
+    On a lattice the trilinear weights of the 8 nodes of the cell holding the point (points outside are
+    clamped onto the box); elsewhere the moving least-squares fit of a linear function to the ``neighbours``
+    nearest particles, weighted by :math:`w_j = (1 + (r_j/r_1)^2)^{-2}` (``r_1`` the nearest distance): the
+    value at ``p`` is the constant term ``a`` of
+
+    .. math:: \\min_{a, b} \\sum_j w_j \\, (v_j - a - b \\cdot (x_j - p))^2,
+
+    exact for linear fields. A point on a particle (within ``1e-9`` of the spacing) takes that particle's
+    value. The weights are computed once and apply to every output, so a probe's history over all outputs
+    is one matrix product (``LinearNDInterpolator`` triangulates the whole set for each call instead).
+    """
+    pts = np.atleast_2d(np.asarray(pts, dtype=float))
+    axes = lattice(x)
+    if axes is not None:
+        return _trilinear(axes, pts)
+    from scipy.spatial import cKDTree
+
+    m = min(neighbours, len(x))
+    dist, idx = cKDTree(x).query(pts, k=m)
+    dist, idx = dist.reshape(len(pts), m), idx.reshape(len(pts), m)
+    w = np.zeros_like(dist)
+    for i, p in enumerate(pts):
+        scale = dist[i, -1] or 1.0
+        if dist[i, 0] <= 1e-9 * scale:
+            w[i, 0] = 1.0
+            continue
+        r1 = dist[i, 0]
+        sw = np.sqrt((1.0 + (dist[i] / r1) ** 2) ** -2)
+        A = np.column_stack([np.ones(m), (x[idx[i]] - p) / scale]) * sw[:, None]
+        w[i] = np.linalg.pinv(A)[0] * sw
+    return idx, w
+
+
+def _trilinear(axes, pts):
+    n = [len(a) for a in axes]
+    corner, frac = [], []
+    for a, ax in enumerate(axes):
+        c = np.clip(pts[:, a], ax[0], ax[-1])
+        i = np.clip(np.searchsorted(ax, c, side="right") - 1, 0, max(len(ax) - 2, 0))
+        h = ax[np.minimum(i + 1, len(ax) - 1)] - ax[i]
+        t = np.where(h > 0, (c - ax[i]) / np.where(h > 0, h, 1.0), 0.0)
+        t[np.abs(t) < 1e-9] = 0.0
+        t[np.abs(t - 1.0) < 1e-9] = 1.0
+        corner.append(i)
+        frac.append(t)
+    idx, w = [], []
+    for dz in (0, 1):
+        for dy in (0, 1):
+            for dx in (0, 1):
+                ii = [np.minimum(corner[a] + d, n[a] - 1) for a, d in enumerate((dx, dy, dz))]
+                idx.append(ii[0] + n[0] * (ii[1] + n[1] * ii[2]))
+                wa = [frac[a] if d else 1.0 - frac[a] for a, d in enumerate((dx, dy, dz))]
+                w.append(wa[0] * wa[1] * wa[2])
+    return np.stack(idx, axis=1), np.stack(w, axis=1)

@@ -1,0 +1,517 @@
+"""The 3-D explorer of a run in Jupyter: a live pyvista view with a cutting plane, a probe and a line.
+
+:class:`Explorer` (what :func:`cpsph.viz.explore` returns in a notebook) is an ``ipywidgets.VBox``: the
+time slider over the stored outputs, the field (``T``, ``T_exact``, ``error`` where the run has an exact or
+reference solution) or a boundary quantity (``flux`` or ``region`` on the boundary particles, where the run
+has boundary reports; it replaces the volume field while chosen), the
+colour range (``fixed`` over all outputs, so a series compares, or ``per time``), the cut (``clip``: the
+part behind the plane, ``slice``: the plane itself, ``none``) with its normal axis and position; the 3-D
+view; and two linked matplotlib plots: the temperature history at a probe point and the profile along a
+line at the current time, each beside the exact solution where there is one (:mod:`cpsph.viz.probe`).
+
+The view is pyvista's trame backend in its ``server`` mode: VTK renders in the kernel (off-screen, EGL,
+:mod:`cpsph.viz.offscreen`) and the browser shows the image stream in an iframe and sends the mouse
+back. Server rendering is what makes VTK's own widgets work in the page: the plane is a VTK plane widget
+the user drags (it moves the position slider), the line a VTK line widget with two handles (it fills the
+line's end points), and a right click on the part picks the probe point; in client rendering (vtk.js) those
+widgets are inert. It also needs no WebGL in the browser, so a headless Chromium shows it too. Every
+control is also an ipywidget with a CSS class (``cpsph-time``, ``cpsph-field``, ``cpsph-boundary``, ``cpsph-clim``,
+``cpsph-cut``, ``cpsph-plane-axis``, ``cpsph-plane``, ``cpsph-probe-x|y|z``, ``cpsph-line-a|b``; the view
+``cpsph-view``, the plots ``cpsph-history``, ``cpsph-profile``, a one-line state ``cpsph-status``), so a
+test or a script moves it the way a hand would.
+
+Without trame (or outside a kernel) the view is the ``static`` backend: the same scene rendered off-screen
+into an ``Image`` widget at each change; ``backend="none"`` keeps only the state and the plots (tests).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import env
+from .sample import FIELDS, LABELS, available_fields, lattice, values
+
+AXES = "xyz"
+CUTS = ("clip", "slice", "none")
+CLIM_MODES = ("fixed", "per time")
+BOUNDARY_FIELDS = ("flux", "region")
+VIEWS = {"cutaway": "clip", "section": "slice", "surface": "none", "clip": "clip", "slice": "slice", "none": "none"}
+WINDOW = (680, 440)
+
+
+def in_jupyter() -> bool:
+    """True inside a Jupyter kernel with ipywidgets importable, unless ``CPSPH_HEADLESS=1``.
+
+    Headless execution (``make gallery``, the tests: :mod:`cpsph.viz.notebook` sets it) takes the static
+    path: a cell that displays ipywidgets can leave nbclient waiting for a reply forever (jupyter/nbclient#312;
+    seen here twice), and there is nobody to move a slider anyway.
+    """
+    if env("CPSPH_HEADLESS") == "1":
+        return False
+    try:
+        from IPython import get_ipython
+
+        shell = get_ipython()
+        if shell is None or not hasattr(shell, "kernel"):
+            return False
+        import ipywidgets  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def default_backend() -> str:
+    """``"trame"`` in a Jupyter kernel with trame-pyvista installed, else ``"static"``."""
+    if not in_jupyter():
+        return "static"
+    try:
+        import trame_pyvista  # noqa: F401
+    except ImportError:
+        return "static"
+    return "trame"
+
+
+def explore_fields(result) -> tuple:
+    """The fields the explorer offers for ``result``: :data:`cpsph.viz.sample.FIELDS` where known, and the
+    boundary particles' ``flux`` (W/m^2, inward) and ``region`` where the run has boundary reports."""
+    out = list(available_fields(result))
+    if result.boundary_flux and len(result.boundary_flux) == len(result.times):
+        out.append("flux")
+    if result.boundary is not None and "region" in result.boundary:
+        out.append("region")
+    return tuple(out)
+
+
+def field_values(result, k: int, name: str) -> np.ndarray:
+    """Field ``name`` on the particles at output ``k``: NaN off the boundary for ``flux`` and ``region``."""
+    if name == "flux":
+        return np.asarray(result.boundary_flux[k], dtype=float)
+    if name == "region":
+        r = np.asarray(result.boundary["region"], dtype=float).copy()
+        r[r < 0] = np.nan
+        return r
+    return values(result, k, name)
+
+
+def field_limits(result, ks, name: str) -> tuple[float, float]:
+    """The range of ``name`` over outputs ``ks``, ignoring NaN (symmetric about 0 for the error)."""
+    vs = [field_values(result, k, name) for k in ks]
+    finite = [v[np.isfinite(v)] for v in vs]
+    lo = min((float(v.min()) for v in finite if len(v)), default=0.0)
+    hi = max((float(v.max()) for v in finite if len(v)), default=1.0)
+    if name == "error":
+        m = max(abs(lo), abs(hi)) or 1.0
+        return (-m, m)
+    return (lo, hi) if hi > lo else (lo - 0.5, hi + 0.5)
+
+
+def _parse_point(text: str):
+    try:
+        p = [float(v) for v in str(text).replace("(", "").replace(")", "").split(",")]
+    except ValueError:
+        return None
+    return np.array(p) if len(p) == 3 else None
+
+
+def _fmt(p) -> str:
+    return ", ".join(f"{float(c):.4g}" for c in p)
+
+
+class Explorer:
+    """The widget behind :func:`cpsph.viz.explore` in Jupyter; see the module's docstring.
+
+    State: ``k`` (output index), ``field``, ``clim_mode``, ``cut``, ``axis``, ``position``, ``probe_point``,
+    ``line``; the linked data: ``probe_values``/``probe_exact`` (per output) and ``profile_s``,
+    ``profile_values``, ``profile_exact`` (at the current time); ``clim()`` the colour range shown.
+    """
+
+    def __init__(self, result, field: str = "T", view: str = "cutaway", backend: str | None = None,
+                 window_size=WINDOW, plots: bool = True):  # fmt: skip
+        import ipywidgets as w
+
+        self.result = r = result
+        self.plots = plots  # the probe and the line, their marks and linked plots (the case explorer has none)
+        self._probe_key = None
+        self.backend = backend or default_backend()
+        self.window_size = tuple(window_size)
+        self._live = self.view = None
+        self._busy = False
+        x = np.asarray(r.x, dtype=float)
+        self.lo, self.hi = x.min(axis=0), x.max(axis=0)
+        centre = 0.5 * (self.lo + self.hi)
+        long = int(np.argmax(self.hi - self.lo))
+        a, b = centre.copy(), centre.copy()
+        a[long], b[long] = self.lo[long], self.hi[long]
+        fields = explore_fields(r)
+        if field not in fields:
+            raise ValueError(f"field {field!r} not offered for {r.case.name}; choose from: {', '.join(fields)}")
+
+        def cls(widget, name):
+            widget.add_class(name)
+            return widget
+
+        self.times = cls(w.SelectionSlider(options=[(f"{t:g}", k) for k, t in enumerate(r.times)],
+                                           value=len(r.times) - 1, description="t", continuous_update=False),
+                         "cpsph-time")  # fmt: skip
+        volume = [f for f in fields if f not in BOUNDARY_FIELDS]
+        on_boundary = [f for f in fields if f in BOUNDARY_FIELDS]
+        self.fields = cls(w.Dropdown(options=volume, value=field if field in volume else "T", description="field"),
+                          "cpsph-field")  # fmt: skip
+        # the boundary particles' quantities replace the volume field while chosen ("off": the volume field)
+        self.boundary = cls(w.ToggleButtons(options=["off", *on_boundary], value=field if field in on_boundary
+                                            else "off", description="boundary"), "cpsph-boundary")  # fmt: skip
+        self.clim_mode = cls(w.ToggleButtons(options=list(CLIM_MODES), value="fixed", description="colours"),
+                             "cpsph-clim")  # fmt: skip
+        self.cut = cls(w.ToggleButtons(options=list(CUTS), value=VIEWS.get(view, "clip"), description="cut"),
+                       "cpsph-cut")  # fmt: skip
+        self.axis = cls(w.ToggleButtons(options=list(AXES), value="x", description="normal"), "cpsph-plane-axis")
+        self.position = cls(w.FloatSlider(min=float(self.lo[0]), max=float(self.hi[0]), value=float(centre[0]),
+                                          step=float(self.hi[0] - self.lo[0]) / 100 or 0.01, description="plane",
+                                          continuous_update=False, readout_format=".3g"), "cpsph-plane")  # fmt: skip
+        self.probe = [cls(w.FloatText(value=float(c), description=f"probe {n}", layout=w.Layout(width="170px")),
+                          f"cpsph-probe-{n}") for c, n in zip(centre, AXES)]  # fmt: skip
+        self.line_a = cls(w.Text(value=_fmt(a), description="line from", continuous_update=False), "cpsph-line-a")
+        self.line_b = cls(w.Text(value=_fmt(b), description="to", continuous_update=False), "cpsph-line-b")
+        self.history_image = cls(w.Image(format="png"), "cpsph-history")
+        self.profile_image = cls(w.Image(format="png"), "cpsph-profile")
+        self.status = cls(w.HTML(), "cpsph-status")
+        # the static backend draws into an Image widget (a PNG), not display() into an Output widget: an
+        # Output widget's clear_output(wait=True) under nbclient/nbconvert can leave execution waiting forever
+        self.output = cls(w.Box(), "cpsph-view")
+        self.probe_values = self.probe_exact = None
+        self._exact_cache = {}
+        self.widget = w.VBox([
+            w.HBox([self.times, self.fields]), w.HBox([self.clim_mode, *([self.boundary] if on_boundary else [])]),
+            w.HBox([self.cut, self.axis]), self.position,
+            self.output,
+            w.HBox([w.VBox([w.HBox(self.probe[:2]), self.probe[2], self.history_image]),
+                    w.VBox([self.line_a, self.line_b, self.profile_image])]),
+            self.status,
+        ])  # fmt: skip
+        self.widget.add_class("cpsph-explorer")
+        for c in (self.times, self.fields, self.boundary, self.clim_mode, self.cut, self.position):
+            c.observe(lambda _change: self.update(), names="value")
+        self.axis.observe(self._axis_changed, names="value")
+        for c in self.probe:
+            c.observe(lambda _change: self.update_probe(), names="value")
+        for c in (self.line_a, self.line_b):
+            c.observe(lambda _change: self.update_line(), names="value")
+        self._start()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def k(self) -> int:
+        return int(self.times.value)
+
+    @property
+    def field(self) -> str:
+        """What the view shows: the boundary quantity when one is chosen, else the volume field."""
+        return self.boundary.value if self.boundary.value != "off" else self.fields.value
+
+    @property
+    def probe_point(self) -> np.ndarray:
+        return np.array([c.value for c in self.probe], dtype=float)
+
+    @property
+    def line(self):
+        a, b = _parse_point(self.line_a.value), _parse_point(self.line_b.value)
+        return (a, b) if a is not None and b is not None and np.linalg.norm(b - a) > 0 else None
+
+    def clim(self) -> tuple[float, float]:
+        """The colour range shown: over every output (``fixed``) or over the current one (``per time``)."""
+        ks = range(len(self.result.times)) if self.clim_mode.value == "fixed" else [self.k]
+        return field_limits(self.result, ks, self.field)
+
+    def state(self) -> dict:
+        """The explorer's state as plain values (what the status line shows)."""
+        return {"k": self.k, "t": float(self.result.times[self.k]), "field": self.field,
+                "clim_mode": self.clim_mode.value, "clim": self.clim(), "cut": self.cut.value,
+                "axis": self.axis.value, "position": float(self.position.value),
+                "probe": self.probe_point.tolist(), "line": [p.tolist() for p in self.line] if self.line else None}  # fmt: skip
+
+    # ------------------------------------------------------------------ the scene
+    def _normal(self):
+        n = np.zeros(3)
+        n[AXES.index(self.axis.value)] = 1.0
+        return n
+
+    def _origin(self):
+        o = 0.5 * (self.lo + self.hi)
+        o[AXES.index(self.axis.value)] = self.position.value
+        return o
+
+    def meshes(self):
+        """``(mesh, point_size)`` of the current field, time and cut (pyvista objects)."""
+        from .render import to_image
+
+        pv = _pv()
+        r, k, name = self.result, self.k, self.field
+        a, at, cut = AXES.index(self.axis.value), float(self.position.value), self.cut.value
+        x = np.asarray(r.x, dtype=float)
+        if lattice(x) is not None and name in FIELDS:
+            grid = to_image(r, k)
+            if cut == "clip":
+                return grid.clip(normal=self._normal(), origin=self._origin(), invert=True), 0
+            if cut == "slice":
+                return grid.slice(normal=self._normal(), origin=self._origin()), 0
+            return grid.extract_surface(algorithm="dataset_surface"), 0
+        v = field_values(r, k, name)
+        keep = np.isfinite(v)
+        if cut == "clip":
+            keep &= x[:, a] <= at + 1e-9 * r.d0
+        elif cut == "slice":
+            layer = np.abs(x[:, a] - at)
+            keep &= layer <= max(0.5 * r.d0, float(layer[keep].min()) if keep.any() else 0.0) + 1e-9
+        cloud = pv.PolyData(x[keep] if keep.any() else x[:1])
+        cloud.point_data[name] = v[keep] if keep.any() else v[:1]
+        return cloud, 6
+
+    def draw(self, p):
+        """Put the current scene into plotter ``p`` (its actors replaced; the widgets stay)."""
+        from .render import CMAP
+
+        r = self.result
+        for name in ("field", "outline", "probe", "line", "title"):  # not clear_actors(): the widgets' are there
+            p.remove_actor(name, render=False)
+        for bar in list(p.scalar_bars.keys()):
+            p.remove_scalar_bar(bar)
+        mesh, size = self.meshes()
+        lo, hi = self.clim()
+        cmap = "tab10" if self.field == "region" else CMAP
+        kw = {"point_size": size, "render_points_as_spheres": True} if size else {}
+        p.add_mesh(mesh, scalars=self.field, clim=(lo, hi), cmap=cmap, name="field", pickable=True,
+                   scalar_bar_args={"title": LABELS.get(self.field, self.field), "fmt": "%.3g", "vertical": True,
+                                    "color": "black", "position_x": 0.85, "position_y": 0.1, "height": 0.7},
+                   **kw)  # fmt: skip
+        p.add_mesh(pv_box(self.lo, self.hi), color="black", name="outline", pickable=False)
+        if self.plots:
+            p.add_mesh(_pv().Sphere(radius=0.35 * r.d0, center=self.probe_point), color="magenta", name="probe",
+                       pickable=False)  # fmt: skip
+        if self.plots and self.line is not None:
+            p.add_mesh(_pv().Line(*self.line), color="blue", line_width=3, name="line", pickable=False)
+        p.add_text(f"{r.case.name}: {self.field}, t = {r.times[self.k]:g}", position="lower_left", font_size=10,
+                   color="black", name="title")  # fmt: skip
+
+    def plotter(self, off_screen: bool = True):
+        """A new pyvista Plotter of the current state (not shown)."""
+        pv = _pv()
+        p = pv.Plotter(off_screen=off_screen, window_size=list(self.window_size))
+        p.set_background("white")
+        self.draw(p)
+        p.view_isometric()
+        return p
+
+    def _start(self):
+        if self.backend == "trame":
+            import ipywidgets as w
+
+            pv = _pv()
+            p = self._live = pv.Plotter(notebook=True, off_screen=True, window_size=list(self.window_size))
+            p.set_background("white")
+            self.draw(p)
+            p.view_isometric()
+            self._add_plane_widget()
+            a, b = self.line_a.value, self.line_b.value
+            self._busy = True  # the widget reports its own first placement: put the line back
+            try:
+                p.add_line_widget(self._on_line, bounds=_bounds(self.lo, self.hi), use_vertices=True, color="blue")
+                self.line_a.value, self.line_b.value = a, b
+            finally:
+                self._busy = False
+            self._set_line_widget()
+            p.enable_point_picking(callback=self._on_pick, show_message=False, show_point=False, picker="cell",
+                                   left_clicking=False)  # fmt: skip
+            self.view = p.show(jupyter_backend="server", return_viewer=True)
+            # an off-screen interactor starts disabled, and a disabled one drops the button events that the
+            # view forwards (the camera still turns: that goes to the interactor style): picking needs them
+            p.iren.interactor.Enable()
+            self.view.add_class("cpsph-trame")
+            self.output.children = [self.view]
+            # a block of the view's size: in the flex box the iframe (width 100%) would shrink to nothing
+            self.output.layout = w.Layout(display="block", width=f"{self.window_size[0] + 4}px")
+            self.view.layout = w.Layout(width="100%")
+            self._status()
+            self._probe_plot()
+            self.update_line(redraw=False)
+        elif self.backend == "static":
+            import ipywidgets as w
+
+            self.image = w.Image(format="png")
+            self.output.children = [self.image]
+            self.update()
+        else:
+            self.update()
+
+    def update(self):
+        """Redraw after a change of time, field, colour range or cut."""
+        if self._busy:
+            return
+        if self.backend == "trame":
+            self.draw(self._live)
+            self._sync_plane_widget()
+            self.view.viewer.update()
+        elif self.backend == "static":
+            p = self.plotter()
+            self.image.value = _png(p.screenshot(return_img=True))
+            p.close()
+        self._status()
+        self._probe_plot()
+        self.update_line(redraw=False)
+
+    def _status(self):
+        s = self.state()
+        self.status.value = (f"<code>t = {s['t']:g}, field {s['field']}, colours {s['clim_mode']} "
+                             f"[{s['clim'][0]:.4g}, {s['clim'][1]:.4g}], {s['cut']} {s['axis']} = "
+                             f"{s['position']:.4g}</code>")  # fmt: skip
+
+    # ------------------------------------------------------------------ the plane
+    def _axis_changed(self, _change):
+        a = AXES.index(self.axis.value)
+        self._busy = True
+        try:
+            self.position.min, self.position.max = -1e300, 1e300  # no clamping on the way
+            self.position.min, self.position.max = float(self.lo[a]), float(self.hi[a])
+            self.position.step = float(self.hi[a] - self.lo[a]) / 100 or 0.01
+            self.position.value = float(0.5 * (self.lo[a] + self.hi[a]))
+        finally:
+            self._busy = False
+        if self._live is not None:
+            self._live.widgets.clear_plane_widgets()
+            self._add_plane_widget()
+        self.update()
+
+    def _add_plane_widget(self):
+        if self.cut.value == "none":
+            return
+        self._live.add_plane_widget(self._on_plane, normal=self.axis.value, origin=self._origin(),
+                                    bounds=_bounds(self.lo, self.hi), assign_to_axis=self.axis.value,
+                                    normal_rotation=False, outline_translation=False, implicit=True,
+                                    color="grey")  # fmt: skip
+        widget = self._live.widgets.plane_widgets[-1]
+        widget.GetPlaneProperty().SetOpacity(0.15)  # the cut stays visible through it
+        widget.GetOutlineProperty().SetOpacity(0.0)  # the particles' box is drawn already
+        widget.ScaleEnabledOff()  # the right button is the probe's pick, not the widget's scaling
+
+    def _sync_plane_widget(self):
+        widgets = self._live.widgets.plane_widgets
+        if self.cut.value == "none":
+            if widgets:
+                self._live.widgets.clear_plane_widgets()
+            return
+        if not widgets:
+            self._add_plane_widget()
+            return
+        widgets[0].SetOrigin(*self._origin())
+
+    def _on_plane(self, normal, origin):
+        """The VTK plane widget moved: its position goes to the slider (which redraws)."""
+        a = AXES.index(self.axis.value)
+        value = float(np.clip(origin[a], self.lo[a], self.hi[a]))
+        if abs(value - self.position.value) > 1e-12:
+            self.position.value = value
+
+    # ------------------------------------------------------------------ the probe and the line
+    def _on_pick(self, point):
+        if point is None:
+            return
+        self._busy = True
+        try:
+            for c, v in zip(self.probe, np.asarray(point, dtype=float)):
+                c.value = float(v)
+        finally:
+            self._busy = False
+        self.update_probe()
+
+    def update_probe(self):
+        """The history at the probe point, and its marker in the view."""
+        if self._busy:
+            return
+        self._probe_plot()
+        if self._live is not None:
+            self.draw(self._live)
+            self.view.viewer.update()
+
+    def _probe_plot(self):
+        from .probe import exact_history, history, history_figure
+
+        r, p = self.result, self.probe_point
+        name = self.field if self.field in FIELDS else "T"
+        at = tuple(np.round(p, 12))
+        if not self.plots or (at, name) == self._probe_key:  # the history does not depend on the time shown
+            return
+        self._probe_key = (at, name)
+        self.probe_values = history(r, p, name)
+        if name == "T" and at not in self._exact_cache:
+            self._exact_cache[at] = exact_history(r, p)
+        self.probe_exact = exact = self._exact_cache[at] if name == "T" else None
+        self.history_image.value = _fig_png(history_figure(r, p, self.probe_values, exact, label=LABELS[name]))
+
+    def _on_line(self, a, b):
+        if self._busy:
+            return
+        self._busy = True
+        try:
+            self.line_a.value, self.line_b.value = _fmt(a), _fmt(b)
+        finally:
+            self._busy = False
+        self.update_line()
+
+    def _set_line_widget(self):
+        if self._live is None or not self._live.widgets.line_widgets or self.line is None:
+            return
+        widget = self._live.widgets.line_widgets[0]
+        widget.SetPoint1(*self.line[0])
+        widget.SetPoint2(*self.line[1])
+
+    def update_line(self, redraw: bool = True):
+        """The profile along the line at the current time (and the line in the view)."""
+        from .probe import profile, profile_figure
+
+        if self._busy or self.line is None or not self.plots:
+            return
+        a, b = self.line
+        name = self.field if self.field in FIELDS else "T"
+        self.profile_s, self.profile_values, self.profile_exact = profile(self.result, self.k, a, b, name)
+        fig = profile_figure(self.result, self.k, a, b, self.profile_s, self.profile_values, self.profile_exact,
+                             label=LABELS[name])  # fmt: skip
+        self.profile_image.value = _fig_png(fig)
+        if self._live is not None and redraw:
+            self._set_line_widget()
+            self.draw(self._live)
+            self.view.viewer.update()
+
+    def _ipython_display_(self):
+        from IPython.display import display
+
+        display(self.widget)
+
+
+def _pv():
+    from .offscreen import pyvista
+
+    return pyvista()
+
+
+def _bounds(lo, hi):
+    return [float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), float(lo[2]), float(hi[2])]
+
+
+def pv_box(lo, hi):
+    """The outline of the particles' bounding box."""
+    return _pv().Box(bounds=_bounds(lo, hi)).outline()
+
+
+def _png(image) -> bytes:
+    import io
+
+    import matplotlib.image
+
+    buf = io.BytesIO()
+    matplotlib.image.imsave(buf, image, format="png")
+    return buf.getvalue()
+
+
+def _fig_png(fig) -> bytes:
+    from .probe import _png as fig_png
+
+    return fig_png(fig)

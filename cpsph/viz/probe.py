@@ -1,0 +1,115 @@
+"""A probe's temperature history and a line's profile, numeric beside exact (numpy, scipy; matplotlib figures).
+
+The numeric values at a point come from the particles through :func:`cpsph.viz.sample.point_weights`
+(trilinear on a lattice, a linear moving least-squares fit elsewhere), computed once and applied to every
+stored output. The exact values are the case's exact or reference solution evaluated at the point itself
+(:func:`cpsph.problem.reference.reference_fn`), not interpolated from the particles: the gap between the
+two curves is the method's error there plus the sampling's, which vanishes at a particle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .sample import point_weights
+
+
+def history(result, point, name: str = "T") -> np.ndarray:
+    """Field ``name`` (``T``, ``T_exact`` or ``error``) at ``point`` at every stored output."""
+    idx, w = point_weights(result.x, [point])
+    T = np.asarray(result.fields, dtype=float)[:, idx[0]] @ w[0]
+    if name == "T":
+        return T
+    exact = np.array(
+        [np.asarray(e, dtype=float)[idx[0]] @ w[0] if e is not None else np.nan for e in result.exact], dtype=float
+    )
+    return exact if name == "T_exact" else T - exact
+
+
+def exact_function(result, pts):
+    """``t -> T_exact`` at the points ``pts`` (an array ``(m, 3)``), or None without an exact solution."""
+    from ..problem.reference import reference_fn
+
+    if not result.exact or result.exact[0] is None:
+        return None
+    return reference_fn(result.case, np.atleast_2d(np.asarray(pts, dtype=float)))
+
+
+def exact_history(result, point):
+    """The exact solution at ``point`` at every stored output, or None."""
+    fn = exact_function(result, [point])
+    if fn is None:
+        return None
+    return np.array([float(np.asarray(fn(t), dtype=float).ravel()[0]) for t in result.times])
+
+
+def line_points(result, p0, p1, samples: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(s, pts)``: ``samples`` points from p0 to p1 (default: two per particle spacing, at least 21)."""
+    p0, p1 = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
+    length = float(np.linalg.norm(p1 - p0))
+    if samples is None:
+        samples = max(21, int(round(2 * length / result.d0)) + 1)
+    pts = np.linspace(p0, p1, samples)
+    return np.linspace(0.0, length, samples), pts
+
+
+def profile(result, k: int, p0, p1, name: str = "T", samples: int | None = None):
+    """``(s, v, exact)`` along p0-p1 at output ``k``: the numeric field sampled from the particles and the
+    exact solution at the same points (None without one; for ``name = "error"`` the numeric error only)."""
+    s, pts = line_points(result, p0, p1, samples)
+    idx, w = point_weights(result.x, pts)
+    T = (np.asarray(result.fields[k], dtype=float)[idx] * w).sum(axis=1)
+    fn = exact_function(result, pts)
+    exact = np.asarray(fn(result.times[k]), dtype=float) if fn is not None else None
+    if name == "error":
+        return s, (T - exact if exact is not None else np.full_like(T, np.nan)), None
+    if name == "T_exact":
+        return s, exact if exact is not None else np.full_like(T, np.nan), None
+    return s, T, exact
+
+
+def _figure(size):
+    """A matplotlib Figure outside pyplot (no global state: safe in the case explorer's worker thread)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    fig.subplots_adjust(left=0.18, right=0.97, bottom=0.16, top=0.9)
+    return fig, fig.add_subplot()
+
+
+def _png(fig) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80)
+    return buf.getvalue()
+
+
+def history_figure(result, point, values, exact=None, *, label: str = "T"):
+    """The probe's history: numeric markers, the exact line where known (a matplotlib Figure)."""
+    fig, ax = _figure((4.6, 3.0))
+    t = np.asarray(result.times, dtype=float)
+    if exact is not None:
+        ax.plot(t, exact, "-", color="black", lw=1.2, label="exact")
+    ax.plot(t, values, "o", mfc="none", color="tab:red", label=result.case.method)
+    ax.set_xlabel("t")
+    ax.set_ylabel(label)
+    ax.set_title("probe at (" + ", ".join(f"{c:.3g}" for c in point) + ")", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def profile_figure(result, k, p0, p1, s, values, exact=None, *, label: str = "T"):
+    """The line's profile at output ``k``: numeric markers, the exact line where known."""
+    fig, ax = _figure((4.6, 3.0))
+    if exact is not None:
+        ax.plot(s, exact, "-", color="black", lw=1.2, label="exact")
+    ax.plot(s, values, "o", ms=3.5, mfc="none", color="tab:blue", label=result.case.method)
+    ax.set_xlabel("distance from (" + ", ".join(f"{c:.3g}" for c in p0) + ")")
+    ax.set_ylabel(label)
+    end = ", ".join(f"{c:.3g}" for c in p1)
+    ax.set_title(f"line to ({end}), t = {result.times[k]:g}", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig

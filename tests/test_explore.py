@@ -1,0 +1,206 @@
+"""The 3-D explorer's state and linked plots, the point sampler, the case explorer's model and `cpsph explore`.
+
+Headless: the explorer is built with ``backend="none"`` (controls, state, probe and line, no rendering) or
+``"static"``; the browser tests (tests/test_browser.py) drive the live view.
+"""
+
+import argparse
+import socket
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import cpsph
+
+pytest.importorskip("ipywidgets")
+pytest.importorskip("matplotlib")
+
+
+@pytest.fixture(scope="module")
+def box():
+    return cpsph.run(cpsph.load_case("dirichlet-constant", n=9, dt="auto", t_end=0.1, outputs=(0.02, 0.05, 0.1)))
+
+
+@pytest.fixture(scope="module")
+def cylinder():
+    return cpsph.run(cpsph.load_case("cylinder-mixed", n=9, t_end=0.02, outputs=(0.01, 0.02)))
+
+
+def test_controls_change_the_state(box):
+    from cpsph.viz.explore import Explorer
+
+    view = Explorer(box, backend="none")
+    s = view.state()
+    assert (s["k"], s["field"], s["clim_mode"], s["cut"], s["axis"]) == (2, "T", "fixed", "clip", "x")
+    assert s["position"] == pytest.approx(0.5)
+    fixed = view.clim()
+    view.times.value = 0
+    assert view.state()["t"] == pytest.approx(0.02) and view.clim() == fixed  # fixed over the outputs
+    view.clim_mode.value = "per time"
+    assert view.clim()[1] == pytest.approx(box.fields[0].max())
+    view.times.value = 2
+    assert view.clim()[1] == pytest.approx(box.fields[2].max()) and view.clim()[1] < fixed[1]  # T decays
+    view.times.value = 0
+    view.fields.value = "error"
+    lo, hi = view.clim()
+    assert lo == -hi and hi == pytest.approx(np.abs(box.fields[0] - box.exact[0]).max())
+    view.axis.value = "z"
+    assert (view.position.min, view.position.max, view.position.value) == (0.0, 1.0, 0.5)
+    view.position.value = 0.25
+    mesh, _ = view.meshes()  # the clip keeps z <= 0.25
+    assert mesh.bounds[5] == pytest.approx(0.25) and mesh.bounds[4] == pytest.approx(0.0)
+    assert "error" in mesh.array_names
+    view.cut.value = "slice"
+    mesh, _ = view.meshes()
+    np.testing.assert_allclose(mesh.points[:, 2], 0.25)
+    assert view.state() == {**view.state(), "field": "error", "cut": "slice", "axis": "z", "position": 0.25}
+
+
+def test_static_backend_redraws(box):
+    from cpsph.viz.explore import Explorer
+
+    view = Explorer(box, backend="static", window_size=(200, 160))
+    first = view.image.value
+    view.times.value = 0
+    assert view.image.value[:8] == b"\x89PNG\r\n\x1a\n" and view.image.value != first
+
+
+def test_probe_at_a_particle_is_the_stored_history(box):
+    from cpsph.viz import probe
+
+    i = int(np.argmin(np.linalg.norm(box.x - [0.5, 0.5, 0.5], axis=1)))  # a lattice node
+    T = probe.history(box, box.x[i])
+    np.testing.assert_allclose(T, [f[i] for f in box.fields], rtol=1e-12, atol=1e-14)
+    exact = probe.exact_history(box, box.x[i])  # the exact solution at the point itself
+    np.testing.assert_allclose(exact, [e[i] for e in box.exact], rtol=1e-12)
+    for k, o in enumerate(box.errors):  # numeric against exact: within the run's own max error
+        assert abs(T[k] - exact[k]) <= o["max_abs_error"] * (1 + 1e-9)
+    np.testing.assert_allclose(probe.history(box, box.x[i], "error"), T - exact, atol=1e-12)
+
+
+def test_probe_between_nodes_and_through_the_widgets(box):
+    from cpsph.viz.explore import Explorer
+
+    view = Explorer(box, backend="none")
+    p = np.array([0.43, 0.51, 0.37])  # inside a cell: trilinear from its 8 nodes
+    for c, v in zip(view.probe, p):
+        c.value = float(v)
+    from cpsph.viz.probe import exact_history
+
+    exact = exact_history(box, p)
+    np.testing.assert_allclose(view.probe_exact, exact)
+    scale = max(float(np.max(np.abs(f))) for f in box.fields)
+    # the method's error (E2 ~ 1e-2 here) plus the trilinear interpolation's, O(h^2) with h = 1/8
+    assert np.max(np.abs(view.probe_values - exact)) < 0.03 * scale
+    assert view.history_image.value[:4] == b"\x89PNG"
+
+
+def test_line_profile_matches_the_exact_solution(box):
+    from cpsph.viz.explore import Explorer
+    from cpsph.viz.probe import profile
+
+    s, T, exact = profile(box, 2, (0.5, 0.5, 0.0), (0.5, 0.5, 1.0))
+    assert s[0] == 0.0 and s[-1] == pytest.approx(1.0) and len(s) >= 17
+    scale = float(np.max(np.abs(box.fields[2])))
+    assert np.max(np.abs(T - exact)) < 0.03 * scale and abs(T[0] - exact[0]) < 1e-9  # the face holds the exact
+    nodes = np.isclose(s * 8, np.round(s * 8))  # the samples on lattice nodes carry the stored values
+    ids = [int(np.argmin(np.linalg.norm(box.x - [0.5, 0.5, z], axis=1))) for z in s[nodes]]
+    np.testing.assert_allclose(T[nodes], box.fields[2][ids], atol=1e-12)
+    view = Explorer(box, backend="none")
+    view.line_a.value, view.line_b.value = "0.5, 0.5, 0", "0.5, 0.5, 1"
+    np.testing.assert_allclose(view.profile_values, T)
+    view.times.value = 0  # the profile follows the time shown
+    np.testing.assert_allclose(view.profile_values, profile(box, 0, (0.5, 0.5, 0.0), (0.5, 0.5, 1.0))[1])
+
+
+def test_scattered_point_weights(cylinder):
+    from cpsph.viz.sample import point_weights
+
+    x = cylinder.x
+    rng = np.random.default_rng(1)
+    pts = x[rng.choice(len(x), 5)] * 0.98 + 0.01
+    idx, w = point_weights(x, pts)
+    linear = 2.0 + x @ [0.3, -1.1, 0.7]
+    np.testing.assert_allclose((w * linear[idx]).sum(axis=1), 2.0 + pts @ [0.3, -1.1, 0.7], rtol=1e-9)
+    idx, w = point_weights(x, x[[3, 17]])  # on particles: their own values
+    np.testing.assert_allclose((w * cylinder.fields[1][idx]).sum(axis=1), cylinder.fields[1][[3, 17]])
+
+
+def test_cylinder_explorer_points(cylinder):
+    from cpsph.viz.explore import Explorer
+
+    view = Explorer(cylinder, backend="none")
+    mesh, size = view.meshes()
+    assert size > 0 and mesh.n_points < len(cylinder.x)  # the clip keeps the particles behind the plane
+    assert mesh.points[:, 0].max() <= view.position.value + 1e-9
+
+
+def test_case_session_caches_and_charts(tmp_path):
+    from cpsph.viz.app import CaseSession
+
+    session = CaseSession(tmp_path)
+    seen = []
+    first = session.run("dirichlet-constant", n=9, t_end=0.05, progress=seen.append)
+    assert not first.from_cache and seen[-1] == 1.0 and seen == sorted(seen)
+    second = session.run("dirichlet-constant", n=9, t_end=0.05, progress=seen.append)
+    assert second.from_cache
+    np.testing.assert_array_equal(second.fields[-1], first.fields[-1])
+    pts = session.chart_points("dirichlet-constant")
+    assert len(session.runs) == 2 and session.runs[1]["from_cache"]
+    assert len(pts["session"]) == 1 and pts["cache"] == []  # one entry, this session's: charted once
+    assert pts["session"][0]["e2"] == pytest.approx(first.errors[-1]["e2"])
+    assert pts["session"][0]["seconds"] == pytest.approx(first.setup_s + first.wall_s, abs=2e-4)  # stored rounded
+    assert [p["n"] for p in CaseSession(tmp_path).chart_points("dirichlet-constant")["cache"]] == [9]
+    assert session.chart("dirichlet-constant")[:4] == b"\x89PNG" and session.error_chart()[:4] == b"\x89PNG"
+
+
+def test_explore_port_in_use_is_bad_input():
+    from cpsph.errors import CaseError
+    from cpsph.tools import explore
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        args = argparse.Namespace(case=None, port=s.getsockname()[1], n=None, method=None, sigma=None,
+                                  integrator=None)  # fmt: skip
+        with pytest.raises(CaseError, match="--port"):
+            explore.main(args)
+
+
+def test_cpsph_explore_bad_case_exits_2_with_one_line():
+    proc = subprocess.run([sys.executable, "-m", "cpsph", "explore", "no-such-case"], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("cpsph: error: ") and "no-such-case" in lines[0], proc.stderr
+
+
+@pytest.mark.parametrize("port", ["70000", "0", "http"])
+def test_cpsph_explore_bad_port(port, capsys):
+    from cpsph.tools.cli import main
+
+    assert main(["explore", "dirichlet-constant", "--port", port]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "--port" in lines[0] and "1-65535" in lines[0]
+
+
+def test_boundary_quantities_replace_the_field(box):
+    from cpsph.viz.explore import Explorer
+
+    view = Explorer(box, backend="none", plots=False)
+    assert list(view.fields.options) == ["T", "T_exact", "error"] and "flux" in view.boundary.options
+    view.boundary.value = "flux"
+    view.cut.value = "none"
+    mesh, size = view.meshes()  # the boundary particles, coloured by their inward flux
+    on = np.isfinite(box.boundary_flux[view.k])
+    assert view.field == "flux" and size > 0 and mesh.n_points == on.sum() < len(box.x)
+    np.testing.assert_allclose(mesh.point_data["flux"], box.boundary_flux[view.k][on])
+    every = np.concatenate(box.boundary_flux)
+    every = every[np.isfinite(every)]
+    assert view.clim() == (every.min(), every.max())  # fixed: over every output
+    view.clim_mode.value = "per time"
+    assert view.clim() == (box.boundary_flux[view.k][on].min(), box.boundary_flux[view.k][on].max())
+    view.boundary.value = "off"
+    assert view.field == "T"
