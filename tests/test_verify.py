@@ -202,3 +202,11 @@ def test_method_auto_chooses_the_cheapest_scheme(cache):
     assert out["method"] == "taylor4"
     q = out["quantities"][0]
     assert q["true_error"] <= 0.01 and q["error_estimate"] <= 0.01
+
+
+def test_a_case_given_by_spacing_is_studied_from_the_count_it_gives():
+    from cpsph.runner.verify import count_of
+
+    assert count_of(load_case("steady-block", n=None, spacing=0.1)) == 11
+    cylinder = load_case("cylinder-mixed")
+    assert count_of(cylinder.replace(n=None, spacing=2 * cylinder.domain.radius / 20)) == 21

@@ -146,7 +146,10 @@ def run_to_tolerance(case, *, tol=None, rtol=None, quantity=None, method=None, n
                       "refused": reason})  # fmt: skip
         if reason is None and (chosen is None or predicted < chosen[1]):
             chosen = (trial, predicted)
-    out = {"case": case.name, "tol": tol, "rtol": rtol, "candidates": table if method == "auto" else None}
+    out = {"case": case.name, "tol": tol, "rtol": rtol, "candidates": table if method == "auto" else None, "note": None}
+    if not case.steady and not isinstance(case.dt, str):
+        out["note"] = (f"run.dt = {case.dt:g} is fixed: every level takes it, so the bands cover the spacing's error,"
+                       " not the time step's; `cpsph verify` measures the time step's share")  # fmt: skip
     trial = chosen[0] if chosen else trials[0]
     status, reason, blind = "met", None, 0
     while True:

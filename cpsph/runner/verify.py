@@ -58,6 +58,20 @@ def level_counts(n_fine: int, ratio: float, count: int = 3, accept=None) -> list
     return ns
 
 
+def count_of(case) -> int:
+    """The case's ``n``, or the count its ``spacing`` gives: particles along the longest edge of the box or the
+    surface's bounding box (across the diameter for the cylinder), ``L / spacing + 1`` rounded."""
+    if case.n is not None:
+        return int(case.n)
+    d = case.domain
+    if d.shape == "cylinder":
+        length = 2 * d.radius
+    else:
+        lo, hi = d.bounds
+        length = max(b - a for a, b in zip(lo, hi))
+    return int(round(length / case.spacing)) + 1
+
+
 def accepts(case):
     """``accept(n)`` for :func:`level_counts`: whether ``case`` takes ``n`` particles along its longest edge."""
 
@@ -205,10 +219,7 @@ def verify(case, *, n: int | None = None, ratio: float = 1.5, time_levels: int =
     """The refinement study of ``case`` (finest level at ``n``, default the case's): a JSON-able dict with
     ``levels`` (cost per level), ``quantities`` (one study each), and ``time`` (the time-step study at the
     finest spacing, or None for a steady case or ``time_levels = 0``)."""
-    if n is None:
-        if case.n is None:
-            raise CaseError("--n", "the case gives a spacing; give the finest level's --n for the study")
-        n = case.n
+    n = n if n is not None else count_of(case)
     if time_levels not in (0, 2, 3):
         raise CaseError("--time-levels", f"must be 0, 2 or 3, got {time_levels}")
     if not time_ratio >= MIN_RATIO:

@@ -138,5 +138,7 @@ def print_tolerance(out: dict):
     print_quantities(out["quantities"])
     print(f"runs: {_levels_line(out['levels'])}")
     print(f"cost: {out['particle_steps']:.4g} particle-steps, {out['seconds']:.2f} s")
+    if out.get("note"):
+        print(f"note: {out['note']}")
     if not met:
         print(f"refused: {out['reason']}")
