@@ -358,6 +358,17 @@ def test_notebook_explore(jupyter, browser):
         probe.send_keys("0.25", Keys.ENTER)
         wait_changed(history, plot, 30, "the probe's plot to follow the probe point", view=False)
 
+        # the part turns: a drag that starts in the view's corner, off the part and its plane, rotates the camera
+        # (the status line, which names the plane, stays as it was: the drag did not move the plane)
+        before, turned_from = status(d), shoot(view)
+        w, h = view.size["width"], view.size["height"]
+        ActionChains(d).move_to_element_with_offset(view, -w // 2 + 12, h // 2 - 12).click_and_hold().move_by_offset(
+            60, -20
+        ).move_by_offset(60, -20).release().perform()
+        wait_changed(view, turned_from, 30, "the view to turn with a drag")
+        save(d, output, "explore_notebook-turned")
+        assert status(d) == before
+
 
 def red_pixels(a: np.ndarray) -> int:
     """Pixels of pure-ish red (matplotlib's "red": the chart's star for this run)."""
