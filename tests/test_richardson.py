@@ -76,3 +76,10 @@ def test_a_large_last_step_still_converges():
     assert out["status"] == "converging" and 1.8 < out["order"] < 2.0
     pure = R.study([1 + 3 * s**2 for s in h], h, 2.0)
     assert pure["order"] == pytest.approx(2.0, abs=1e-9) and pure["extrapolated"] == pytest.approx(1.0)
+
+
+def test_no_extrapolation_far_from_the_asymptotic_range():
+    """Observed order 0.08 against 2 (the cylinder's T_min at n = 13, 9, 6): a band, no extrapolated value."""
+    out = R.study([88.0839, 85.2504, 81.8439], [1 / 6, 1 / 4, 1 / 2.5], 2.0)
+    assert out["status"] == "converging" and out["order"] < 0.25 * 2.0
+    assert out["extrapolated"] is None and out["error_estimate"] > 3 and "extrapolate" in out["note"]

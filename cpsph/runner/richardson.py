@@ -21,6 +21,10 @@ J. Fluids Eng. 130, 078001, 2008; ASME V&V 20), for levels 1 (finest), 2, 3 with
 - both differences below ``ROUNDOFF`` (1e-8) of the values: the levels agree to round-off and the steady solver's
   tolerance (a prescribed value, a conserved one, a solution the scheme reproduces).
 
+An observed order below a quarter of the formal one gives no extrapolated value: ``1 / (r21^p - 1)`` grows without
+bound as ``p -> 0`` and the value would be an artefact (a temperature above the largest one held). The band
+(with ``p`` as observed) still says how uncertain the finest level is.
+
 The safety factor ``Fs`` is Roache's 1.25 when the observed order lies within ``ASYMPTOTIC`` of the scheme's
 formal order (the levels are in the asymptotic range), else 3 with ``p`` capped at the formal order: far from
 the asymptotic range the observed order says little, and a larger order would shrink the band. The three-level
@@ -46,6 +50,7 @@ FS_CAUTIOUS = 3.0  # two levels, or an observed order far from the formal one
 ASYMPTOTIC = 0.2  # |p / p_formal - 1| at most this: the levels are in the asymptotic range
 ROUNDOFF = 1e-8  # differences below this times the values' scale: round-off and the steady solver's tolerance
 P_MAX = 20.0
+EXTRAPOLATES = 0.25  # an observed order below this fraction of the formal one gives no extrapolated value
 
 
 def observed_order(ratio_e: float, r21: float, r32: float) -> float:
@@ -147,6 +152,9 @@ def _converging(ratio_e, change, phi1, signed_change, ratios, formal_order):
         if asymptotic
         else f"not yet asymptotic: observed order {p:.2f} against the scheme's {formal_order:g} (Fs = 3)"
     )
+    if p < EXTRAPOLATES * formal_order:  # far below the scheme's order, 1/(r^p - 1) blows the change up
+        extrapolated = None
+        note += "; too far from the asymptotic range to extrapolate"
     out = _result("converging", formal_order, order=p, asymptotic=asymptotic, fs=fs, phi1=phi1, ratios=ratios,
                   extrapolated=extrapolated, error=fs * change / (r21**p_used - 1), note=note)  # fmt: skip
     out["order_used"] = p_used  # the order of the band (and of a prediction from it)
