@@ -109,7 +109,13 @@ def run_script(path, env, timeout=600):
     return proc.stdout
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+# the paper's four cases run in `make test` (20-40 s each at tiny); the notebooks past the paper take 40-140 s each
+# and run in `make test-all` (and in `make gallery`, at the quick size): make test stays near its budget
+QUICK_NOTEBOOKS = ("01_dirichlet_constant", "02_dirichlet_variable", "03_neumann_cube", "04_cylinder_mixed")
+EXECUTED = [p if p.stem in QUICK_NOTEBOOKS else pytest.param(p, marks=pytest.mark.slow) for p in NOTEBOOKS]
+
+
+@pytest.mark.parametrize("path", EXECUTED, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs_and_meets_its_bounds(path, tmp_path):
     # every cell and every assertion of the notebook, run as its script: what nbclient would run, without
     # the kernel's messaging (tested once below)

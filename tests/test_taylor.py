@@ -201,6 +201,7 @@ def test_taylor2_exact_in_space_on_the_quadratic_solution():
     assert 3.0 < e_coarse / e_fine < 5.0  # second order in time, nothing left of space
 
 
+@pytest.mark.slow  # 80 s: fgm to t = 1 with both moment schemes (make test-all; the layers of taylor4's fits on fgm are checked above)
 def test_fgm_central_moment_convection_is_stable_and_accurate():
     """The case where central convection fails for the two-pass scheme (fo-ssph): both fits stay accurate."""
     for method in MOMENT_METHODS:
