@@ -115,17 +115,17 @@ def test_line_profile_matches_the_exact_solution(box):
     np.testing.assert_allclose(view.profile_values, profile(box, 0, (0.5, 0.5, 0.0), (0.5, 0.5, 1.0))[1])
 
 
-def test_scattered_point_weights(cylinder):
-    from cpsph.viz.sample import point_weights
+def test_probe_sampling_off_the_lattice(cylinder):
+    """The probe samples as cpsph run's [report] points do (cpsph.discretise.interpolate.at_points): exact for a
+    linear field between the cylinder's ring particles, and a particle's own value on it."""
+    from cpsph.viz.probe import sample
 
     x = cylinder.x
     rng = np.random.default_rng(1)
     pts = x[rng.choice(len(x), 5)] * 0.98 + 0.01
-    idx, w = point_weights(x, pts)
     linear = 2.0 + x @ [0.3, -1.1, 0.7]
-    np.testing.assert_allclose((w * linear[idx]).sum(axis=1), 2.0 + pts @ [0.3, -1.1, 0.7], rtol=1e-9)
-    idx, w = point_weights(x, x[[3, 17]])  # on particles: their own values
-    np.testing.assert_allclose((w * cylinder.fields[1][idx]).sum(axis=1), cylinder.fields[1][[3, 17]])
+    np.testing.assert_allclose(sample(cylinder, linear, pts), 2.0 + pts @ [0.3, -1.1, 0.7], rtol=1e-9)
+    np.testing.assert_allclose(sample(cylinder, cylinder.fields[1], x[[3, 17]]), cylinder.fields[1][[3, 17]])
 
 
 def test_cylinder_explorer_points(cylinder):

@@ -1,8 +1,8 @@
 """A probe's temperature history and a line's profile, numeric beside exact (numpy, scipy; matplotlib figures).
 
-The numeric values at a point come from the particles through :func:`cpsph.viz.sample.point_weights`
-(trilinear on a lattice, a linear moving least-squares fit elsewhere), computed once and applied to every
-stored output. The exact values are the case's exact or reference solution evaluated at the point itself
+The numeric values at a point come from the particles by the same weighted least-squares fit as the
+quantities ``cpsph run`` reports (:func:`cpsph.discretise.interpolate.at_points`, degree 3, or 4 for a
+fourth-order scheme), every stored output in one call, so a probe and a ``[report]`` point agree. The exact values are the case's exact or reference solution evaluated at the point itself
 (:func:`cpsph.problem.reference.reference_fn`), not interpolated from the particles: the gap between the
 two curves is the method's error there plus the sampling's, which vanishes at a particle.
 """
@@ -11,18 +11,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from .sample import point_weights
+
+def sample(result, columns, pts) -> np.ndarray:
+    """``columns`` (``(N,)`` or ``(N, k)`` values on the particles) at the points ``pts``."""
+    from ..discretise.interpolate import at_points
+    from ..runner.quantities import degree_for
+
+    pts = np.atleast_2d(np.asarray(pts, dtype=float))
+    return at_points(np.asarray(result.x, dtype=float), np.asarray(columns, dtype=float), pts, result.d0,
+                     degree=degree_for(result.case.method))  # fmt: skip
 
 
 def history(result, point, name: str = "T") -> np.ndarray:
     """Field ``name`` (``T``, ``T_exact`` or ``error``) at ``point`` at every stored output."""
-    idx, w = point_weights(result.x, [point])
-    T = np.asarray(result.fields, dtype=float)[:, idx[0]] @ w[0]
+    T = sample(result, np.asarray(result.fields, dtype=float).T, [point])[0]
     if name == "T":
         return T
-    exact = np.array(
-        [np.asarray(e, dtype=float)[idx[0]] @ w[0] if e is not None else np.nan for e in result.exact], dtype=float
-    )
+    known = [e for e in result.exact if e is not None]
+    exact = np.full(len(result.times), np.nan)
+    if known:
+        at = sample(result, np.asarray(known, dtype=float).T, [point])[0]
+        exact[[i for i, e in enumerate(result.exact) if e is not None]] = at
     return exact if name == "T_exact" else T - exact
 
 
@@ -57,8 +66,7 @@ def profile(result, k: int, p0, p1, name: str = "T", samples: int | None = None)
     """``(s, v, exact)`` along p0-p1 at output ``k``: the numeric field sampled from the particles and the
     exact solution at the same points (None without one; for ``name = "error"`` the numeric error only)."""
     s, pts = line_points(result, p0, p1, samples)
-    idx, w = point_weights(result.x, pts)
-    T = (np.asarray(result.fields[k], dtype=float)[idx] * w).sum(axis=1)
+    T = sample(result, result.fields[k], pts)
     fn = exact_function(result, pts)
     exact = np.asarray(fn(result.times[k]), dtype=float) if fn is not None else None
     if name == "error":
