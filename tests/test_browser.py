@@ -19,6 +19,7 @@ import contextlib
 import io
 import json
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -385,9 +386,11 @@ def app(tmp_path):
     with open(log, "w") as out:
         proc = subprocess.Popen(cmd, env=server_env(tmp_path), stdout=out, stderr=subprocess.STDOUT, cwd=tmp_path)
     try:
-        url = f"http://127.0.0.1:{port}/"
-        wait_http(url, proc, log, timeout=90)
-        yield url
+        # the URL it prints carries the token that its page needs (without it: 403)
+        printed = wait_until(lambda: re.search(r"http://127\.0\.0\.1:\d+/\?token=\S+", log_tail(log, 100_000))
+                             if proc.poll() is None else pytest.fail(f"cpsph explore exited:\n{log_tail(log)}"),
+                             90, "cpsph explore's URL")  # fmt: skip
+        yield printed.group(0)
     finally:
         stop(proc)
 

@@ -15,11 +15,25 @@ the view's image stream and the controls, with no notebook, kernel or second ser
 kernel per visit, and the kernel would start a trame server on another port for the view). It also gives
 stable element ids for a browser test to find. :class:`CaseSession` holds everything but the page (the
 runs, the chart's points, the pictures), so it is tested without a browser.
+
+Only its own page drives it. The page's state is whatever a client sends, so the server trusts none of it:
+
+- it runs only the cases it was started with (:func:`allowed_cases`: the built-ins, the files named, the
+  ``.toml`` files of a folder named), looked up by name in a table the page cannot change; any other name is
+  refused before anything is opened, with the same words whether or not such a file exists;
+- it requires a token (printed with the URL at start-up, ``?token=...``, as Jupyter does): the page's first
+  request with it sets a same-site cookie, and the websocket is refused without that cookie or with an
+  ``Origin`` other than its own host and port (a page elsewhere in the user's browser cannot open it); the
+  token is also wslink's secret, so a socket without it gets no method run (:func:`guard`);
+- it listens on 127.0.0.1 unless told otherwise, with a warning then (:func:`case_explorer`).
 """
 
 from __future__ import annotations
 
+import hmac
 import json
+import secrets
+import sys
 import time
 from pathlib import Path
 
@@ -27,6 +41,118 @@ import numpy as np
 
 DEFAULT_PORT = 8765
 HOST = "127.0.0.1"
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+COOKIE = "cpsph-explore-token"
+
+
+def allowed_cases(specs=()) -> dict[str, str]:
+    """The cases an explorer serves: ``{name shown: what load_case reads}``.
+
+    ``specs``: built-in names, ``.toml`` files and folders (each folder's ``*.toml``), as given on the command
+    line; the built-ins are always there, after them. This table, held by the server, is the only way from a
+    name the page sends to a file: see :func:`resolve_case`. A spec that is none of those is a
+    :class:`cpsph.errors.CaseError`.
+    """
+    from ..errors import CaseError
+    from ..problem.case import builtin_names
+
+    names = builtin_names()
+    out: dict[str, str] = {}
+    for spec in specs or ():
+        spec = str(spec)
+        path = Path(spec).expanduser()
+        if spec in names:
+            out[spec] = spec
+        elif path.is_dir():
+            files = sorted(path.glob("*.toml"))
+            if not files:
+                raise CaseError("case", f"{spec}: a folder with no .toml case files")
+            for f in files:
+                out[str(f)] = str(f.resolve())
+        elif path.is_file():
+            out[spec] = str(path.resolve())
+        else:
+            raise CaseError("case", f"{spec}: not a built-in case (see `cpsph cases`), a .toml file or a folder")
+    for name in names:
+        out.setdefault(name, name)
+    return out
+
+
+def resolve_case(choice, allowed: dict[str, str]) -> str:
+    """What :func:`cpsph.load_case` reads for the page's ``choice``, if it is one of ``allowed``'s names.
+
+    Anything else (another path, a name not served, a value that is not a string) is a
+    :class:`cpsph.errors.CaseError` raised before any file is looked at; its words are the same whether or not
+    the path exists.
+    """
+    from ..errors import CaseError
+
+    if isinstance(choice, str) and choice in allowed:
+        return allowed[choice]
+    shown = repr(choice) if isinstance(choice, str) and len(choice) <= 80 else "that name"
+    raise CaseError("case", f"{shown} is not one of the cases this explorer was started with")
+
+
+def is_loopback(host: str) -> bool:
+    return host in LOOPBACK or host.startswith("127.")
+
+
+def guard(token: str, port: int, host: str = HOST):
+    """The aiohttp middleware that keeps the server to its own page.
+
+    - ``Host`` must name this server (on a loopback address: 127.0.0.1, localhost or ::1 with its port), so
+      a rebound DNS name cannot reach it;
+    - the page (``/``, ``/index.html``) needs the token, in the query (``?token=``) or in the cookie that the
+      first such visit sets (``SameSite=Strict``, ``HttpOnly``); it is then sent on to the page as the
+      ``secret`` that trame's client gives wslink;
+    - the websocket (``/ws``) needs that cookie and an ``Origin`` equal to ``http://`` + its own ``Host``.
+
+    Anything else under those paths is 403 with one line of text; the client's static files are served to
+    anyone (they are trame's own, the same for every app).
+    """
+    from urllib.parse import urlsplit
+
+    from aiohttp import web
+
+    def ok(value) -> bool:
+        return isinstance(value, str) and hmac.compare_digest(value.encode(), token.encode())
+
+    def host_ok(request) -> bool:
+        if not is_loopback(host):
+            return True  # served on purpose beyond this machine: any name it is reached by
+        try:
+            name, at = urlsplit(f"//{request.host}").hostname, urlsplit(f"//{request.host}").port
+        except ValueError:
+            return False
+        return name is not None and is_loopback(name) and at == port
+
+    def refuse(why):
+        return web.Response(status=403, text=f"cpsph explore: {why}\n")
+
+    @web.middleware
+    async def middleware(request, handler):
+        if not host_ok(request):
+            return refuse("this server answers only as 127.0.0.1 / localhost")
+        path = request.path
+        if path == "/ws":
+            origin = request.headers.get("Origin")
+            if origin is None or origin != f"{request.scheme}://{request.host}":
+                return refuse("a websocket from another origin")
+            if not ok(request.cookies.get(COOKIE)):
+                return refuse("a websocket without the token")
+            return await handler(request)
+        if path in ("/", "/index.html"):
+            given, cookie = request.query.get("token"), request.cookies.get(COOKIE)
+            if not (ok(given) or ok(cookie)):
+                return refuse("open the URL printed at start-up (with its ?token=...)")
+            if given is not None or not ok(request.query.get("secret")):
+                # the client reads the secret from the query, then drops it from the address bar
+                response = web.Response(status=302, headers={"Location": f"/index.html?secret={token}"})
+                response.set_cookie(COOKIE, token, httponly=True, samesite="Strict", path="/")
+                return response
+        return await handler(request)
+
+    return middleware
 
 
 def _progress_observer(callback, every: float = 0.2):
@@ -187,24 +313,42 @@ def _figure(size):
     return figure(size)
 
 
-def case_explorer(case=None, *, port: int = DEFAULT_PORT, directory=None, method=None, n=None, sigma=None,
-                  integrator=None, exec_mode: str = "main"):  # fmt: skip
-    """Serve the case explorer on http://127.0.0.1:``port``/ (blocking with ``exec_mode="main"``; in a running
-    event loop, e.g. a notebook, ``exec_mode="task"`` returns at once). ``case``: a built-in name or a TOML
-    path (default: the first built-in); the other keywords preset the choices."""
+def case_explorer(cases=None, *, port: int = DEFAULT_PORT, host: str = HOST, token: str | None = None,
+                  directory=None, method=None, n=None, sigma=None, integrator=None,
+                  exec_mode: str = "main"):  # fmt: skip
+    """Serve the case explorer on http://``host``:``port``/ (blocking with ``exec_mode="main"``; in a running
+    event loop, e.g. a notebook, ``exec_mode="task"`` returns at once).
+
+    ``cases``: a built-in name, a TOML path or a folder of them, or a list of those (:func:`allowed_cases`;
+    the first is shown first, default the first built-in); the page can run these and the built-ins, nothing
+    else. ``token`` (default: a fresh random one) is printed in the URL; ``host`` other than a loopback
+    address serves beyond this machine, with a warning on stderr. The other keywords preset the choices.
+    """
     from .app_page import build
 
-    server = build(CaseSession(directory), case, method=method, n=n, sigma=sigma, integrator=integrator)
+    specs = [cases] if isinstance(cases, (str, Path)) else list(cases or [])
+    allowed = allowed_cases(specs)
+    token = token or secrets.token_urlsafe(24)
+    if not is_loopback(host):
+        print(f"cpsph explore: warning: serving on {host}, beyond this machine: whoever reaches it with the token "
+              "can run cases here", file=sys.stderr, flush=True)  # fmt: skip
+    first = next(iter(allowed)) if specs else None
+    server = build(CaseSession(directory), first, method=method, n=n, sigma=sigma, integrator=integrator,
+                   allowed=allowed)  # fmt: skip
+    shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
+    shown = f"[{shown}]" if ":" in shown else shown
+
+    def bind(wslink_server):  # before the app starts: the guard sees every request
+        wslink_server.app.middlewares.append(guard(token, port, host))
 
     def ready(**_):
-        print(f"cpsph explore: http://{HOST}:{port}/", flush=True)
+        print(f"cpsph explore: http://{shown}:{port}/?token={token}", flush=True)
 
+    server.controller.on_server_bind.add(bind)
     server.controller.on_server_ready.add(ready)
-    import sys
-
-    argv, sys.argv = sys.argv, sys.argv[:1]  # trame parses sys.argv for its own options: not cpsph's
+    argv, sys.argv = sys.argv, [sys.argv[0], "--authKey", token]  # trame parses sys.argv: only wslink's secret
     try:
-        return server.start(port=port, host=HOST, open_browser=False, show_connection_info=False, timeout=0,
+        return server.start(port=port, host=host, open_browser=False, show_connection_info=False, timeout=0,
                             exec_mode=exec_mode)  # fmt: skip
     finally:
         sys.argv = argv

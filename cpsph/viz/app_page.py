@@ -21,19 +21,48 @@ def _data_url(png: bytes) -> str:
 
 
 def _number(text, kind, name):
+    """The page's ``text`` as a number (``None`` when empty): an ``int`` only when it is a whole number >= 1,
+    as the CLI takes ``--n`` (2.5 is refused, not read as 2)."""
+    import math
+
     from ..errors import CaseError
 
     if text is None or str(text).strip() == "":
         return None
+    if isinstance(text, bool) or not isinstance(text, (str, int, float)):
+        raise CaseError(name, "must be a number")
     try:
-        value = kind(float(text)) if kind is int else kind(text)
-    except (TypeError, ValueError):
-        raise CaseError(name, f"must be a number, got {text!r}") from None
+        value = float(text)
+    except (TypeError, ValueError, OverflowError):
+        raise CaseError(name, f"must be a number, got {str(text)[:40]!r}") from None
+    if not math.isfinite(value):
+        raise CaseError(name, f"must be a finite number, got {str(text)[:40]!r}")
+    if kind is int:
+        if value != int(value) or value < 1:
+            raise CaseError(name, f"must be an integer >= 1, got {str(text)[:40]!r}")
+        return int(value)
     return value
 
 
-def build(session, case=None, *, method=None, n=None, sigma=None, integrator=None):
-    """The trame server of the case explorer around ``session`` (a :class:`cpsph.viz.app.CaseSession`)."""
+def _choice(value, options, name):
+    """``value`` if it is one of ``options`` (the server's own list, not the page's), else a CaseError."""
+    from ..errors import CaseError
+
+    if value is None or value == "":
+        return None
+    if isinstance(value, str) and value in options:
+        return value
+    raise CaseError(name, f"choose from: {', '.join(options)}")
+
+
+def build(session, case=None, *, method=None, n=None, sigma=None, integrator=None, allowed=None,
+          name: str = "cpsph-explore"):  # fmt: skip
+    """The trame server of the case explorer around ``session`` (a :class:`cpsph.viz.app.CaseSession`).
+
+    ``allowed`` (:func:`cpsph.viz.app.allowed_cases`, default the built-ins and ``case``) is the only table
+    from the page's case name to what is loaded; the page's other choices are checked against the server's
+    own lists too, since a client can send any state.
+    """
     from .offscreen import pyvista
 
     pv = pyvista(off_screen=True)
@@ -50,17 +79,20 @@ def build(session, case=None, *, method=None, n=None, sigma=None, integrator=Non
     from ..errors import CaseError
     from ..problem.case import INTEGRATORS, builtin_names
     from ..schemes import METHODS
+    from .app import allowed_cases, resolve_case
     from .explore import Explorer
 
     names = builtin_names()
-    first = session.load(case if case is not None else names[0], method=method, n=n, sigma=sigma,
-                         integrator=integrator)  # fmt: skip
-    cases = names if case is None or case in names else [str(case), *names]
-    server = get_server("cpsph-explore", client_type="vue3")
+    if allowed is None:
+        allowed = allowed_cases([case] if case is not None else [])
+    case = str(case) if case is not None else names[0]
+    first = session.load(resolve_case(case, allowed), method=method, n=n, sigma=sigma, integrator=integrator)
+    cases = list(allowed)
+    server = get_server(name, client_type="vue3")
     state, ctrl = server.state, server.controller
     state.trame__title = "cpsph explore"
     state.update({
-        "cases": cases, "case_choice": str(case) if case is not None else names[0],
+        "cases": cases, "case_choice": case,
         "methods": list(METHODS), "method": first.method,
         "n": first.n if first.n is not None else 21, "sigma": first.sigma,
         "integrators": list(INTEGRATORS), "integrator": first.integrator,
@@ -77,7 +109,11 @@ def build(session, case=None, *, method=None, n=None, sigma=None, integrator=Non
         ex = view_box["explorer"]
         if ex is None:
             return
-        ex.times.value = min(int(state.k or 0), len(ex.result.times) - 1)
+        try:  # the page's value: any type may come
+            k = int(state.k or 0)
+        except (TypeError, ValueError, OverflowError):
+            k = len(ex.result.times) - 1
+        ex.times.value = min(max(k, 0), len(ex.result.times) - 1)
         if state.field in ex.fields.options:
             ex.fields.value = state.field
         plotter.remove_actor("title", render=False)
@@ -93,15 +129,18 @@ def build(session, case=None, *, method=None, n=None, sigma=None, integrator=Non
         with state:
             state.progress = int(round(100 * fraction))
 
-    async def run_case():
+    def choices():
+        """The page's choices, checked here (CaseError): the case through ``allowed`` only, nothing opened."""
+        spec = resolve_case(state.case_choice, allowed)
+        return spec, {"method": _choice(state.method, list(METHODS), "method"),
+                      "integrator": _choice(state.integrator, list(INTEGRATORS), "integrator"),
+                      "n": _number(state.n, int, "n"), "sigma": _number(state.sigma, float, "sigma")}  # fmt: skip
+
+    async def run_case(name, choice):
         loop = asyncio.get_running_loop()
-        choice = {"method": state.method, "integrator": state.integrator}
         with state:
             state.running, state.progress, state.status = True, 0, "running ..."
         try:
-            choice["n"] = _number(state.n, int, "n")
-            choice["sigma"] = _number(state.sigma, float, "sigma")
-            name = state.case_choice
 
             def work():  # in a worker thread: the run (or the cache), the scene's state, the charts
                 result = session.run(name, progress=lambda f: loop.call_soon_threadsafe(set_progress, f), **choice)
@@ -112,6 +151,10 @@ def build(session, case=None, *, method=None, n=None, sigma=None, integrator=Non
         except CaseError as exc:
             with state:
                 state.running, state.status = False, f"error: {exc}"
+            return
+        except Exception as exc:  # a run that fails: the page says so and stays usable
+            with state:
+                state.running, state.status = False, f"error: the run failed: {type(exc).__name__}: {exc}"
             return
         view_box["explorer"] = ex
         fields = [f for f in FIELDS_SHOWN if f in ex.fields.options]
@@ -132,9 +175,16 @@ def build(session, case=None, *, method=None, n=None, sigma=None, integrator=Non
         plotter.view_isometric()
         ctrl.view_update()
 
+    @server.trigger("cpsph_run")
     def on_run():
-        if not state.running:
-            asynchronous.create_task(run_case())
+        if state.running:
+            return
+        try:
+            name, choice = choices()
+        except CaseError as exc:
+            state.status = f"error: {exc}"
+            return
+        asynchronous.create_task(run_case(name, choice))
 
     with SinglePageWithDrawerLayout(server) as layout:
         layout.title.set_text("cpsph explore")
