@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .. import sums
 from ..config import threads_for
 from ..discretise.operators import Neighbours, csr_from_rows
 
@@ -185,15 +186,24 @@ class SerialContext:
     def sum(self, value: float) -> float:
         return float(value)
 
+    def total(self, values) -> float:
+        """The exactly rounded sum of ``values`` over every rank (:mod:`cpsph.sums`): the same number in one
+        process and on any number of ranks, whatever the threads or the machine. Summaries use this."""
+        return sums.total(values)
+
+    def dot(self, a, b) -> float:
+        """``total(a * b)``: a dot product over every rank, rounded once."""
+        return self.total(np.multiply(a, b))
+
     def max(self, value: float) -> float:
         return float(value)
 
     def barrier(self):
         pass
 
-    def location(self, point):
-        """The point one rank found (the first rank's that is not None), on every rank."""
-        return point
+    def least(self, key, value):
+        """The ``value`` whose ``key`` (an int, or None: this rank has none) is least over the ranks."""
+        return value
 
     def gather_field(self, values: np.ndarray, N: int):
         """The field in global order (a copy)."""
@@ -231,14 +241,18 @@ class MPIContext(SerialContext):
     def sum(self, value: float) -> float:
         return self.comm.allreduce(float(value), op=self.MPI.SUM)
 
+    def total(self, values) -> float:
+        return sums.combine(self.comm.allgather(sums.partials(values)))
+
     def max(self, value: float) -> float:
         return self.comm.allreduce(float(value), op=self.MPI.MAX)
 
     def barrier(self):
         self.comm.barrier()
 
-    def location(self, point):
-        return next((p for p in self.comm.allgather(point) if p is not None), None)
+    def least(self, key, value):
+        found = [(k, v) for k, v in self.comm.allgather((key, value)) if k is not None]
+        return min(found, key=lambda kv: kv[0])[1] if found else None
 
     def gather_field(self, values: np.ndarray, N: int):
         """The owned values of every rank, in global order, on rank 0 (None elsewhere). Outputs only."""

@@ -91,14 +91,14 @@ class BoundaryReport:
         for m, name in enumerate(self.material_names):
             w = self.material_w[:, m]
             mine = self.material_volume[:, m] > 0
-            capacity = ctx.sum(float(w.sum()))
-            stored = ctx.sum(float(np.dot(w, Tn)))
+            capacity = ctx.total(w)
+            stored = ctx.dot(w, Tn)
             lo = float(Tn[mine].min()) if mine.any() else np.inf
             hi = float(Tn[mine].max()) if mine.any() else -np.inf
             out.append(
                 {
                     "material": name,
-                    "volume": ctx.sum(float(self.material_volume[:, m].sum())),
+                    "volume": ctx.total(self.material_volume[:, m]),
                     "heat_capacity": capacity,
                     "stored": stored,
                     "T_mean": stored / capacity if capacity > 0 else None,
@@ -112,7 +112,7 @@ class BoundaryReport:
 
     def _wdot(self, values) -> float:
         """sum over the free rows of w_i values_i, over every rank."""
-        return self.ctx.sum(float(np.dot(self.w[self.free], values[: self.n][self.free])))
+        return self.ctx.dot(self.w[self.free], values[: self.n][self.free])
 
     def _dirichlet_rate(self, t: float) -> np.ndarray:
         """dT/dt on the Dirichlet rows (central difference of their prescribed values), 0 elsewhere."""
@@ -134,13 +134,13 @@ class BoundaryReport:
         Q = np.zeros(len(pt.names))
         self.patch_flux = np.zeros(pt.P)  # W/m^2 per patch (the export's)
         if any(kind in FLUX_TYPES for kind in pt.types):  # on every rank (a collective), flux patches or not
-            local = np.zeros(len(pt.names))
+            flow, region = np.zeros(0), np.zeros(0, dtype=pt.region.dtype)
             if flux is not None:  # every flux patch of the rows, those on Dirichlet particles (edges) included
                 q = flux.flux(T[flux.rows], t)
                 self.patch_flux[flux.sel] = q
-                local = np.bincount(pt.region[flux.sel], q * flux.area, minlength=len(pt.names))
+                flow, region = q * flux.area, pt.region[flux.sel]
             for r in range(len(pt.names)):
-                Q[r] = ctx.sum(float(local[r]))
+                Q[r] = ctx.total(flow[region == r])
         dirichlet = [r for r, kind in enumerate(pt.types) if kind == "dirichlet"]
         if dirichlet:
             mine = pt.is_type("dirichlet") & self.rows_of_patch
@@ -148,11 +148,11 @@ class BoundaryReport:
             estimate = self.k_patch[mine] * pt.area[mine] * np.einsum("ij,ij->i", grad, pt.normal[mine])
             self.patch_flux[mine] = estimate / pt.area[mine]
             for r in dirichlet:
-                Q[r] = ctx.sum(float(estimate[pt.region[mine] == r].sum()))
+                Q[r] = ctx.total(estimate[pt.region[mine] == r])
         absorbers = dirichlet or [r for r, kind in enumerate(pt.types) if kind in ("convection", "radiation")]
         defect = stored_rate - sources - float(Q.sum())
         if absorbers:
-            areas = np.array([ctx.sum(float(pt.area[(pt.region == r) & self.rows_of_patch].sum())) for r in absorbers])
+            areas = np.array([ctx.total(pt.area[(pt.region == r) & self.rows_of_patch]) for r in absorbers])
             for r, area in zip(absorbers, areas):
                 Q[r] += defect * area / areas.sum()
         else:
@@ -168,8 +168,8 @@ class BoundaryReport:
             idx = self.lp[mine]
             area = pt.area[mine]
             Tp = T[idx]
-            total_area = ctx.sum(float(area.sum()))
-            mean = ctx.sum(float(np.dot(area, Tp))) / total_area if total_area > 0 else None
+            total_area = ctx.total(area)
+            mean = ctx.dot(area, Tp) / total_area if total_area > 0 else None
             lo = float(Tp.min()) if len(Tp) else np.inf
             hi = float(Tp.max()) if len(Tp) else -np.inf
             lo_all, hi_all = -ctx.max(-lo), ctx.max(hi)
@@ -182,12 +182,13 @@ class BoundaryReport:
                 "T_max": hi_all,
                 "T_mean": mean,
             }
+            ids = pt.particle[mine]
             for key, value, target in (("at_min", lo, lo_all), ("at_max", hi, hi_all)):
-                point = None
-                if len(Tp) and value == target:
-                    k = int(np.argmin(Tp) if key == "at_min" else np.argmax(Tp))
-                    point = [float(c) for c in self.x[pt.particle[mine][k]]]
-                entry[key] = ctx.location(point)
+                first, point = None, None
+                if len(Tp) and value == target:  # ties go to the least global particle index, on any rank count
+                    first = int(ids[Tp == target].min())
+                    point = [float(c) for c in self.x[first]]
+                entry[key] = ctx.least(first, point)
             out.append(entry)
         return out
 
@@ -197,15 +198,15 @@ class BoundaryReport:
         out = self._out
         s.rhs(T, t, out)
         rate_dir = self._dirichlet_rate(t)
-        rate = self._wdot(out) + ctx.sum(float(np.dot(self.w[~self.free], rate_dir[~self.free])))
+        rate = self._wdot(out) + ctx.dot(self.w[~self.free], rate_dir[~self.free])
         sources = 0.0
         if s.source_fn is not None:
             src = np.zeros(self.n)
             add_source(s.source_fn, src, t)
-            sources = ctx.sum(float(np.dot(self.w, src)))  # every particle's, the Dirichlet ones' included
+            sources = ctx.dot(self.w, src)  # every particle's, the Dirichlet ones' included
         else:
-            sources = ctx.sum(0.0)
-        return ctx.sum(float(np.dot(self.w, T[: self.n]))), rate, sources
+            sources = ctx.total(np.zeros(0))
+        return ctx.dot(self.w, T[: self.n]), rate, sources
 
     def particle_flux(self) -> np.ndarray:
         """Inward flux (W/m^2) per local point of the last report: its patches' area-weighted mean (the

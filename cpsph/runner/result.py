@@ -86,7 +86,7 @@ def error_norms(t, T, T_ref, centre, ctx) -> dict:
     if T_ref is None:
         return {"t": t, "e2": None, "max_abs_error": None, "centre_error": None}
     diff = T - T_ref
-    sums = [ctx.sum(float(np.dot(diff, diff))), ctx.sum(float(np.dot(T_ref, T_ref)))]
+    sums = [ctx.dot(diff, diff), ctx.dot(T_ref, T_ref)]  # rounded once: equal on any rank count
     peak = ctx.max(float(np.max(np.abs(diff))) if len(diff) else 0.0)
     at_centre = ctx.sum(float(abs(diff[centre])) if centre is not None else 0.0)
     diff_norm, ref_norm = math.sqrt(sums[0]), math.sqrt(sums[1])
