@@ -72,12 +72,12 @@ notebooks: $(STAMP)
 	$(BIN)/jupytext --sync $(NOTEBOOKS)
 
 # JupyterLab on notebooks/, on this machine only (127.0.0.1), no browser opened: open the URL it prints
-# (with its token); explore(result) in a cell gives the live 3-D view (docs/exploring.md). As root (a
-# container) JupyterLab wants --allow-root.
+# (with its token); explore(result) in a cell gives the live 3-D view (docs/exploring.md). cpsph.viz.lab
+# keeps the repository clean: figures go to ~/.cache/cpsph/figures (not gallery/), and a tracked notebook is
+# saved without its outputs. As root (a container) it adds --allow-root, which JupyterLab wants.
 LAB_PORT ?= 8888
 lab: $(STAMP)
-	CPSPH_HEADLESS=0 $(BIN)/jupyter-lab --ip=127.0.0.1 --port=$(LAB_PORT) --no-browser \
-		--ServerApp.root_dir=$(CURDIR)/notebooks $$( [ "$$(id -u)" = 0 ] && echo --allow-root )
+	$(BIN)/python -m cpsph.viz.lab --port=$(LAB_PORT) --root=$(CURDIR)/notebooks
 
 lint: $(STAMP)
 	$(BIN)/ruff check cpsph tests notebooks

@@ -39,12 +39,24 @@ SCREENSHOTS = (
 
 
 def gallery_dir() -> Path:
-    """``$CPSPH_GALLERY`` when set, else ``gallery/`` of the working directory's repository root."""
+    """Where the notebooks write their figures: ``$CPSPH_GALLERY`` when set (``make gallery`` sets it to the
+    repository's ``gallery/``, the one place that writes the tracked gallery), else :func:`figures_dir`, a
+    per-user folder, so a notebook run in the lab or as a script leaves the repository as it was."""
     folder = env("CPSPH_GALLERY")
-    if folder:
-        return Path(folder)
-    here = Path.cwd()
-    return (here.parent if here.name == "notebooks" else here) / "gallery"
+    return Path(folder) if folder else figures_dir()
+
+
+def figures_dir() -> Path:
+    """The per-user folder of figures drawn outside ``make gallery``: ``figures/`` in the user's cache folder
+    (platformdirs' ``user_cache_path("cpsph")``: ``$XDG_CACHE_HOME/cpsph`` or ``~/.cache/cpsph`` on Linux,
+    ``~/Library/Caches/cpsph`` on macOS), beside the run cache's default place."""
+    try:
+        from platformdirs import user_cache_path
+
+        base = user_cache_path("cpsph", appauthor=False)
+    except ImportError:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cpsph"
+    return base / "figures"
 
 
 def size() -> str:
