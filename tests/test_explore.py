@@ -204,3 +204,140 @@ def test_boundary_quantities_replace_the_field(box):
     assert view.clim() == (box.boundary_flux[view.k][on].min(), box.boundary_flux[view.k][on].max())
     view.boundary.value = "off"
     assert view.field == "T"
+
+
+def _display(p, world):
+    """The display pixel (VTK's, from the bottom left) of world point ``world`` in plotter ``p``."""
+    r = p.renderer
+    r.SetWorldPoint(*world, 1.0)
+    r.WorldToDisplay()
+    return r.GetDisplayPoint()[:2]
+
+
+@pytest.mark.parametrize("cut", ["clip", "slice", "none"])
+def test_right_click_picks_the_part_not_the_widgets(box, cut):
+    """Right-clicks over the whole view, through the plane widget, the line and its handles: every probe
+    lands in the part, while a picker that sees every prop (as before) hits the widgets outside it."""
+    pytest.importorskip("pyvista")
+    from vtkmodules.vtkRenderingCore import vtkCellPicker
+
+    from cpsph.viz.explore import Explorer
+    from cpsph.viz.probe import in_part
+
+    view = Explorer(box, backend="none", window_size=(320, 240))
+    view.cut.value = cut
+    p = view.plotter()
+    view.add_widgets(p)
+    view.plots = False  # the widgets are on: the picks need no history plots
+    p.render()
+    anything = vtkCellPicker()  # the old right click's: pyvista's cell picker, every prop, its tolerance
+    anything.SetTolerance(0.025)
+    picked, outside_before = [], 0
+    for x in range(6, 320, 22):
+        for y in range(6, 240, 22):
+            got = view.pick(x, y, p)
+            if got is not None:
+                picked.append(got)  # where it hit, before any move into the part: none was needed
+                assert view.probe_note is None
+                np.testing.assert_allclose(view.probe_point, got)
+            if anything.Pick(x, y, 0, p.renderer) and anything.GetCellId() >= 0:
+                outside_before += not in_part(box, anything.GetPickPosition())[0]
+    picked = np.array(picked)
+    assert len(picked) > 15 and in_part(box, picked).all()
+    assert picked.min() >= -1e-6 and picked.max() <= 1 + 1e-6  # the unit cube
+    if cut != "none":
+        assert outside_before > 0  # the plane widget reaches past the part: it was hit there
+        # through the translucent plane at the centre of the cut: the cut face (clip) or the section (slice)
+        got = view.pick(*_display(p, (0.5, 0.5, 0.5)), p)
+        np.testing.assert_allclose(got, (0.5, 0.5, 0.5), atol=0.05)
+        assert abs(got[0] - 0.5) < 1e-6
+    p.close()
+
+
+def test_probe_and_line_outside_move_to_the_nearest_particle(box, cylinder):
+    from cpsph.viz.explore import Explorer
+
+    view = Explorer(box, backend="none")
+    for c, v in zip(view.probe, (0.3497, 0.684, 1.125)):  # the issue's probe, above the cube
+        c.value = v
+    i = int(np.argmin(np.linalg.norm(box.x - [0.3497, 0.684, 1.125], axis=1)))
+    np.testing.assert_allclose(view.probe_point, box.x[i])
+    assert "outside the part" in view.probe_note
+    np.testing.assert_allclose(view.probe_values, [f[i] for f in box.fields], atol=1e-12)  # the particle's own
+    view.line_b.value = "1.085, 0.385, 0.131"  # the issue's dragged end
+    end = view.line[1]
+    assert end.max() <= 1.0 and "outside the part" in view.line_note
+    for c, v in zip(view.probe, (0.4, 0.5, 0.6)):  # back inside: no note
+        c.value = v
+    assert view.probe_note is None
+    np.testing.assert_allclose(view.probe_point, (0.4, 0.5, 0.6))
+    round_ = Explorer(cylinder, backend="none")  # the cylinder's box corner is outside the part
+    for c, v in zip(round_.probe[::-1], (0.5, 0.95, 0.95)):  # z, y, then x: the last leaves the part
+        c.value = v
+    assert np.hypot(*round_.probe_point[:2]) <= 1 + 1e-9 and round_.probe_note
+
+
+def test_right_drag_on_the_line_does_not_rescale_it(box):
+    pytest.importorskip("pyvista")
+    from cpsph.viz.explore import Explorer
+
+    view = Explorer(box, backend="none", window_size=(320, 240))
+    view.cut.value = "none"
+    p = view.plotter()
+    view.add_widgets(p)
+    p.render()
+    before = [q.copy() for q in view.line]
+    rep = view._line_widget.GetRepresentation()
+    iren = p.iren.interactor
+    x, y = _display(p, 0.5 * (before[0] + before[1]))  # the middle of the line
+    iren.SetEventInformation(int(x), int(y))
+    iren.InvokeEvent("MouseMoveEvent")  # the pointer comes over the line: the widget's hover state
+    assert rep.GetInteractionState() == rep.OnLine
+    iren.InvokeEvent("RightButtonPressEvent")
+    for dy in range(1, 40, 4):
+        iren.SetEventInformation(int(x), int(y) + dy)
+        iren.InvokeEvent("MouseMoveEvent")
+    iren.InvokeEvent("RightButtonReleaseEvent")
+    np.testing.assert_allclose(rep.GetPoint1WorldPosition(), before[0], atol=1e-12)
+    np.testing.assert_allclose(rep.GetPoint2WorldPosition(), before[1], atol=1e-12)
+    np.testing.assert_allclose(view.line[0], before[0])
+    np.testing.assert_allclose(view.line[1], before[1])
+    p.close()
+
+
+def test_right_click_on_particles_picks_a_particle(cylinder):
+    """Parts drawn as particles (the cylinder's rings): a pick is a particle of the part, never a point near it."""
+    pytest.importorskip("pyvista")
+    from cpsph.viz.explore import Explorer
+
+    view = Explorer(cylinder, backend="none", window_size=(320, 240))
+    p = view.plotter()
+    view.add_widgets(p)
+    view.plots = False
+    p.render()
+    got = [g for x in range(6, 320, 22) for y in range(6, 240, 22) if (g := view.pick(x, y, p)) is not None]
+    assert len(got) > 10
+    distance = np.min(np.linalg.norm(cylinder.x[None, :, :] - np.array(got)[:, None, :], axis=2), axis=1)
+    assert distance.max() < 1e-9 and view.probe_note is None
+    p.close()
+
+
+@pytest.mark.parametrize("which", ["box", "cylinder"])
+def test_region_legend_names_the_regions(which, request):
+    """The region view's bar: one colour per region, each labelled with its name (the cube has one region:
+    one colour, not a 10-colour bar from -0.5 to 0.5)."""
+    pytest.importorskip("pyvista")
+    from cpsph.viz.explore import Explorer
+
+    result = request.getfixturevalue(which)
+    names = list(result.boundary["names"])
+    view = Explorer(result, backend="none", plots=False)
+    view.boundary.value = "region"
+    assert view.clim() == (-0.5, len(names) - 0.5)
+    p = view.plotter()
+    (bar,) = p.scalar_bars.values()
+    lut = bar.GetLookupTable()
+    assert lut.GetNumberOfTableValues() == len(names)
+    assert [lut.GetAnnotation(i) for i in range(lut.GetNumberOfAnnotatedValues())] == names
+    assert not bar.GetDrawTickLabels()  # no numbers beside the names
+    p.close()

@@ -93,8 +93,29 @@ def field_values(result, k: int, name: str) -> np.ndarray:
     return values(result, k, name)
 
 
+def region_names(result) -> list[str]:
+    """The boundary regions' names, in their index order (``region`` values 0, 1, ...)."""
+    b = result.boundary or {}
+    names = [str(n) for n in b.get("names", [])]
+    r = np.asarray(b.get("region", []), dtype=float)
+    count = int(np.nanmax(r)) + 1 if r.size and np.nanmax(r) >= 0 else 0
+    return names + [f"region {i}" for i in range(len(names), count)]
+
+
+def region_colours(count: int) -> list:
+    """One distinct colour per region (tab10, tab20 past ten)."""
+    import matplotlib
+    from matplotlib.colors import to_hex
+
+    cmap = matplotlib.colormaps["tab10" if count <= 10 else "tab20"]
+    return [to_hex(cmap(i % cmap.N)) for i in range(max(count, 1))]
+
+
 def field_limits(result, ks, name: str) -> tuple[float, float]:
-    """The range of ``name`` over outputs ``ks``, ignoring NaN (symmetric about 0 for the error)."""
+    """The range of ``name`` over outputs ``ks``, ignoring NaN (symmetric about 0 for the error; for
+    ``region`` the categories' span, -0.5 to count - 0.5, one colour each)."""
+    if name == "region":
+        return (-0.5, max(len(region_names(result)), 1) - 0.5)
     vs = [field_values(result, k, name) for k in ks]
     finite = [v[np.isfinite(v)] for v in vs]
     lo = min((float(v.min()) for v in finite if len(v)), default=0.0)
@@ -179,6 +200,9 @@ class Explorer:
         # Output widget's clear_output(wait=True) under nbclient/nbconvert can leave execution waiting forever
         self.output = cls(w.Box(), "cpsph-view")
         self.probe_values = self.probe_exact = None
+        self.probe_note = self.line_note = None  # why a probe or a line end was moved into the part
+        self._line_widget = None
+        self._point_size = 0
         self._exact_cache = {}
         self.widget = w.VBox([
             w.HBox([self.times, self.fields]), w.HBox([self.clim_mode, *([self.boundary] if on_boundary else [])]),
@@ -276,13 +300,19 @@ class Explorer:
         for bar in list(p.scalar_bars.keys()):
             p.remove_scalar_bar(bar)
         mesh, size = self.meshes()
+        self._point_size = size
         lo, hi = self.clim()
-        cmap = "tab10" if self.field == "region" else CMAP
         kw = {"point_size": size, "render_points_as_spheres": True} if size else {}
+        bar = {"title": LABELS.get(self.field, self.field), "fmt": "%.3g", "vertical": True, "color": "black",
+               "position_x": 0.85, "position_y": 0.1, "height": 0.7}  # fmt: skip
+        cmap = CMAP
+        if self.field == "region":  # categories: one colour per region, labelled with its name
+            names = region_names(r)
+            cmap = region_colours(len(names))
+            kw.update(n_colors=len(cmap), annotations={float(i): name for i, name in enumerate(names)})
+            bar.update(n_labels=0, title="region")
         p.add_mesh(mesh, scalars=self.field, clim=(lo, hi), cmap=cmap, name="field", pickable=True,
-                   scalar_bar_args={"title": LABELS.get(self.field, self.field), "fmt": "%.3g", "vertical": True,
-                                    "color": "black", "position_x": 0.85, "position_y": 0.1, "height": 0.7},
-                   **kw)  # fmt: skip
+                   scalar_bar_args=bar, **kw)  # fmt: skip
         p.add_mesh(pv_box(self.lo, self.hi), color="black", name="outline", pickable=False)
         if self.plots:
             p.add_mesh(_pv().Sphere(radius=0.35 * r.d0, center=self.probe_point), color="magenta", name="probe",
@@ -310,17 +340,7 @@ class Explorer:
             p.set_background("white")
             self.draw(p)
             p.view_isometric()
-            self._add_plane_widget()
-            a, b = self.line_a.value, self.line_b.value
-            self._busy = True  # the widget reports its own first placement: put the line back
-            try:
-                p.add_line_widget(self._on_line, bounds=_bounds(self.lo, self.hi), use_vertices=True, color="blue")
-                self.line_a.value, self.line_b.value = a, b
-            finally:
-                self._busy = False
-            self._set_line_widget()
-            p.enable_point_picking(callback=self._on_pick, show_message=False, show_point=False, picker="cell",
-                                   left_clicking=False)  # fmt: skip
+            self.add_widgets(p)
             self.view = p.show(jupyter_backend="server", return_viewer=True)
             # an off-screen interactor starts disabled, and a disabled one drops the button events that the
             # view forwards (the camera still turns: that goes to the interactor style): picking needs them
@@ -380,14 +400,23 @@ class Explorer:
             self._add_plane_widget()
         self.update()
 
-    def _add_plane_widget(self):
+    def add_widgets(self, p):
+        """The view's VTK widgets on plotter ``p``: the plane, the line (two end handles), and the probe's
+        right-click pick; the live view uses them, and the tests put them on an off-screen plotter."""
+        self._widget_plotter = p
+        self._add_plane_widget(p)
+        self._add_line_widget(p)
+        self._enable_pick(p)
+
+    def _add_plane_widget(self, p=None):
+        p = p if p is not None else self._live
         if self.cut.value == "none":
             return
-        self._live.add_plane_widget(self._on_plane, normal=self.axis.value, origin=self._origin(),
+        p.add_plane_widget(self._on_plane, normal=self.axis.value, origin=self._origin(),
                                     bounds=_bounds(self.lo, self.hi), assign_to_axis=self.axis.value,
                                     normal_rotation=False, outline_translation=False, implicit=True,
                                     color="grey")  # fmt: skip
-        widget = self._live.widgets.plane_widgets[-1]
+        widget = p.widgets.plane_widgets[-1]
         widget.GetPlaneProperty().SetOpacity(0.15)  # the cut stays visible through it
         widget.GetOutlineProperty().SetOpacity(0.0)  # the particles' box is drawn already
         widget.ScaleEnabledOff()  # the right button is the probe's pick, not the widget's scaling
@@ -411,21 +440,70 @@ class Explorer:
             self.position.value = value
 
     # ------------------------------------------------------------------ the probe and the line
+    def _enable_pick(self, p):
+        """A right click picks the part only: a cell picker whose pick list holds the field's actor alone,
+        so the translucent plane, the line and its handles, the outline and the marks are never hit, and the
+        point is on the part's surface or on the cut face. It observes the interactor ahead of the widgets."""
+        from vtkmodules.vtkRenderingCore import vtkCellPicker
+
+        picker = vtkCellPicker()
+        picker.PickFromListOn()
+        self._picker = picker
+
+        def on_right(interactor, _event):
+            x, y = interactor.GetEventPosition()
+            self.pick(x, y, p)
+
+        p.iren.interactor.AddObserver("RightButtonPressEvent", on_right, 10.0)
+
+    def pick(self, x: float, y: float, p=None):
+        """Pick the part at display pixel ``(x, y)`` (VTK's: from the bottom left) of plotter ``p`` and move
+        the probe there; returns the point picked, or None when the part is not under the pixel."""
+        p = p if p is not None else self._live
+        actor = p.actors.get("field")
+        if actor is None:
+            return None
+        picker = self._picker
+        picker.InitializePickList()
+        picker.AddPickList(actor)
+        cloud = bool(self._point_size)
+        # a surface: the ray's exact crossing (no tolerance, which would give points just off a grazed
+        # edge); particles drawn as points: within a few pixels, then the particle itself
+        picker.SetTolerance(0.01 if cloud else 0.0)
+        if not picker.Pick(x, y, 0, p.renderer) or picker.GetCellId() < 0:
+            return None
+        point = np.array(picker.GetPickPosition(), dtype=float)
+        if cloud and picker.GetPointId() >= 0:
+            point = np.array(picker.GetDataSet().GetPoint(picker.GetPointId()), dtype=float)
+        self._on_pick(point)
+        return point
+
     def _on_pick(self, point):
         if point is None:
             return
+        self._set_probe(point)
+        self.update_probe(place=False)
+
+    def _set_probe(self, point):
+        """Put the probe at ``point``, or at the nearest particle when it is outside the part (the note says
+        so in the plot): :func:`cpsph.viz.probe.place`."""
+        from .probe import place
+
+        point, self.probe_note = place(self.result, point)
         self._busy = True
         try:
-            for c, v in zip(self.probe, np.asarray(point, dtype=float)):
+            for c, v in zip(self.probe, point):
                 c.value = float(v)
         finally:
             self._busy = False
-        self.update_probe()
 
-    def update_probe(self):
-        """The history at the probe point, and its marker in the view."""
+    def update_probe(self, place: bool = True):
+        """The history at the probe point, and its marker in the view (typed coordinates outside the part
+        are moved to the nearest particle first)."""
         if self._busy:
             return
+        if place:
+            self._set_probe(self.probe_point)
         self._probe_plot()
         if self._live is not None:
             self.draw(self._live)
@@ -437,14 +515,42 @@ class Explorer:
         r, p = self.result, self.probe_point
         name = self.field if self.field in FIELDS else "T"
         at = tuple(np.round(p, 12))
-        if not self.plots or (at, name) == self._probe_key:  # the history does not depend on the time shown
+        if not self.plots or (at, name, self.probe_note) == self._probe_key:  # not the time shown
             return
-        self._probe_key = (at, name)
+        self._probe_key = (at, name, self.probe_note)
         self.probe_values = history(r, p, name)
         if name == "T" and at not in self._exact_cache:
             self._exact_cache[at] = exact_history(r, p)
         self.probe_exact = exact = self._exact_cache[at] if name == "T" else None
-        self.history_image.value = _fig_png(history_figure(r, p, self.probe_values, exact, label=LABELS[name]))
+        self.history_image.value = _fig_png(history_figure(r, p, self.probe_values, exact, label=LABELS[name],
+                                                           note=self.probe_note))  # fmt: skip
+
+    def _add_line_widget(self, p):
+        """The line as a VTK line widget (two end handles, the line between them to drag it whole). Its
+        right button does nothing (VTK's default scales the line about its centre, which a right click meant
+        as a probe's pick would do); the handles' moves end in :meth:`_on_line`."""
+        from vtkmodules.vtkCommonCore import vtkCommand
+        from vtkmodules.vtkInteractionWidgets import vtkLineRepresentation, vtkLineWidget2, vtkWidgetEvent
+
+        if not self.plots or self.line is None:
+            return
+        rep = vtkLineRepresentation()
+        rep.SetPoint1WorldPosition(list(self.line[0]))
+        rep.SetPoint2WorldPosition(list(self.line[1]))
+        rep.GetLineProperty().SetColor(0.0, 0.0, 1.0)
+        rep.GetLineProperty().SetLineWidth(3)
+        rep.SetHandleSize(8)
+        widget = vtkLineWidget2()
+        widget.SetInteractor(p.iren.interactor)
+        widget.SetRepresentation(rep)
+        translator = widget.GetEventTranslator()
+        for event in (vtkCommand.RightButtonPressEvent, vtkCommand.RightButtonReleaseEvent):
+            translator.RemoveTranslation(event)
+            translator.SetTranslation(event, vtkWidgetEvent.NoEvent)
+        widget.AddObserver("EndInteractionEvent", lambda *_: self._on_line(rep.GetPoint1WorldPosition(),
+                                                                           rep.GetPoint2WorldPosition()))  # fmt: skip
+        widget.On()
+        self._line_widget = widget
 
     def _on_line(self, a, b):
         if self._busy:
@@ -457,11 +563,27 @@ class Explorer:
         self.update_line()
 
     def _set_line_widget(self):
-        if self._live is None or not self._live.widgets.line_widgets or self.line is None:
+        widget = getattr(self, "_line_widget", None)
+        if widget is None or self.line is None:
             return
-        widget = self._live.widgets.line_widgets[0]
-        widget.SetPoint1(*self.line[0])
-        widget.SetPoint2(*self.line[1])
+        rep = widget.GetRepresentation()
+        rep.SetPoint1WorldPosition(list(self.line[0]))
+        rep.SetPoint2WorldPosition(list(self.line[1]))
+
+    def _place_line(self):
+        """Ends outside the part moved to their nearest particles (:func:`cpsph.viz.probe.place`); the
+        notes, for the profile's plot."""
+        from .probe import place
+
+        a, b = self.line
+        (a2, na), (b2, nb) = place(self.result, a), place(self.result, b)
+        if na or nb:
+            self._busy = True
+            try:
+                self.line_a.value, self.line_b.value = _fmt(a2), _fmt(b2)
+            finally:
+                self._busy = False
+        return "; ".join(n for n in (na, nb) if n) or None
 
     def update_line(self, redraw: bool = True):
         """The profile along the line at the current time (and the line in the view)."""
@@ -469,11 +591,16 @@ class Explorer:
 
         if self._busy or self.line is None or not self.plots:
             return
+        note = self._place_line()  # redraw: a new line (typed or dragged); else a new time, the same line
+        if self.line is None:  # both ends moved to one particle
+            return
+        if note is not None or redraw:
+            self.line_note = note
         a, b = self.line
         name = self.field if self.field in FIELDS else "T"
         self.profile_s, self.profile_values, self.profile_exact = profile(self.result, self.k, a, b, name)
         fig = profile_figure(self.result, self.k, a, b, self.profile_s, self.profile_values, self.profile_exact,
-                             label=LABELS[name])  # fmt: skip
+                             label=LABELS[name], note=self.line_note)  # fmt: skip
         self.profile_image.value = _fig_png(fig)
         if self._live is not None and redraw:
             self._set_line_widget()

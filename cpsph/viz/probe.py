@@ -22,6 +22,46 @@ def sample(result, columns, pts) -> np.ndarray:
                      degree=degree_for(result.case.method))  # fmt: skip
 
 
+def in_part(result, pts) -> np.ndarray:
+    """Whether each of ``pts`` lies in the part (on its surface counts), judged from the particles alone.
+
+    Outside the particles' bounding box (beyond a thousandth of a spacing) is outside. Within it, a point
+    is outside when it lies beyond the nearest boundary particle along that particle's outward normal (the
+    run's boundary report: ``result.boundary["normal"]``), so the corners a cylinder leaves in its box and
+    the gaps between a heat sink's fins count as outside. Without boundary normals the box alone decides.
+    """
+    from scipy.spatial import cKDTree
+
+    x = np.asarray(result.x, dtype=float)
+    pts = np.atleast_2d(np.asarray(pts, dtype=float))
+    tol = 1e-3 * result.d0
+    inside = np.all((pts >= x.min(axis=0) - tol) & (pts <= x.max(axis=0) + tol), axis=1)
+    b = result.boundary
+    if b is None or "normal" not in b or not inside.any():
+        return inside
+    on = np.asarray(b["region"]) >= 0
+    normals = np.asarray(b["normal"], dtype=float)[on]
+    if not len(normals):
+        return inside
+    xb = x[on]
+    _, j = cKDTree(xb).query(pts[inside])
+    beyond = np.einsum("ij,ij->i", pts[inside] - xb[j], normals[j]) > tol
+    inside[np.flatnonzero(inside)[beyond]] = False
+    return inside
+
+
+def place(result, point) -> tuple[np.ndarray, str | None]:
+    """``(point, None)`` for a point in the part (:func:`in_part`); else the nearest particle and a note
+    saying so: a probe or a line end never samples outside the part, where the fit would extrapolate."""
+    point = np.asarray(point, dtype=float)
+    if in_part(result, point)[0]:
+        return point, None
+    x = np.asarray(result.x, dtype=float)
+    i = int(np.argmin(np.linalg.norm(x - point, axis=1)))
+    return x[i].copy(), (f"({', '.join(f'{c:.3g}' for c in point)}) is outside the part: moved to the nearest "
+                         f"particle ({', '.join(f'{c:.3g}' for c in x[i])})")  # fmt: skip
+
+
 def history(result, point, name: str = "T") -> np.ndarray:
     """Field ``name`` (``T``, ``T_exact`` or ``error``) at ``point`` at every stored output."""
     T = sample(result, np.asarray(result.fields, dtype=float).T, [point])[0]
@@ -93,9 +133,20 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
-def history_figure(result, point, values, exact=None, *, label: str = "T"):
-    """The probe's history: numeric markers, the exact line where known (a matplotlib Figure)."""
+def _note(fig, note):
+    if note:
+        import textwrap
+
+        fig.text(0.5, 0.005, "\n".join(textwrap.wrap(note, 70)), ha="center", va="bottom", fontsize=7,
+                 color="tab:red")  # fmt: skip
+        fig.subplots_adjust(bottom=0.3)
+
+
+def history_figure(result, point, values, exact=None, *, label: str = "T", note: str | None = None):
+    """The probe's history: numeric markers, the exact line where known (a matplotlib Figure); ``note``
+    (e.g. that the point was moved into the part) in red below."""
     fig, ax = _figure((4.6, 3.0))
+    _note(fig, note)
     t = np.asarray(result.times, dtype=float)
     if exact is not None:
         ax.plot(t, exact, "-", color="black", lw=1.2, label="exact")
@@ -108,9 +159,10 @@ def history_figure(result, point, values, exact=None, *, label: str = "T"):
     return fig
 
 
-def profile_figure(result, k, p0, p1, s, values, exact=None, *, label: str = "T"):
-    """The line's profile at output ``k``: numeric markers, the exact line where known."""
+def profile_figure(result, k, p0, p1, s, values, exact=None, *, label: str = "T", note: str | None = None):
+    """The line's profile at output ``k``: numeric markers, the exact line where known; ``note`` below."""
     fig, ax = _figure((4.6, 3.0))
+    _note(fig, note)
     if exact is not None:
         ax.plot(s, exact, "-", color="black", lw=1.2, label="exact")
     ax.plot(s, values, "o", ms=3.5, mfc="none", color="tab:blue", label=result.case.method)
