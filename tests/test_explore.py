@@ -151,8 +151,11 @@ def test_case_session_caches_and_charts(tmp_path):
     assert len(session.runs) == 2 and session.runs[1]["from_cache"]
     assert len(pts["session"]) == 1 and pts["cache"] == []  # one entry, this session's: charted once
     assert pts["session"][0]["e2"] == pytest.approx(first.errors[-1]["e2"])
-    assert pts["session"][0]["seconds"] == pytest.approx(first.setup_s + first.wall_s, abs=2e-4)  # stored rounded
-    assert [p["n"] for p in CaseSession(tmp_path).chart_points("dirichlet-constant")["cache"]] == [9]
+    own = first.setup_s + first.wall_s - pts["session"][0]["compile_s"]  # the run's own: compiling apart
+    assert pts["session"][0]["compile_s"] >= 0 and pts["session"][0]["seconds"] == pytest.approx(own, abs=2e-4)
+    (cached,) = CaseSession(tmp_path).chart_points("dirichlet-constant")["cache"]  # another session: from disk
+    assert cached["n"] == 9 and cached["compile_s"] == pytest.approx(pts["session"][0]["compile_s"], abs=1e-4)
+    assert cached["seconds"] == pytest.approx(own, abs=1e-3)
     assert session.chart("dirichlet-constant")[:4] == b"\x89PNG" and session.error_chart()[:4] == b"\x89PNG"
 
 
@@ -341,3 +344,21 @@ def test_region_legend_names_the_regions(which, request):
     assert [lut.GetAnnotation(i) for i in range(lut.GetNumberOfAnnotatedValues())] == names
     assert not bar.GetDrawTickLabels()  # no numbers beside the names
     p.close()
+
+
+def test_chart_time_leaves_compiling_apart(box):
+    """numba's compile events are summed as the union of their outermost spans and taken off the run's time."""
+    from types import SimpleNamespace
+
+    from cpsph.viz.app import compile_seconds, point
+
+    def ev(start):
+        return SimpleNamespace(is_start=start, is_end=not start)
+
+    buffer = [(10.0, ev(True)), (11.0, ev(True)), (12.0, ev(False)), (15.0, ev(False)), (20.0, ev(True)),
+              (20.5, ev(False))]  # fmt: skip
+    assert compile_seconds(buffer) == pytest.approx(5.5)  # 10-15 (a compile nested in it) and 20-20.5
+    total = box.setup_s + box.wall_s
+    p = point(box, compile_s=0.25 * total)
+    assert p["seconds"] == pytest.approx(0.75 * total) and p["compile_s"] == pytest.approx(0.25 * total)
+    assert point(box)["seconds"] == pytest.approx(total) and point(box)["compile_s"] is None

@@ -177,13 +177,45 @@ def _progress_observer(callback, every: float = 0.2):
     return Progress()
 
 
-def point(result) -> dict:
-    """What the chart shows of a run: its choices, seconds (set-up + stepping) and E2 at the last output."""
+def compile_seconds(buffer) -> float:
+    """The seconds numba spent compiling, from an ``install_recorder("numba:compile")`` buffer: the union of
+    the outermost start-end spans (a compile nests the compiles of the functions it calls)."""
+    total, depth, start = 0.0, 0, 0.0
+    for ts, ev in buffer:
+        if ev.is_start:
+            if depth == 0:
+                start = ts
+            depth += 1
+        elif depth > 0:
+            depth -= 1
+            if depth == 0:
+                total += ts - start
+    return total
+
+
+def point(result, compile_s: float | None = None) -> dict:
+    """What the chart shows of a run: its choices, the run's own seconds (set-up + stepping, without numba's
+    compiling ``compile_s`` where known: it is the process's first use of the kernels, not the run's cost)
+    and E2 at the last output. ``compile_s`` None: not known (an entry from before), charted as stored."""
     c = result.case
     e2 = result.errors[-1]["e2"] if result.errors else None
+    total = float(result.setup_s + result.wall_s)
+    own = max(total - compile_s, 0.0) if compile_s is not None else total
     return {"case": c.name, "method": c.method, "n": result.n, "sigma": c.sigma, "integrator": c.integrator,
-            "seconds": float(result.setup_s + result.wall_s), "e2": e2, "from_cache": bool(result.from_cache),
+            "seconds": own, "compile_s": compile_s, "e2": e2, "from_cache": bool(result.from_cache),
             "status": result.status}  # fmt: skip
+
+
+def _timing_path(entry_path: Path) -> Path:
+    """The sidecar of a cache entry where the explorer keeps its run's compiling seconds."""
+    return entry_path.with_suffix(".compile.json")
+
+
+def _stored_compile(entry_path: Path) -> float | None:
+    try:
+        return float(json.loads(_timing_path(entry_path).read_text())["compile_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 class CaseSession:
@@ -204,13 +236,25 @@ class CaseSession:
     def run(self, case, *, method=None, n=None, sigma=None, integrator=None, progress=None, **overrides):
         """Run (or read back) the case; the run is added to :attr:`runs` and becomes :attr:`result`.
         ``progress(fraction)`` is called from the loop of a computed run."""
+        from numba.core import event
+
         from ..runner.cache import cached_run, entry
 
         c = self.load(case, method=method, n=n, sigma=sigma, integrator=integrator, **overrides)
         observers = [_progress_observer(progress)] if progress is not None else []
-        result = cached_run(c, directory=self.directory, observers=observers)
-        p = point(result)
-        p["entry"] = entry(c, self.directory).name
+        with event.install_recorder("numba:compile") as recorder:  # what of the run's time was compiling
+            result = cached_run(c, directory=self.directory, observers=observers)
+        path = entry(c, self.directory)
+        if result.from_cache:
+            compile_s = _stored_compile(path)
+        else:
+            compile_s = compile_seconds(recorder.buffer)
+            try:
+                _timing_path(path).write_text(json.dumps({"compile_s": round(compile_s, 4)}) + "\n")
+            except OSError:
+                pass  # a read-only cache: the point is charted, its compiling not remembered
+        p = point(result, compile_s)
+        p["entry"] = path.name
         self.runs.append(p)
         self.result = result
         return result
@@ -231,7 +275,10 @@ class CaseSession:
             if s.get("case") != case_name:
                 continue
             e2 = s["outputs"][-1]["e2"] if s.get("outputs") else None
-            out.append({"case": s["case"], "method": s["method"], "n": s["n"], "seconds": s["setup_s"] + s["wall_s"],
+            compile_s = _stored_compile(path)
+            total = s["setup_s"] + s["wall_s"]
+            own = max(total - compile_s, 0.0) if compile_s is not None else total
+            out.append({"case": s["case"], "method": s["method"], "n": s["n"], "seconds": own, "compile_s": compile_s,
                         "e2": e2, "from_cache": True, "status": s["status"], "entry": path.name})  # fmt: skip
         return out
 
@@ -247,13 +294,16 @@ class CaseSession:
         pts = self.chart_points(case_name)
         fig, ax = _figure((5.0, 3.6))
         colours = {}
+        unknown = False
         for group, style in (("cache", {"mfc": "none", "alpha": 0.6}), ("session", {})):
             for p in pts[group]:
                 if p["e2"] is None or not p["e2"] > 0:
                     continue
                 colour = colours.setdefault(p["method"], f"C{len(colours) % 10}")
                 label = p["method"] if p["method"] not in ax.get_legend_handles_labels()[1] else None
-                ax.loglog(p["seconds"], p["e2"], "o", color=colour, label=label, **style)
+                marker = "o" if p.get("compile_s") is not None else "^"  # ^: compiling not known, not taken off
+                unknown |= marker == "^"
+                ax.loglog(p["seconds"], p["e2"], marker, color=colour, label=label, **style)
                 ax.annotate(f"n={p['n']}", (p["seconds"], p["e2"]), fontsize=7, xytext=(3, 3),
                             textcoords="offset points")  # fmt: skip
         last = self.runs[-1] if self.runs and self.runs[-1]["case"] == case_name else None
@@ -268,7 +318,10 @@ class CaseSession:
             ax.set_ylim(*_decades(ys))
             ax.xaxis.set_minor_formatter(NullFormatter())
             ax.yaxis.set_minor_formatter(NullFormatter())
-        ax.set_xlabel("wall seconds (set-up + stepping)")
+        ax.set_xlabel("the run's wall seconds (set-up + stepping, without compiling)", fontsize=8)
+        if unknown:
+            ax.text(0.01, 0.01, "^: an earlier entry whose compiling is not known (included)", fontsize=6,
+                    transform=ax.transAxes)  # fmt: skip
         ax.set_ylabel("E2 at the last output")
         ax.set_title(f"{case_name}: speed and accuracy (open: cached, earlier)", fontsize=9)
         ax.grid(alpha=0.3, which="both")

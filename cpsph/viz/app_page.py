@@ -169,8 +169,9 @@ def build(session, case=None, *, method=None, n=None, sigma=None, integrator=Non
             state.error_chart = _data_url(error_chart)
             state.progress = 100
             state.running = False
+            compiling = f" (+ {p['compile_s']:.1f} s compiling)" if p["compile_s"] else ""
             state.status = (f"done: {result.case.name}, {result.case.method}, n = {result.n}, {e2}, "
-                            f"{p['seconds']:.2f} s, {'from cache' if result.from_cache else 'computed'}")  # fmt: skip
+                            f"{p['seconds']:.2f} s{compiling}, {'from cache' if result.from_cache else 'computed'}")  # fmt: skip
         show()
         plotter.view_isometric()
         ctrl.view_update()
