@@ -27,14 +27,12 @@ import numpy as np
 from numba import prange
 
 from .config import njit
-
-STABILITY_RADIUS = {"pc": 2.0}  # |dt lambda| allowed on the negative real axis
-AUTO_FACTOR = {"pc": 1.0, "rkc": 20.0, "cn": 20.0}  # dt = "auto": this many times the explicit step
+from .timesteppers import STEPPERS, stepper
 
 
 def amplification(name: str):
     """R(z) with T^{n+1} = R(dt lambda) T^n for one eigenmode (explicit schemes)."""
-    if name != "pc":
+    if stepper(name).stability_radius is None:
         raise ValueError(f"no fixed amplification polynomial for {name!r}")
     return lambda z: 1 + z + z * z / 2
 
@@ -165,22 +163,22 @@ def crank_nicolson(system, rtol: float = 1e-10):
     N = system.N
     full, out, F, G = np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N)
     stats = {"iterations": 0}
-    flux = getattr(system, "flux", None)
+    flux = system.flux
 
     def advance(T, t, dt):
-        def matvec(v):
-            full[:] = 0.0
-            full[free] = v
-            system.homogeneous(full, out, t + dt)
-            return v - 0.5 * dt * out[free]
-
-        A = LinearOperator((len(free), len(free)), matvec=matvec, dtype=float)
         system.rhs(T, t, F)
         T_next = T.copy()
         system.apply_dirichlet(T_next, t + dt)
         system.rhs(T_next, t + dt, G)
-        if flux is not None:
-            flux.reference = T_next[flux.rows].copy()
+        about = T_next[flux.rows].copy() if flux is not None else None  # the step's linearisation point
+
+        def matvec(v):
+            full[:] = 0.0
+            full[free] = v
+            system.homogeneous(full, out, t + dt, about)
+            return v - 0.5 * dt * out[free]
+
+        A = LinearOperator((len(free), len(free)), matvec=matvec, dtype=float)
         rhs = 0.5 * dt * (F[free] + G[free])
         x0 = 0.5 * dt * (F[free] + G[free])
 
@@ -200,16 +198,17 @@ def crank_nicolson(system, rtol: float = 1e-10):
     return advance
 
 
-INTEGRATORS = {"pc": predictor_corrector, "rkc": rkc, "cn": crank_nicolson}
-ORDER = {"pc": 2.0, "rkc": 2.0, "cn": 2.0}  # each integrator's order in dt (the time-step study's formal order)
+INTEGRATORS = {"pc": predictor_corrector, "rkc": rkc, "cn": crank_nicolson}  # the builders of cpsph.timesteppers
+assert set(INTEGRATORS) == set(STEPPERS), "every registered stepper has a builder"
 
 
-def spectral_radius(system, ctx, N_total: int, iterations: int = 40, seed: int = 0) -> float:
+def spectral_radius(system, ctx, N_total: int, iterations: int = 40, seed: int = 0, about=None) -> float:
     """Estimate max |lambda| of the homogeneous operator by power iteration (a lower bound, close after ~30).
 
     ``ctx`` is the run's parallel context (:mod:`cpsph.runner.parallel`): the start vector is the one of
     ``N_total`` random numbers restricted to the context's ``local`` points, and the norms are reductions
-    over the owned rows, so every number of ranks estimates the same radius.
+    over the owned rows, so every number of ranks estimates the same radius. Radiating faces enter
+    linearised at ``about`` (:meth:`cpsph.system.semidiscrete.Semidiscrete.homogeneous`).
     """
     rng = np.random.default_rng(seed)
     start = rng.standard_normal(N_total)
@@ -219,7 +218,7 @@ def spectral_radius(system, ctx, N_total: int, iterations: int = 40, seed: int =
 
     def norm_of(a):
         with np.errstate(over="ignore", invalid="ignore"):  # a radius beyond floating point: inf, refused later
-            return math.sqrt(ctx.sum(float(np.dot(a[:n], a[:n]))))
+            return math.sqrt(ctx.dot(a[:n], a[:n]))  # rounded once: the same dt on any rank count
 
     estimates = []
     for _ in range(iterations):
@@ -227,7 +226,7 @@ def spectral_radius(system, ctx, N_total: int, iterations: int = 40, seed: int =
         if norm == 0.0 or not np.isfinite(norm):
             break
         v /= norm
-        system.homogeneous(v, out)
+        system.homogeneous(v, out, about=about)
         estimates.append(norm_of(out))
         v, out = out, v
     return max(estimates[-10:]) if estimates else 0.0
@@ -235,15 +234,18 @@ def spectral_radius(system, ctx, N_total: int, iterations: int = 40, seed: int =
 
 def choose_dt(case, rho: float | None) -> float:
     """The time step of ``case``: its number, or for ``dt = "auto"`` the fraction ``safety`` of the explicit
-    limit ``2 / rho`` times the integrator's factor (``AUTO_FACTOR``), at most ``t_end``."""
+    limit ``2 / rho`` times the integrator's factor (:attr:`cpsph.timesteppers.Stepper.auto_factor`), at most
+    ``t_end``."""
     if case.dt != "auto":
         return float(case.dt)
-    explicit = STABILITY_RADIUS["pc"] / rho if rho > 0 and math.isfinite(rho) else (0.0 if rho > 0 else case.t_end)
-    return min(case.t_end, case.safety * explicit * AUTO_FACTOR[case.integrator])
+    explicit = (
+        stepper("pc").stability_radius / rho if rho > 0 and math.isfinite(rho) else (0.0 if rho > 0 else case.t_end)
+    )
+    return min(case.t_end, case.safety * explicit * stepper(case.integrator).auto_factor)
 
 
 def make_integrator(case, system, rho: float | None):
     """The closure ``advance(T, t, dt)`` of ``case.integrator`` on ``system`` (``rho``: its spectral radius)."""
-    if case.integrator == "rkc":
-        return INTEGRATORS["rkc"](system, rho * 1.05)  # power iteration approaches rho from below
+    if stepper(case.integrator).needs_radius:
+        return INTEGRATORS[case.integrator](system, rho * 1.05)  # power iteration approaches rho from below
     return INTEGRATORS[case.integrator](system)

@@ -39,45 +39,63 @@ import numpy as np
 
 DIRECT_MAX = 20_000  # free particles solved by sparse LU on the general path
 RESTART = 60
+# The final residual |F(T)| / |F(T0)| above which a solve is not a steady state: GMRES stops at rtol = 1e-9
+# and sparse LU leaves round-off (1e-15 on the built-in cases); a singular operator leaves residuals of order 1.
+RESIDUAL_TOL = 1e-6
 
 
 class SteadyError(RuntimeError):
-    """The steady solve did not converge (the message says how far it got)."""
+    """The steady solve did not converge (the message says how far it got). ``info`` is what :func:`solve`
+    would have returned (solver, steps, iterations) with the last ``residual`` where one was computed, so
+    that the run's summary says how far from a steady state it ended."""
+
+    def __init__(self, message: str, info: dict | None = None):
+        super().__init__(message)
+        self.info = dict(info or {})
 
 
-def solve(case, system, particles, T, rtol: float = 1e-9, max_newton: int = 30) -> dict:
+def solve(case, system, particles, T, rtol: float = 1e-9, max_newton: int = 30,
+          residual_tol: float = RESIDUAL_TOL, about=None) -> dict:  # fmt: skip
     """Replace the free entries of ``T`` by the steady state of ``system``; returns what it did.
 
-    ``T`` holds the Dirichlet values (and a first guess elsewhere). Returns a dict: solver, newton steps,
-    Krylov iterations, the final relative residual, and the set-up and solve seconds.
+    ``T`` holds the Dirichlet values (and a first guess elsewhere); ``about`` is the field on the flux
+    patches' rows that the preconditioner's Robin terms linearise radiation about (None: the
+    surroundings), Newton's steps then linearise about each iterate. Returns a dict: solver, newton steps,
+    Krylov iterations, the final relative residual, and the set-up and solve seconds. Raises
+    :class:`SteadyError` (its ``info`` holding the residual) when Newton does not converge in ``max_newton``
+    steps, GMRES does not reach ``rtol``, sparse LU finds the matrix singular, or the final relative residual
+    is above ``residual_tol`` (or not finite): the field is then not a steady state.
     """
     t0 = time.perf_counter()
     free = np.flatnonzero(system.free[: system.n_rows])
     flux = system.flux
     nonlinear = flux is not None and flux.radiates
-    direct = getattr(system, "indptr", None) is not None and len(free) <= DIRECT_MAX
+    direct = system.path == "general" and len(free) <= DIRECT_MAX
     F = np.zeros(system.N)
     info = {"solver": "splu" if direct else "gmres+amg", "unknowns": int(len(free)), "newton_steps": 0,
             "iterations": 0}  # fmt: skip
     precondition = None
     if not direct:
-        precondition, info["solver"] = _preconditioner(case, system, particles, free)
+        precondition, info["solver"] = _preconditioner(case, system, particles, free, about)
     info["setup_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     if nonlinear:  # a start below the surroundings' temperature (T0 = 0 by default) is far from the state
-        ambient = flux.linear_reference()
+        ambient = flux.ambient() if about is None else about
         if np.any(T[flux.rows] < 0.5 * ambient):
             T[free] = float(np.mean(ambient[ambient > 0])) if np.any(ambient > 0) else T[free]
     system.rhs(T, 0.0, F)
     scale = max(float(np.linalg.norm(F[free])), 1e-300)
     for step in range(max_newton):
-        if flux is not None:
-            flux.reference = T[flux.rows].copy()
-        if direct:
-            delta = _direct(system, free, -F[free])
-        else:
-            delta, its = _gmres(system, free, -F[free], precondition, rtol)
-            info["iterations"] += its
+        iterate = T[flux.rows].copy() if flux is not None else None  # the Jacobian's linearisation point
+        try:
+            if direct:
+                delta = _direct(system, free, -F[free], iterate)
+            else:
+                delta, its = _gmres(system, free, -F[free], precondition, rtol, iterate)
+                info["iterations"] += its
+        except SteadyError as exc:
+            exc.info = info | {"residual": float(np.linalg.norm(F[free])) / scale} | exc.info
+            raise
         T[free] += delta
         info["newton_steps"] = step + 1
         system.rhs(T, 0.0, F)
@@ -85,24 +103,34 @@ def solve(case, system, particles, T, rtol: float = 1e-9, max_newton: int = 30) 
         if not nonlinear or small:
             break
     else:
-        raise SteadyError(f"Newton did not converge in {max_newton} steps (last update {np.max(np.abs(delta)):.3g})")
-    if flux is not None:
-        flux.reference = None
+        info["residual"] = float(np.linalg.norm(F[free])) / scale
+        raise SteadyError(
+            f"Newton did not converge in {max_newton} steps (last update {np.max(np.abs(delta)):.3g}, "
+            f"residual {info['residual']:.3g})",
+            info,
+        )
     info["residual"] = float(np.linalg.norm(F[free])) / scale
     info["solve_s"] = time.perf_counter() - t1
+    if not info["residual"] <= residual_tol:  # also NaN
+        raise SteadyError(
+            f"the final relative residual {info['residual']:.3g} is above {residual_tol:g}: not a steady state", info
+        )
     return info
 
 
-def _direct(system, free, b):
+def _direct(system, free, b, about):
     from scipy.sparse.linalg import splu
 
     from .system.general import operator_matrix
 
-    M = operator_matrix(system)[free][:, free].tocsc()
-    return splu(M).solve(b)
+    M = operator_matrix(system, about)[free][:, free].tocsc()
+    try:
+        return splu(M).solve(b)
+    except RuntimeError as exc:  # "Factor is exactly singular"
+        raise SteadyError(f"sparse LU: {exc}") from None
 
 
-def _gmres(system, free, b, precondition, rtol):
+def _gmres(system, free, b, precondition, rtol, about):
     from scipy.sparse.linalg import LinearOperator, gmres
 
     full, out = np.zeros(system.N), np.zeros(system.N)
@@ -111,7 +139,7 @@ def _gmres(system, free, b, precondition, rtol):
     def matvec(v):
         full[:] = 0.0
         full[free] = v
-        system.homogeneous(full, out)
+        system.homogeneous(full, out, about=about)
         return out[free].copy()
 
     count = {"n": 0}
@@ -125,33 +153,34 @@ def _gmres(system, free, b, precondition, rtol):
                       callback_type="pr_norm")  # fmt: skip
     if status != 0:
         r = np.linalg.norm(A @ x - b) / max(np.linalg.norm(b), 1e-300)
-        raise SteadyError(f"GMRES did not reach rtol {rtol:g} in {count['n']} iterations (residual {r:.3g})")
+        raise SteadyError(f"GMRES did not reach rtol {rtol:g} in {count['n']} iterations (residual {r:.3g})",
+                          {"gmres_iterations": count["n"], "gmres_residual": float(r)})  # fmt: skip
     return x, count["n"]
 
 
-def _preconditioner(case, system, particles, free):
+def _preconditioner(case, system, particles, free, about):
     """``r -> z ~ M^-1 r`` for the free rows: one AMG V-cycle on a compact operator (see the module)."""
     import pyamg
 
     kc = system.kc[: system.n_rows]
-    separable = _separable(case, system, particles, free) if particles.lattice_shape is not None else None
+    separable = _separable(case, system, particles, free, about) if particles.lattice_shape is not None else None
     if separable is not None:
         return separable, "gmres+separable"
     if particles.lattice_shape is not None:
-        A, W = lattice_laplacian(particles.lattice_shape, particles.d0, system)
+        A, W = lattice_laplacian(particles.lattice_shape, particles.d0, system, about)
         A = A[free][:, free].tocsr()
         ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
         cycle = ml.aspreconditioner(cycle="V")
         w = W[free] / kc[free]
         return (lambda r: -cycle.matvec(w * r)), "gmres+amg"
-    L = _compact(case, system, particles)
+    L = _compact(case, system, particles, about)
     A = (-L)[free][:, free].tocsr()
     ml = pyamg.smoothed_aggregation_solver(A, symmetry="nonsymmetric", max_coarse=500)
     cycle = ml.aspreconditioner(cycle="V")
     return (lambda r: -cycle.matvec(r / kc[free])), "gmres+amg"
 
 
-def _separable(case, system, particles, free):
+def _separable(case, system, particles, free, about):
     """The 7-point Laplacian of the box lattice inverted exactly by its tensor eigenvectors, where the
     free particles are a tensor product (every face wholly Dirichlet or wholly not): the 1-D operators
     are tridiagonal (mirror rows on closed faces, with the face's mean Robin term ``2 lambda / d0``,
@@ -166,7 +195,7 @@ def _separable(case, system, particles, free):
     lam = dict.fromkeys(case.domain.faces, 0.0)
     flux = system.flux
     if flux is not None:
-        values = flux.dflux(flux.linear_reference(), 0.0) / flux.k
+        values = flux.slope(about) / flux.k
         for f, face in enumerate(case.domain.faces):
             on = flux.face == f
             if on.any():
@@ -217,7 +246,7 @@ def _separable(case, system, particles, free):
     return apply
 
 
-def lattice_laplacian(shape, d0, system):
+def lattice_laplacian(shape, d0, system, about=None):
     """(A, W): ``A = -W L`` with L the 7-point Laplacian of the box lattice (mirror rows on every face), its
     Robin terms on the flux patches (``2 dq/dT / (k d0)`` on the diagonal), and W the trapezoidal weights
     that make A symmetric; positive semi-definite, definite once Dirichlet rows are removed."""
@@ -244,13 +273,13 @@ def lattice_laplacian(shape, d0, system):
     diag = np.zeros(len(W))
     flux = system.flux
     if flux is not None:
-        lam = flux.dflux(flux.linear_reference(), 0.0) / flux.k  # <= 0
+        lam = flux.slope(about) / flux.k  # <= 0
         np.add.at(diag, flux.rows, 2.0 * lam / d0)
     L = L + sparse.diags(diag)
     return (-(sparse.diags(W) @ L)).tocsr(), W
 
 
-def _compact(case, system, particles):
+def _compact(case, system, particles, about):
     """The compact Laplacian (sparse) of :mod:`cpsph.discretise.compact` on the system's neighbours, with
     mirrors on the zero-flux and flux patches."""
     from scipy import sparse
@@ -262,7 +291,7 @@ def _compact(case, system, particles):
     L = _difference(cp, ci, cw, n, system.N)
     if system.flux is not None:
         flux = system.flux
-        lam = flux.dflux(flux.linear_reference(), 0.0) / flux.k
+        lam = flux.slope(about) / flux.k
         diag = np.zeros(n)
         np.add.at(diag, flux.rows, 2.0 * lam / particles.d0)
         L = L + sparse.diags(diag)

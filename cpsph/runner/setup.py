@@ -8,7 +8,6 @@ spectral radius where needed and picks ``dt`` and the integrator.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -20,11 +19,13 @@ from ..discretise.kernels import SUPPORT
 from ..discretise.particles import Particles, make_particles
 from ..errors import CaseError
 from ..integrate import choose_dt, make_integrator, spectral_radius
-from ..problem.case import MAX_STEPS, Case
+from ..problem.case import Case
 from ..problem.reference import reference_fn
 from ..system import make_system
 from ..system.boundary import coefficient
-from .guards import guard_memory
+from ..timesteppers import stepper
+from .guards import guard_memory, guard_steps
+from .plan import plan
 
 BLOWUP_FACTOR = 10.0  # times the maximum-principle bound
 
@@ -44,6 +45,7 @@ class Setup:
     ref_fn: object  # t -> the exact or reference field on the rows, or None
     reference_s: float  # building the reference (not counted as set-up)
     neighbours_mean: float
+    about: np.ndarray | None = None  # the field on the flux patches' rows radiation is first linearised about
 
 
 def validate(case: Case, particles: Particles):
@@ -56,6 +58,27 @@ def validate(case: Case, particles: Particles):
     if not np.all(np.isfinite(case.T0.fn(x[:, 0], x[:, 1], x[:, 2]))):
         raise CaseError("initial.T", "is not finite at every particle")
     return reference_fn(case, x)
+
+
+def check_unique_steady(system, ctx):
+    """Refuse (CaseError on ``run.steady``) a steady case whose operator is singular on these particles: no
+    Dirichlet particle and no flux patch whose flux depends on T (h > 0 or emissivity > 0 somewhere), so the
+    steady state is fixed only up to a constant, or does not exist. :func:`cpsph.problem.case.check_steady`
+    refuses the cases whose coefficients say so as constants; this catches coefficients that vanish on the
+    particles. Collective under MPI (every rank reaches the same verdict)."""
+    fixes = any(len(idx) for idx, *_ in system.dirichlet)
+    flux = system.flux
+    if flux is not None and not fixes:
+        for _, ev in flux.groups:
+            for key in ("h", "emissivity"):
+                if key in ev and np.any(np.asarray(ev[key](0.0)) > 0):
+                    fixes = True
+    if not ctx.max(1.0 if fixes else 0.0):
+        raise CaseError(
+            "run.steady",
+            "no particle fixes the temperature (no dirichlet particle, h and emissivity zero on every flux patch): "
+            "the steady state is not unique; add such a region or run the transient (run.steady = false)",
+        )
 
 
 def blowup_bound(case: Case, system, T0: np.ndarray) -> float:
@@ -95,8 +118,9 @@ def _flux_scale(system, t: float, t_end: float) -> float:
 
 def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None, memory_available=None) -> Setup:
     """The set-up of ``case`` in the parallel context ``ctx`` (see the module)."""
-    if case.integrator == "cn" and ctx.size > 1:
-        raise CaseError("run.integrator", "cn (GMRES) runs in one process; use pc or rkc under MPI")
+    plan(case, ctx.size)  # every refusal that needs no particle: the path, the integrator, steady under MPI
+    if not case.steady and case.dt != "auto":  # a fixed step: its count is known before any allocation
+        guard_steps(case.t_end, case.dt)
     if particles is None:  # refuse before allocating what the machine does not have
         guard_memory(case, ranks=ctx.size, available=memory_available)
     # every check that can reject the input runs on the whole particle set in every process, before any
@@ -123,23 +147,22 @@ def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None,
     system.apply_dirichlet(T, 0.0)
     if resume is not None and len(resume["T"]) != particles.N:
         raise CaseError("--restart", f"the checkpoint holds {len(resume['T'])} particles, this case {particles.N}")
+    about = None
     if system.flux is not None:  # radiation is linearised about the hotter of the start and the surroundings
-        system.flux.reference = np.maximum(T[system.flux.rows], system.flux.linear_reference())
+        about = np.maximum(T[system.flux.rows], system.flux.ambient())
     rho = resume["rho"] if resume is not None else None  # as before the interruption, bit for bit
     if case.steady:
         rho = None
-    elif rho is None and (case.dt == "auto" or case.integrator == "rkc"):
-        rho = spectral_radius(system, ctx, particles.N)
+    elif rho is None and (case.dt == "auto" or stepper(case.integrator).needs_radius):
+        rho = spectral_radius(system, ctx, particles.N, about=about)
     if case.steady:
         dt = case.t_end  # no steps: the steady solve (cpsph.steady) replaces the march
     else:
         dt = resume["dt"] if resume is not None and case.dt == "auto" else choose_dt(case, rho)
-    if not (math.isfinite(dt) and dt > 0) or case.t_end / dt > MAX_STEPS:
-        raise CaseError(
-            "run.dt",
-            f"the time step is {dt:.3g} (spectral radius {rho:.3g}): t_end / dt must be a finite number of steps up "
-            f"to {MAX_STEPS:.0e}; check the material's scale (k / (rho c)) or give dt",
-        )
+    if case.steady:
+        check_unique_steady(system, ctx)
+    else:
+        guard_steps(case.t_end, dt, rho)
     centre_global = int(np.argmin(np.linalg.norm(particles.x - np.array(case.domain.centre_point), axis=1)))
     hits = np.flatnonzero(local[:n] == centre_global)
     return Setup(
@@ -154,4 +177,5 @@ def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None,
         ref_fn=ref_fn,
         reference_s=reference_s,
         neighbours_mean=1.0 + ctx.sum(system.neighbours.nnz) / particles.N,
+        about=about,
     )

@@ -146,17 +146,14 @@ def march(case, s, ctx, observers, state, plan, start, t_loop) -> float:
 
 def steady_state(case, s, ctx, state, observers) -> float:
     """Solve for the steady state (:mod:`cpsph.steady`) and report it as the one output, at ``t_end``."""
-    from ..errors import CaseError
     from ..steady import SteadyError, solve
 
-    if ctx.size > 1:
-        raise CaseError("run.steady", "the steady solve runs in one process; run it without mpiexec")
     result, T, n, N = state.result, s.T, s.system.n_rows, s.particles.N
     try:
-        result.steady = solve(case, s.system, s.particles, T)
+        result.steady = solve(case, s.system, s.particles, T, about=s.about)
     except SteadyError as exc:
         result.status = "unconverged"
-        result.steady = {"error": str(exc)}
+        result.steady = {**exc.info, "error": str(exc)}  # with the residual it ended at
         log.warning(f"steady solve: {exc}")
         return 0.0
     log.info(f"steady state: {result.steady['solver']}, {result.steady['newton_steps']} Newton step(s), "

@@ -40,10 +40,9 @@ class FluxTerms:
         g = \\partial T / \\partial n = q_{in} / k,
 
     per patch (each term where its region gives its coefficients; expressions of x, y, z, t evaluated at
-    the patch's particle). ``mode`` selects what :meth:`gradient` returns: the flux of the field
-    (``None``), its linearisation about ``reference`` applied to a perturbation (``"linear"``: the
-    homogeneous operator of spectra, implicit steps and Newton), ``fixed`` (``"fixed"``: the report's
-    pieces), or nothing (``"off"``).
+    the patch's particle). It holds no state that changes during a run: :meth:`gradient` is the closure of
+    the full operator, :meth:`linear_gradient` that of its linearisation about a field the caller names
+    (the homogeneous operator of spectra, implicit steps and Newton).
     """
 
     def __init__(self, case: Case, pt, sel, lp, x_all, k):
@@ -68,9 +67,6 @@ class FluxTerms:
                 check_flux_values(key, ev[key](0.0), f"boundary.{name}.{key}", xp[members])
             self.groups.append((members, ev))
         self.radiates = any("emissivity" in ev for _, ev in self.groups)
-        self.mode = None
-        self.fixed = None  # mode "fixed": the g to use
-        self.reference = None  # (m,) the field the linearisation is about (radiation)
 
     def flux(self, T_rows, t):
         """q_in per patch (W/m^2, inward positive) of the field values ``T_rows`` at the patches' particles."""
@@ -99,26 +95,26 @@ class FluxTerms:
             out[members] = v
         return out
 
-    def linear_reference(self, t=0.0):
-        """The field radiation is linearised about: ``reference``, or T_amb where none was set."""
-        if self.reference is not None:
-            return self.reference
+    def ambient(self, t=0.0):
+        """T_amb per patch (0 where the patch does not radiate): the default linearisation point."""
         ref = np.zeros(len(self.rows))
         for members, ev in self.groups:
             if "T_amb" in ev:
                 ref[members] = ev["T_amb"](t)
         return ref
 
+    def slope(self, about=None, t=0.0):
+        """``d q_in / dT`` per patch at the field ``about`` on the patches' rows (None: :meth:`ambient`)."""
+        return self.dflux(self.ambient(t) if about is None else about, t)
+
     def gradient(self, T, t):
-        """g per patch for the field ``T`` (local points), as ``mode`` says."""
-        Tp = T[self.rows]
-        if self.mode is None:
-            return self.flux(Tp, t) / self.k
-        if self.mode == "linear":
-            return self.dflux(self.linear_reference(t), t) * Tp / self.k
-        if self.mode == "fixed":
-            return self.fixed
-        return np.zeros(len(self.rows))
+        """g = q_in / k per patch for the field ``T`` (local points): the closure of the full operator."""
+        return self.flux(T[self.rows], t) / self.k
+
+    def linear_gradient(self, T, t, about=None):
+        """``(d q_in / dT)(about) T / k`` per patch: the closure of the operator linearised about ``about``
+        (the field on the patches' rows; None: :meth:`ambient`), applied to the perturbation ``T``."""
+        return self.slope(about, t) * T[self.rows] / self.k
 
 
 def _coefficient_values(expr: Expr, xyz, n: int):

@@ -86,6 +86,8 @@ class System(Semidiscrete):
     sigma: float = 0.0  # blend fraction of the compact Laplacian
     compact: tuple | None = None  # (indptr, indices, weights) of cpsph.discretise.compact
     K: np.ndarray | None = None  # a tensor k: (n_rows, 6) xx, yy, zz, xy, xz, yz per row (flux form); None: scalar
+    path: str = "general"  # the storage path (cpsph.system.choose_path)
+    path_reason: str = ""
     _q: np.ndarray | None = None
     _s: np.ndarray | None = None
     _lc: np.ndarray | None = None
@@ -94,16 +96,17 @@ class System(Semidiscrete):
         if self.n_rows is None:
             self.n_rows = self.N
 
-    def rhs(self, T, t, out):
-        """out <- F(T, t) on the rows; 0 on the Dirichlet rows (the integrator sets those particles itself)."""
+    def evaluate(self, T, t, out, closure, source_fn):
+        """out <- F(T, t) on the rows with the flux patches' normal gradients ``closure(T, t)`` and the source
+        ``source_fn`` (:class:`cpsph.system.semidiscrete.Semidiscrete`); 0 on the Dirichlet rows."""
         n = self.n_rows
         ip, ix = _unsigned(self.indptr), _unsigned(self.indices)
         if self.exchange is not None:
             self.exchange(T)
         if self.e is not None:  # sph, taylor2, taylor4: one scalar weight per pair
             op.scalar(ip, ix, self.e, T, out)
-            if self.flux is not None:
-                out[:n] += self.flux_matrix @ self.flux.gradient(T, t)
+            if closure is not None:
+                out[:n] += self.flux_matrix @ closure(T, t)
         else:
             if self.c is None:
                 op.gradient(ip, ix, self.w, T, self._q)
@@ -113,8 +116,8 @@ class System(Semidiscrete):
                 _conduct(self.K, self._q)
             if len(self.neumann_idx):
                 op.project(self.neumann_idx, self.neumann_P, self._q)
-            if self.flux is not None:
-                g = self.flux.gradient(T, t)
+            if closure is not None:
+                g = closure(T, t)
                 if self.K is not None:  # n . F = q_in (g = q_in / k, with k the flux terms' tr K / 3)
                     g = g * self.flux.k
                 add_flux(self.flux.rows, self.flux.normal, g, self._q.T)
@@ -129,16 +132,16 @@ class System(Semidiscrete):
             elif self.compact is not None:
                 cp, ci, cw = self.compact
                 op.scalar(_unsigned(cp), _unsigned(ci), cw, T, self._lc)
-                if self.flux is not None and self.compact_flux is not None:
-                    self._lc += self.compact_flux @ self.flux.gradient(T, t)
+                if closure is not None and self.compact_flux is not None:
+                    self._lc += self.compact_flux @ closure(T, t)
                 rows *= 1.0 - self.sigma
                 rows += self.sigma * self._lc
             if self.K is None:
                 rows *= self.kc
             if self.c is not None:
                 rows += self._s
-        if self.source_fn is not None:
-            add_source(self.source_fn, out[:n], t)
+        if source_fn is not None:
+            add_source(source_fn, out[:n], t)
         zero_dirichlet(self, out)
         return out
 
@@ -195,7 +198,9 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
                 "material.k", "a tensor k is taken by the two-pass schemes, without the blend, on one material"
             )
         system.K = np.ascontiguousarray(conductivity(case, x_rows))
-    if sch.weights == "kernel":
+    if sch.weights == "conservative":
+        pass  # cpsph.system.conservative, after the boundaries: its moment conditions need the patches
+    elif sch.weights == "kernel":
         system.e = op.sph_weights(x, nb, V, h, kc, a if a is not None else np.zeros((len(x), 3)))
     elif sch.weights == "moment":
         rows = taylor.row_data(case, particles, sch.degree, local, n_rows)
@@ -217,7 +222,11 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
             system._s = np.zeros(n_rows)
         system._q = np.zeros((len(x), 3))
     boundaries(system, case, particles, local)
-    if system.flux is not None and system.e is not None:
+    if sch.weights == "conservative":
+        from .conservative import build as conservative
+
+        conservative(system, case, particles, x, rho_c, layout)
+    elif system.flux is not None and system.e is not None:
         if sch.weights == "kernel":
             system.flux_matrix = surface_matrix(system.flux, kc, V, n_rows)
         else:
@@ -363,9 +372,10 @@ def _difference(indptr, indices, weights, n: int, N: int):
     return (W - sparse.diags(np.asarray(W.sum(axis=1)).ravel(), 0, shape=(n, N))).tocsr()
 
 
-def operator_matrix(system: System):
-    """The homogeneous operator ``M`` of :meth:`System.homogeneous` as a sparse matrix (one process; every
-    row, the Dirichlet rows included as computed, before they are zeroed): for direct steady solves.
+def operator_matrix(system: System, about=None):
+    """The homogeneous operator ``M`` of :meth:`System.homogeneous` (flux faces linearised at ``about``, the
+    field on the flux patches' rows; None: the surroundings) as a sparse matrix (one process; every row, the
+    Dirichlet rows included as computed, before they are zeroed): for direct steady solves.
 
     Built from the stored weights, term by term as :meth:`System.rhs` applies them: one-pass schemes
     ``E + Z diag(dq/dT / k) S``; two-pass schemes ``kc (D (P G + N Lambda S)) + C`` with the gradient blocks
@@ -383,7 +393,7 @@ def operator_matrix(system: System):
     flux = system.flux
     lam = None
     if flux is not None:  # the linearised flux: g = (dq/dT / k) T at the patch's particle (tensor: q_in = dq/dT T)
-        lam = flux.dflux(flux.linear_reference(), 0.0)
+        lam = flux.slope(about)
         if system.K is None:
             lam = lam / flux.k
         S = sparse.csr_matrix((lam, (np.arange(len(flux.rows)), flux.rows)), shape=(len(flux.rows), N))

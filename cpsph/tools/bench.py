@@ -205,7 +205,7 @@ def step_bytes(system) -> int:
     """
     N, f8 = system.N, 8 * system.N
     src = 3 * f8 if system.source_fn is not None else 0
-    if hasattr(system, "tables"):  # stencil path
+    if system.path == "stencil":
         w = system.work
         tables = system.table_bytes
         coef = system.coef.nbytes if system.coef is not None and system.coef.shape[-1] == N else 0

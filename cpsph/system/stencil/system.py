@@ -77,17 +77,21 @@ class StencilSystem(Semidiscrete):
     work: dict = field(default_factory=dict)  # padded fields and per-thread row scratch
     n_rows: int | None = None  # rows computed here: all N (one process; no halo)
     exchange: object = None  # no MPI halo on this path
+    path: str = "stencil"  # the storage path (cpsph.system.choose_path)
+    path_reason: str = ""
 
     def __post_init__(self):
         if self.n_rows is None:
             self.n_rows = self.N
 
-    def rhs(self, T, t, out):
-        """out <- F(T, t) for all particles; 0 on the Dirichlet rows, whose sums are skipped where a block holds
-        only Dirichlet particles. A separable source is added in the passes' own sweeps."""
+    def evaluate(self, T, t, out, closure, source_fn):
+        """out <- F(T, t) for all particles with the flux patches' normal gradients ``closure(T, t)`` and the
+        source ``source_fn`` (:class:`cpsph.system.semidiscrete.Semidiscrete`); 0 on the Dirichlet rows, whose
+        sums are skipped where a block holds only Dirichlet particles. A separable source is added in the
+        passes' own sweeps."""
         g, tb, w = self.geo, self.tables, self.work
-        fused = self.source_fn is None or isinstance(self.source_fn, SeparableSource)
-        src = NO_SOURCE if self.source_fn is None or not fused else self.source_fn.parts(t)
+        fused = source_fn is None or isinstance(source_fn, SeparableSource)
+        src = NO_SOURCE if source_fn is None or not fused else source_fn.parts(t)
         Tp, fr, ft = w["Tp"], g["frame"], g["frame_t"]
         _scatter(T, Tp, *g["scatter"])
         if ft is not None:
@@ -105,8 +109,8 @@ class StencilSystem(Semidiscrete):
                     _gather(T, w["Tz"], *g["gather_z"])
                     _sph_blocks(w["Tz"], kc, cf, src, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
                     _corner_sph(T, kc, cf, src, out, g["corners"], tb["corner_w"])
-            if self.flux is not None:
-                out += self.flux_matrix @ self.flux.gradient(T, t)
+            if closure is not None:
+                out += self.flux_matrix @ closure(T, t)
         else:
             q, s, cf, cm, bs = w["q"], w["s"], self.coef, self.conv_mode, w.get("bscratch")
             has_s = cm > 0
@@ -124,8 +128,8 @@ class StencilSystem(Semidiscrete):
                     _corner_gradient(T, q, s, cf, cm, g["corners"], g["corner_conv"], tb["corner_w"], tb["corner_wc"])
             if len(self.neumann_idx):
                 _project(w["neumann_pidx"], self.neumann_P, q)
-            if self.flux is not None:
-                add_flux(w["flux_pidx"], self.flux.normal, self.flux.gradient(T, t), q)
+            if closure is not None:
+                add_flux(w["flux_pidx"], self.flux.normal, closure(T, t), q)
             kc = self.kc
             div, div_t, div_z = (tb[k].divergence if k in tb else None for k in ("tab", "tab_t", "tab_z"))
             if ft is None:
@@ -142,7 +146,7 @@ class StencilSystem(Semidiscrete):
                     _divergence_blocks(w["qz"], kc, s, has_s, src, out, g["blocks_z"], g["bgeo_z"], div_z, bs)
                     _corner_divergence(q, kc, s, has_s, src, out, g["corners"], tb["corner_w"])
         if not fused:
-            add_source(self.source_fn, out, t)
+            add_source(source_fn, out, t)
         zero_dirichlet(self, out)
         return out
 
@@ -273,15 +277,10 @@ def _one_pass_flux(system: StencilSystem, case: Case, x, a, rho_c, h, d0):
             )
         system.flux_matrix = surface_matrix(flux, system.kc, V, system.N)
         return
-    saved, system.flux, source = flux, None, system.source_fn
-    system.source_fn = None
     S = np.zeros((system.N, 3))
     out = np.zeros(system.N)
-    try:
-        for axis in range(3):
-            system.rhs(np.ascontiguousarray(x[:, axis]), 0.0, out)
-            S[:, axis] = out
-    finally:
-        system.flux, system.source_fn = saved, source
+    for axis in range(3):  # the homogeneous closures only: no flux patches, no source
+        system.evaluate(np.ascontiguousarray(x[:, axis]), 0.0, out, None, None)
+        S[:, axis] = out
     exact = np.zeros((system.N, 3)) if a is None else a
     system.flux_matrix = affine_matrix(flux, S, exact, system.N, system.free, x, SUPPORT * h)
