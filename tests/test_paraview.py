@@ -66,20 +66,44 @@ def pvpython(args, timeout=180, display=False):
     return p.stdout
 
 
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    """``cpsph run dirichlet-constant --n 9 --out DIR``: ``(DIR, summary, [T at each output])``."""
+def cpsph_run(tmp_path_factory, case, *extra):
+    """``cpsph run CASE --n 9 --out DIR``: ``(DIR, summary, [the arrays at each output])``."""
     h5py = pytest.importorskip("h5py")
     out = tmp_path_factory.mktemp("run")
-    cmd = [sys.executable, "-m", "cpsph", "run", "dirichlet-constant", "--n", "9", "--out", str(out), "--quiet"]
+    cmd = [sys.executable, "-m", "cpsph", "run", case, "--n", "9", "--out", str(out), "--quiet", *extra]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert p.returncode == 0, p.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
     fields = []
     for k in range(len(summary["outputs"])):
-        with h5py.File(out / f"dirichlet-constant-{k:04d}.h5") as f:
+        with h5py.File(out / f"{case}-{k:04d}.h5") as f:
             fields.append({name: np.asarray(f[name]) for name in f})
     return out, summary, fields
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    return cpsph_run(tmp_path_factory, "dirichlet-constant")
+
+
+@pytest.fixture(scope="module")
+def rings(tmp_path_factory):
+    return cpsph_run(tmp_path_factory, "cylinder-mixed", "--t-end", "0.02")
+
+
+def coloured(png: Path, shape) -> None:
+    """The frame has the shape asked for, is not blank and shows a colour map (8 of 24 hue bins)."""
+    from PIL import Image
+
+    a = np.asarray(Image.open(io.BytesIO(png.read_bytes())).convert("RGB"), dtype=np.int16)
+    assert a.shape == shape
+    assert a.mean(axis=2).std() > 20, "the frame is blank"
+    q = a.reshape(-1, 3) / 255.0
+    hi, chroma = q.max(axis=1), np.ptp(q, axis=1)
+    keep = (chroma > 0.25) & (hi > 0.2)
+    (r, g, b), hi, chroma = q[keep].T, hi[keep], chroma[keep]
+    hue = np.where(hi == r, ((g - b) / chroma) % 6, np.where(hi == g, (b - r) / chroma + 2, (r - g) / chroma + 4))
+    assert (np.bincount((hue * 4).astype(int) % 24, minlength=24) >= 50).sum() >= 8, "no colour map in the frame"
 
 
 def test_paraview_readers_give_the_arrays_and_times(run):
@@ -100,8 +124,7 @@ def test_paraview_readers_give_the_arrays_and_times(run):
 
 
 def test_paraview_view_script(run):
-    from PIL import Image
-
+    """A lattice run: the particles become an image volume, each voxel its own particle's value."""
     out, summary, fields = run
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     png, state = ARTIFACTS / "dirichlet-constant.png", ARTIFACTS / "dirichlet-constant.pvsm"
@@ -112,17 +135,45 @@ def test_paraview_view_script(run):
     report = json.loads(text.strip().splitlines()[-1])
     assert report["reader"] == "Xdmf3ReaderS" and report["time"] == pytest.approx(summary["outputs"][-1]["t"])
     assert report["points"] == summary["particles"] and "T" in report["arrays"]
+    assert report["solid"] == "image" and report["lattice"] == [9, 9, 9]
     lo, hi = min(f["T"].min() for f in fields), max(f["T"].max() for f in fields)
     assert report["range"] == pytest.approx([lo, hi], rel=1e-12)  # one colour range over all output times
-    a = np.asarray(Image.open(io.BytesIO(png.read_bytes())).convert("RGB"), dtype=np.int16)
-    assert a.shape == (750, 1000, 3)
-    assert a.mean(axis=2).std() > 20, "the frame is blank"
-    q = a.reshape(-1, 3) / 255.0
-    hi, chroma = q.max(axis=1), np.ptp(q, axis=1)
-    keep = (chroma > 0.25) & (hi > 0.2)
-    (r, g, b), hi, chroma = q[keep].T, hi[keep], chroma[keep]
-    hue = np.where(hi == r, ((g - b) / chroma) % 6, np.where(hi == g, (b - r) / chroma + 2, (r - g) / chroma + 4))
-    assert (np.bincount((hue * 4).astype(int) % 24, minlength=24) >= 50).sum() >= 8, "no colour map in the frame"
-    loaded = pvpython(["-c", f"from paraview import simple as pv; pv.LoadState({str(state)!r}); "
-                             "print(sorted(pv.GetSources()))"])  # fmt: skip
-    assert "cut-away" in loaded and "voxels" in loaded, loaded[-2000:]  # the GUI gets the whole pipeline
+    coloured(png, (750, 1000, 3))
+    loaded = pvpython(["-c", f"""
+from paraview import simple as pv, servermanager as sm
+from vtk.numpy_interface import dataset_adapter as dsa
+pv.LoadState({str(state)!r})
+print(sorted(pv.GetSources()))
+lattice = pv.FindSource("lattice")
+lattice.UpdatePipeline({report["time"]!r})
+d = sm.Fetch(lattice)
+print("IMAGE", d.GetClassName(), d.GetDimensions(), sorted(dsa.WrapDataObject(d).PointData["T"].tolist()))
+"""])  # fmt: skip
+    assert "cut-away" in loaded and "lattice" in loaded, loaded[-2000:]  # the GUI gets the whole pipeline
+    line = next(x for x in loaded.splitlines() if x.startswith("IMAGE"))
+    kind, dims, values = line.split(" ", 3)[1], line.split("(")[1].split(")")[0], line.split(") ", 1)[1]
+    assert kind == "vtkImageData" and dims.replace(" ", "") == "9,9,9"
+    np.testing.assert_allclose(json.loads(values), np.sort(fields[-1]["T"]), rtol=1e-12)  # nothing smoothed
+
+
+def test_paraview_view_of_rings_is_point_gaussians(rings, tmp_path):
+    """Particles off a lattice (the cylinder's rings): each a sphere of diameter d0, the octant cut away."""
+    out, summary, fields = rings
+    png, state = tmp_path / "rings.png", tmp_path / "rings.pvsm"
+    text = pvpython([str(SCRIPT), str(out), "--screenshot", str(png), "--state", str(state), "--size", "800x600"],
+                    display=True)  # fmt: skip
+    report = json.loads(text.strip().splitlines()[-1])
+    assert report["solid"] == "gaussians" and report["lattice"] is None
+    assert report["spacing"] == pytest.approx(summary["spacing"])
+    coloured(png, (600, 800, 3))
+    loaded = pvpython(["-c", f"""
+from paraview import simple as pv
+pv.LoadState({str(state)!r})
+d = pv.GetDisplayProperties(pv.FindSource("cut-away"), pv.GetActiveViewOrCreate("RenderView"))
+print("SHOWN", d.Representation, d.GaussianRadius, d.ShaderPreset)
+"""])  # fmt: skip
+    shown = next(x for x in loaded.splitlines() if x.startswith("SHOWN")).split(" ", 1)[1].replace("'", "")
+    assert shown.startswith("Point Gaussian ") and shown.endswith(" Sphere"), shown
+    assert float(shown.split()[-2]) == pytest.approx(0.5 * summary["spacing"])
+    with pytest.raises(AssertionError, match="not a lattice"):  # an image volume is refused off a lattice
+        pvpython([str(SCRIPT), str(out), "--solid", "image", "--screenshot", str(png)], display=True)

@@ -1,19 +1,28 @@
 """The paper's view of a run in ParaView: ``pvpython cpsph/tools/paraview_view.py DIR [options]``.
 
 A plain ParaView script (pvpython brings its own Python: nothing of cpsph is imported). It opens the run
-that ``cpsph run CASE --out DIR`` wrote (``DIR/<case>.xdmf``, or the .xdmf named), and builds the view of the
-paper's 3-D figures: the particles interpolated onto a box of voxels (Point Volume Interpolator, a Gaussian
-kernel of radius one spacing, so a cylinder stays a cylinder: voxels out of reach of every particle are
-dropped), one octant cut away (the octant towards the camera, by planes through the centre), seen isometrically,
-coloured by the field (``T`` by default) with the Turbo colour map over the range of all output times (a
-series compares), a colour bar, the case's name and the time.
+that ``cpsph run CASE --out DIR`` wrote (``DIR/<case>.xdmf``, or the .xdmf named) and shows the particles as
+the solid they stand for, not as points:
+
+- **a lattice** (a box run: the particles are the nodes of a regular grid) as an image volume: the grid
+  itself (Point Volume Interpolator onto the lattice's own nodes with the Voronoi kernel, so each voxel is
+  its particle's value, nothing smoothed), cut like a solid;
+- **any other layout** (a cylinder's rings, parts from surfaces) as point Gaussians: each particle a
+  shaded sphere of diameter d0 (the spacing, from the run's ``summary.json``), so neighbours touch and the
+  part reads as a body.
+
+One octant is cut away (the octant towards the camera, by planes through the centre), the view is
+isometric, coloured by the field (``T`` by default) with the Turbo colour map over the range of all output
+times (a series compares), with a colour bar, the case's name and the time.
 
     pvpython cpsph/tools/paraview_view.py DIR --screenshot view.png     # one frame, off-screen
     pvpython cpsph/tools/paraview_view.py DIR --state view.pvsm         # then: paraview --state=view.pvsm
 
 ``--time`` picks the output time (default the last), ``--field`` the array (T, T_exact, error, flux, ...),
-``--octant`` the corner cut away (``+++`` the one towards the camera, ``none`` for the whole box). Prints
-one JSON line: the reader, its point arrays, the times, the field's range, the files written.
+``--octant`` the corner cut away (``+++`` the one towards the camera, ``none`` for the whole part),
+``--solid`` the representation (``auto``: image on a lattice, else gaussians; ``image``; ``gaussians``).
+Prints one JSON line: the reader, its point arrays, the times, the field's range, the solid, the files
+written.
 """
 
 import argparse
@@ -32,6 +41,8 @@ def parse(argv):
     p.add_argument("--screenshot", metavar="PNG", help="save the frame (off-screen) to PNG")
     p.add_argument("--state", metavar="PVSM", help="save a ParaView state file (File > Load State)")
     p.add_argument("--size", default="1200x900", help="the frame in pixels, WxH")
+    p.add_argument("--solid", default="auto", choices=("auto", "image", "gaussians"),
+                   help="the particles as an image volume (a lattice) or as point Gaussians of diameter d0")
     return p.parse_args(argv)
 
 
@@ -58,6 +69,31 @@ def spacing(folder, bounds, points):
     return (volume / max(points, 1)) ** (1.0 / 3.0)
 
 
+def lattice_shape(reader, h):
+    """``(nx, ny, nz)`` when the particles are exactly the nodes of a regular grid, else None."""
+    from paraview import servermanager
+
+    data = servermanager.Fetch(reader)
+    if data.IsA("vtkMultiBlockDataSet") or data.IsA("vtkPartitionedDataSet"):
+        data = data.GetBlock(0)
+    points = data.GetPoints()
+    n = points.GetNumberOfPoints()
+    axes = [set() for _ in range(3)]
+    for i in range(n):
+        p = points.GetPoint(i)
+        for a in range(3):
+            axes[a].add(round(p[a] / (1e-6 * h)))
+    counts = [len(a) for a in axes]
+    if counts[0] * counts[1] * counts[2] != n:
+        return None
+    for a in axes:  # evenly spaced along each axis
+        v = sorted(a)
+        steps = {v[i + 1] - v[i] for i in range(len(v) - 1)}
+        if steps and max(steps) - min(steps) > 2:
+            return None
+    return counts
+
+
 def build(args):
     from paraview import simple as pv
 
@@ -73,18 +109,21 @@ def build(args):
         sys.exit(f"paraview_view.py: field: {args.field!r} not in the run; choose from: {', '.join(arrays)}")
     b = info.GetBounds()
     h = spacing(os.path.dirname(xdmf), b, info.GetNumberOfPoints())
-    cells = [max(2, int(round((b[2 * i + 1] - b[2 * i]) / h)) + 1) for i in range(3)]
-
-    volume = pv.PointVolumeInterpolator(registrationName="voxels", Input=reader, Source="Bounded Volume")
-    volume.Kernel = "GaussianKernel"
-    volume.Kernel.Radius = 1.0 * h  # every voxel of a lattice run is within 0.87 h of a particle
-    volume.NullPointsStrategy = "Mask Points"
-    volume.Source.Origin = [b[0], b[2], b[4]]
-    volume.Source.Scale = [b[1] - b[0], b[3] - b[2], b[5] - b[4]]
-    volume.Source.Resolution = cells
-    inside = pv.Threshold(registrationName="inside", Input=volume, Scalars=["POINTS", "vtkValidPointMask"])
-    inside.LowerThreshold, inside.UpperThreshold = 1, 1
-    shown = inside
+    grid = lattice_shape(reader, h) if args.solid != "gaussians" else None
+    if args.solid == "image" and grid is None:
+        sys.exit("paraview_view.py: solid: the particles are not a lattice; use --solid gaussians (or auto)")
+    solid = "image" if grid is not None else "gaussians"
+    if solid == "image":  # the lattice as image data: each voxel its own particle's value
+        volume = pv.PointVolumeInterpolator(registrationName="lattice", Input=reader, Source="Bounded Volume")
+        volume.Kernel = "VoronoiKernel"
+        volume.NullPointsStrategy = "Closest Point"
+        volume.Source.Origin = [b[0], b[2], b[4]]
+        volume.Source.Scale = [b[1] - b[0], b[3] - b[2], b[5] - b[4]]
+        volume.Source.Resolution = [c - 1 for c in grid]  # cells between the lattice's nodes
+        part = volume
+    else:
+        part = reader
+    shown = part
     if args.octant != "none":  # keep the rest as three pieces cut by planes: exact faces, no rounded corner
         signs = [1 if c == "+" else -1 for c in args.octant]
         centre = [0.5 * (b[2 * i] + b[2 * i + 1]) for i in range(3)]
@@ -95,9 +134,11 @@ def build(args):
             clip = pv.Clip(Input=source, ClipType="Plane", Scalars=["POINTS", args.field])
             clip.ClipType.Origin, clip.ClipType.Normal = centre, normal
             clip.Invert = 0 if keep_front else 1  # Invert keeps the side behind the normal
+            if solid == "gaussians":
+                clip.Crinkleclip = 1  # whole particles, none cut in two
             return clip
 
-        pieces, front = [], inside
+        pieces, front = [], part
         for axis in range(3):
             pieces.append(half(front, axis, keep_front=False))
             front = half(front, axis, keep_front=True)
@@ -111,6 +152,11 @@ def build(args):
     if hasattr(view, "UseColorPaletteForBackground"):
         view.UseColorPaletteForBackground = 0
     display = pv.Show(shown, view)
+    if solid == "gaussians":  # each particle a shaded sphere of diameter d0: neighbours touch
+        display.SetRepresentationType("Point Gaussian")
+        display.GaussianRadius = 0.5 * h
+        display.ShaderPreset = "Sphere"
+        display.ScaleByArray = 0
     pv.ColorBy(display, ("POINTS", args.field))
     display.Ambient, display.Diffuse = 0.3, 0.8  # the faces away from the default lights stay readable
     lut = pv.GetColorTransferFunction(args.field)
@@ -151,7 +197,8 @@ def build(args):
     view.ResetCamera(False)
     pv.Render(view)
     return pv, view, {"reader": reader.GetXMLName(), "file": xdmf, "arrays": arrays, "times": times, "time": t,
-                      "range": [lo, hi], "points": info.GetNumberOfPoints()}  # fmt: skip
+                      "range": [lo, hi], "points": info.GetNumberOfPoints(), "solid": solid, "spacing": h,
+                      "lattice": grid}  # fmt: skip
 
 
 def main(argv=None):
