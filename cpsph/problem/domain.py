@@ -6,9 +6,9 @@ named groups of triangles (a multi-solid STL's solids, a gmsh file's physical gr
 the file names none) and a constructive shape's are its parts' names (the surface a part leaves on the
 result). Boundary regions select faces by these names.
 
-A surface file is read relative to the case file's folder and must lie inside it: a case file is
-untrusted input and names no file elsewhere. The file's SHA-256 is part of the domain, so the run cache
-and the checkpoints know when the file changes.
+A surface file is read relative to the case file's folder (whatever the case file's name ends in) and
+must lie inside it: a case file is untrusted input and names no file elsewhere. The file's SHA-256 is part
+of the domain, so the run cache and the checkpoints know when the file changes.
 """
 
 from __future__ import annotations
@@ -156,24 +156,45 @@ def parse_domain(dom, source: str) -> Domain:
 
 
 def surface_path(file, source: str) -> Path:
-    """The surface file named by a case: relative to the case file's folder (the working folder for a
-    case that is no file), inside that folder, an existing regular file."""
+    """The surface file named by a case: relative to the folder of the case file ``source`` (whatever its
+    suffix), inside that folder, an existing regular file. Only a case that is no file (a built-in
+    name, ``"<dict>"``) names its file relative to the working folder."""
     if not isinstance(file, str) or not file or "\x00" in file:
         raise CaseError("domain.file", f"must be a file name relative to the case file, got {show(file)}")
-    base = Path(source).resolve().parent if Path(source).suffix == ".toml" else Path.cwd().resolve()
     given = Path(file)
     if given.is_absolute() or ".." in given.parts:
         raise CaseError(
             "domain.file", f"{show(file)} must be a relative path inside the case file's folder (no '..', not absolute)"
         )
-    path = (base / given).resolve()
+    base = case_folder(source)
+    try:
+        path = (base / given).resolve(strict=True)
+    except FileNotFoundError:
+        raise CaseError("domain.file", f"no file {show(file)} in {base}") from None
+    except (OSError, RuntimeError) as exc:  # RuntimeError: a symlink loop (Python < 3.13)
+        reason = "a symbolic link loop" if "loop" in str(exc).lower() else (getattr(exc, "strerror", "") or str(exc))
+        raise CaseError("domain.file", f"cannot open {show(file)}: {reason}") from None
     if base not in path.parents:
         raise CaseError("domain.file", f"{show(file)} leads outside the case file's folder {base}")
     if not path.is_file():
-        raise CaseError("domain.file", f"no file {show(file)} in {base}")
+        raise CaseError("domain.file", f"{show(file)} in {base} is not a regular file")
     if path.stat().st_size > MAX_SURFACE_BYTES:
         raise CaseError("domain.file", f"{show(file)} is larger than {MAX_SURFACE_BYTES} bytes")
     return path
+
+
+def case_folder(source: str) -> Path:
+    """The folder a case's files are named relative to: the case file's own (resolved), whatever its
+    name ends in; the working folder for a case that is no file (a built-in name, ``"<dict>"``)."""
+    from .case import builtin_names
+
+    where = Path(str(source))
+    try:
+        if str(source) not in builtin_names() and (where.suffix == ".toml" or where.exists()):
+            return where.resolve().parent
+        return Path.cwd().resolve()
+    except (OSError, RuntimeError) as exc:  # a working folder since removed; a symlink loop
+        raise CaseError("domain.file", f"cannot find the case file's folder: {exc}") from None
 
 
 def _digest(path: Path) -> str:

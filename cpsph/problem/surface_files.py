@@ -6,12 +6,20 @@ pyvista (VTK's own readers), meshio where pyvista is absent. Only triangles are 
 points, lines and volume cells are ignored and other surface cells refused. Corners closer than
 ``WELD * diagonal`` are welded (an STL stores each triangle's corners apart) and triangles left degenerate
 dropped. meshio and pyvista are imported only here, when a file needs them.
+
+A surface file is untrusted input. Before any reader allocates, the counts a header declares (PLY
+elements, VTK points, cells and arrays, gmsh nodes and elements) are checked against what the file's size
+can hold (:func:`check_declared`): VTK's C++ readers abort the process (``std::bad_alloc``) on a 200-byte
+PLY that declares a billion vertices, which no ``except`` can catch. VTK's own messages are captured
+(:func:`_quiet_vtk`) and the first error becomes the one-line reason.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import logging
+import mmap
 import re
 import struct
 import warnings
@@ -27,6 +35,8 @@ FORMATS = "STL (ASCII or binary), OBJ, PLY, VTK (.vtk, .vtu, .vtp), gmsh (.msh) 
 GROUP_ARRAYS = re.compile(r"group|region|physical|entity|zone|ref", re.IGNORECASE)  # integer cell data naming groups
 VTK_SUFFIXES = (".vtk", ".vtu", ".vtp")
 IGNORED_CELLS = ("vertex", "line", "tetra", "hexahedron", "wedge", "pyramid", "polyhedron")  # meshio's, by prefix
+COORDINATES = (1e-30, 1e30)  # the part's size and |coordinate| (cpsph.problem.case.LENGTHS: beyond, squares overflow)
+COMPRESSED = 10_000  # at most this many bytes of data per byte of a compressed VTK XML file (zlib: 1032)
 
 
 def read_surface(path, scale: float = 1.0, field: str = "domain.file") -> Surface:
@@ -44,6 +54,7 @@ def read_surface(path, scale: float = 1.0, field: str = "domain.file") -> Surfac
         raise CaseError(field, f"no file {str(path)!r}; the formats read are {FORMATS}")
     if path.stat().st_size == 0:
         raise CaseError(field, f"{path.name} is empty; the formats read are {FORMATS}")
+    check_declared(path, field)
     suffix = path.suffix.lower()
     if suffix == ".stl":
         v, t, g, names = _read_stl(path, field)
@@ -66,9 +77,27 @@ def read_surface(path, scale: float = 1.0, field: str = "domain.file") -> Surfac
     t = np.asarray(t, dtype=np.int64)
     if t.min() < 0 or t.max() >= len(v):
         raise CaseError(field, f"{path.name} has triangles with corners outside its {len(v)} vertices")
-    v = np.asarray(v, dtype=np.float64) * float(scale)
+    v = np.asarray(v, dtype=np.float64)
     if not np.isfinite(v).all():
         raise CaseError(field, f"{path.name} has vertices that are not finite numbers (nan or inf)")
+    with np.errstate(over="ignore"):
+        v = v * float(scale)
+    used = v[np.unique(t)]
+    small, large = COORDINATES
+    peak = float(np.abs(used).max()) if len(used) else 0.0
+    if not peak <= large:
+        raise CaseError(
+            field,
+            f"{path.name}: a vertex (times the scale {scale:g}) lies at {peak:.3g}; coordinates must be within "
+            f"+-{large:g}: check domain.scale and the file's units",
+        )
+    extent = float((used.max(axis=0) - used.min(axis=0)).max()) if len(used) else 0.0
+    if 0 < extent < small:
+        raise CaseError(
+            field,
+            f"{path.name} (times the scale {scale:g}) is {extent:.3g} across; a part must be {small:g} to "
+            f"{large:g} across: check domain.scale and the file's units",
+        )
     v, t, g = weld(v, t, g)
     if len(t) == 0:
         raise CaseError(field, f"{path.name} has only degenerate (zero-area) triangles")
@@ -147,6 +176,163 @@ def _compact(groups, names):
 
 
 # ---------------------------------------------------------------------------------------------------------------
+# declared counts against the file's size
+# ---------------------------------------------------------------------------------------------------------------
+
+PLY_SIZES = {
+    **dict.fromkeys(("char", "uchar", "int8", "uint8"), 1),
+    **dict.fromkeys(("short", "ushort", "int16", "uint16"), 2),
+    **dict.fromkeys(("int", "uint", "int32", "uint32", "float", "float32"), 4),
+    **dict.fromkeys(("double", "float64"), 8),
+}
+LEGACY_COUNTS = re.compile(  # keyword, its counts (legacy VTK: every header line starts with its keyword)
+    rb"^[ \t]*(POINTS|POLYGONS|CELLS|LINES|VERTICES|TRIANGLE_STRIPS|CELL_TYPES|POINT_DATA|CELL_DATA|DIMENSIONS"
+    rb"|LOOKUP_TABLE[ \t]+\S+|SCALARS[ \t]+\S+[ \t]+\w+|FIELD[ \t]+\S+|[A-Za-z_][^\s]*(?=(?:[ \t]+\d+){2}[ \t]+[A-Za-z]))"
+    rb"((?:[ \t]+\d+)+)",
+    re.MULTILINE,
+)
+XML_COUNTS = re.compile(rb"""\b(NumberOf\w+|WholeExtent|Extent)\s*=\s*["']([-\d \t]+)["']""")
+GMSH_COUNTS = re.compile(
+    rb"^\$(Nodes|Elements|Entities|PhysicalNames)[ \t]*\r?\n[ \t]*(\d+(?:[ \t]+\d+)?)", re.MULTILINE
+)
+
+
+def check_declared(path, field: str = "domain.file") -> None:
+    """Refuse ``path`` when its header declares more points, cells or values than its size can hold.
+
+    Every declared value takes at least one byte of the file (a compressed VTK XML file: at most
+    :data:`COMPRESSED` values per byte), so a count above that is a damaged or hostile header; it is
+    refused here, before a reader allocates for it. PLY headers are parsed exactly (per element, the
+    least bytes an element takes in its format).
+    """
+    path = Path(path)
+    size = path.stat().st_size
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        head = data[:4096]
+        if head.startswith(b"ply"):
+            return _check_ply(data, size, path.name, field)
+        declared = []  # (what, values)
+        if head.lstrip().startswith(b"# vtk DataFile"):
+            largest = 0
+            for match in LEGACY_COUNTS.finditer(data):
+                word = match.group(1).split()[0].decode("ascii", "replace")
+                numbers = [int(x) for x in match.group(2).split()]
+                if word in ("POINTS", "POINT_DATA", "CELL_DATA", "CELL_TYPES"):
+                    largest = max(largest, numbers[0])
+                values = {
+                    "POINTS": 3 * numbers[0],
+                    "DIMENSIONS": int(np.prod(numbers, dtype=object)),
+                    "LOOKUP_TABLE": 4 * numbers[0],
+                    "SCALARS": numbers[0] * largest,
+                    "FIELD": numbers[0],
+                }.get(word, sum(numbers) if word in ("POLYGONS", "CELLS", "LINES", "VERTICES", "TRIANGLE_STRIPS")
+                      else int(np.prod(numbers, dtype=object)))  # fmt: skip
+                declared.append((f"{word} {' '.join(map(str, numbers))}", values))
+            per_byte = 1
+        elif b"<VTKFile" in head:
+            per_byte = COMPRESSED if re.search(rb"""compressor\s*=\s*["']\w""", head) else 1
+            counts, components = [], [1]
+            for match in XML_COUNTS.finditer(data):
+                word = match.group(1).decode()
+                numbers = [int(x) for x in match.group(2).split() if x.lstrip(b"-").isdigit()]
+                if not numbers:
+                    continue
+                if word == "NumberOfComponents":
+                    components.append(numbers[0])
+                elif word.endswith("Extent") and len(numbers) == 6:
+                    lo, hi = numbers[0::2], numbers[1::2]
+                    n = int(np.prod([max(b - a + 1, 0) for a, b in zip(lo, hi)], dtype=object))
+                    counts.append(n)
+                    declared.append((f'{word}="{" ".join(map(str, numbers))}"', n))
+                elif word.startswith("NumberOf"):
+                    n = numbers[0] * (3 if word == "NumberOfPoints" else 1)
+                    counts.append(numbers[0])
+                    declared.append((f'{word}="{numbers[0]}"', n))
+            if counts:
+                declared.append((f'NumberOfComponents="{max(components)}"', max(components) * max(counts)))
+        elif head.startswith(b"$MeshFormat"):
+            for match in GMSH_COUNTS.finditer(data):
+                numbers = [int(x) for x in match.group(2).split()]
+                declared.append((f"${match.group(1).decode()} {' '.join(map(str, numbers))}", sum(numbers)))
+            per_byte = 1
+        else:
+            return None
+    for what, values in declared:
+        if values > per_byte * size:
+            raise CaseError(
+                field,
+                f"{path.name} declares {what} ({values:.3g} values) in {size} bytes: a damaged or truncated file; "
+                "export it again",
+            )
+    return None
+
+
+def _check_ply(data, size, name, field):
+    """A PLY header's elements against the bytes after it (ASCII: at least 2 characters a value; binary:
+    the properties' sizes, a list's count alone)."""
+    end = data.find(b"end_header", 0, 1 << 20)
+    if end < 0:
+        raise CaseError(field, f"{name} is not a PLY file: no end_header in its first megabyte")
+    body = size - data.find(b"\n", end) - 1
+    fmt, elements = None, []  # (name, count, least bytes per element)
+    for raw in data[:end].split(b"\n"):
+        words = raw.decode("ascii", "replace").split()
+        if not words:
+            continue
+        if words[0] == "format" and len(words) >= 2:
+            fmt = words[1]
+        elif words[0] == "element" and len(words) >= 3:
+            if not words[2].isdigit():
+                raise CaseError(field, f"{name}: element {words[1]} has the count {words[2]!r}, not a number")
+            elements.append([words[1], int(words[2]), 0])
+        elif words[0] == "property" and elements:
+            kind = words[2] if len(words) >= 3 and words[1] == "list" else words[1] if len(words) >= 2 else ""
+            elements[-1][2] += 2 if fmt == "ascii" else PLY_SIZES.get(kind, 1)
+    need = sum(count * max(least, 1) for _, count, least in elements)
+    if need > body:
+        what = ", ".join(f"{count} {element}" for element, count, _ in elements)
+        raise CaseError(
+            field,
+            f"{name} declares {what} elements, at least {need:.3g} bytes, but holds {max(body, 0)} bytes after its "
+            "header: a damaged or truncated file; export it again",
+        )
+
+
+@contextlib.contextmanager
+def _quiet_vtk():
+    """VTK's messages captured instead of printed (yields the catcher: its ``events`` are the messages);
+    VTK's logger, its output window and the ``logging`` records pyvista sends to the root logger are
+    restored afterwards."""
+    import pyvista
+
+    root = logging.getLogger()
+    null, drop = logging.NullHandler(), logging.Filter("\x00")  # the filter passes no record of the root logger
+    root.addHandler(null)  # logging.error() on a root without handlers would configure one for good
+    root.addFilter(drop)
+    from vtkmodules.vtkCommonCore import vtkLogger
+
+    verbosity = vtkLogger.GetCurrentVerbosityCutoff()
+    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)  # its own lines on stderr (allocation failures)
+    try:
+        with pyvista.VtkErrorCatcher(raise_errors=False, send_to_logging=False) as catcher:
+            yield catcher
+    finally:
+        vtkLogger.SetStderrVerbosity(verbosity)
+        root.removeFilter(drop)
+        root.removeHandler(null)
+
+
+def _vtk_reason(catcher) -> str:
+    """VTK's first error (else warning) message, without its source location and object address."""
+    errors = list(getattr(catcher, "error_events", None) or [])
+    events = errors or list(getattr(catcher, "warning_events", None) or [])
+    if not events:
+        return ""
+    text = str(getattr(events[0], "alert", events[0]))
+    return re.sub(r"\s*\(0x[0-9a-fA-F]+\)", "", " ".join(text.split()))[:160]
+
+
+# ---------------------------------------------------------------------------------------------------------------
 # STL
 # ---------------------------------------------------------------------------------------------------------------
 
@@ -170,10 +356,12 @@ def _read_stl(path, field):
     if not data.lstrip()[:5].lower() == b"solid":
         raise CaseError(field, f"{path.name} is neither an ASCII STL (it does not begin with 'solid') nor a binary one")
     starts = list(SOLID.finditer(data))
-    corners, groups, names = [], [], []
+    corners, groups, names = [], [], {}  # names: name -> group, in order of first use
     for k, match in enumerate(starts):
         block = data[match.end() : starts[k + 1].start() if k + 1 < len(starts) else len(data)]
         found = VERTEX.findall(block)
+        if not found and b"endloop" not in block:  # an empty solid: no group
+            continue
         loops = block.count(b"endloop")
         if len(found) % 3 or (loops and len(found) != 3 * loops):
             raise CaseError(field, f"{path.name}: solid {k + 1} has facets that are not triangles of 3 vertices")
@@ -184,10 +372,9 @@ def _read_stl(path, field):
         name = match.group(1).decode("utf-8", "replace").strip() or (
             "surface" if len(starts) == 1 else f"solid_{k + 1}"
         )
-        if name not in names:
-            names.append(name)
+        group = names.setdefault(name, len(names))
         corners.append(xyz)
-        groups.append(np.full(len(xyz) // 3, names.index(name), dtype=np.int64))
+        groups.append(np.full(len(xyz) // 3, group, dtype=np.int64))
     if not corners:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.int64), ()
     corners = np.concatenate(corners)
@@ -303,15 +490,21 @@ def _read_pyvista(path, field):
         import pyvista
     except ImportError:
         raise _Unread("reading it needs pyvista: pip install pyvista") from None
+    catcher = None
     try:
-        with warnings.catch_warnings():  # VTK's complaints come back as the reason below
+        with warnings.catch_warnings(), _quiet_vtk() as catcher:  # VTK's complaints come back as the reason
             warnings.simplefilter("ignore")
             mesh = pyvista.read(path)
-        if isinstance(mesh, pyvista.MultiBlock):
-            mesh = mesh.combine()
-        grid = mesh if isinstance(mesh, pyvista.UnstructuredGrid) else mesh.cast_to_unstructured_grid()
+            if isinstance(mesh, pyvista.MultiBlock):
+                mesh = mesh.combine()
+            grid = mesh if isinstance(mesh, pyvista.UnstructuredGrid) else mesh.cast_to_unstructured_grid()
     except Exception as exc:  # noqa: BLE001 (VTK raises many kinds)
-        raise _Unread(f"pyvista: {' '.join(str(exc).split())[:120] or type(exc).__name__}") from None
+        reason = (_vtk_reason(catcher) if catcher is not None else "") or " ".join(str(exc).split())
+        reason = re.sub(r"\s*\(0x[0-9a-fA-F]+\)", "", reason)[:120]
+        raise _Unread(f"pyvista: {reason or type(exc).__name__}") from None
+    reason = _vtk_reason(catcher)
+    if reason and catcher.error_events and grid.n_cells == 0:
+        raise _Unread(f"VTK: {reason}")
     types = np.asarray(grid.celltypes)
     offset = np.asarray(grid.cell_offsets if hasattr(grid, "cell_offsets") else grid.offset, dtype=np.int64)
     conn = np.asarray(grid.cell_connectivity, dtype=np.int64)
