@@ -451,6 +451,8 @@ def validate(case: Case) -> Case:
     check_domain(d, _check_lengths)
     _check_counts(case, changes.get("spacing"))
     _check_material_boxes(case)
+    _check_derived(case)
+    _check_absolute(case)
     if case.exact == "cylinder-series" and d.shape != "cylinder":
         raise CaseError("exact.T", 'the reference "cylinder-series" needs domain.shape = "cylinder"')
     if case.exact in ("fgm-1d", "layered-1d") and d.shape != "box":
@@ -489,6 +491,58 @@ def _check_material_boxes(case: Case):
                     f"material.{_key(m.name)}.box",
                     f"lies outside the domain along {axis}: {a0:g} .. {a1:g} against the domain's {b0:g} .. {b1:g}",
                 )
+
+
+def _check_derived(case: Case):
+    """Per material with constant coefficients: the heat capacity ``rho c`` and the diffusivity ``k / (rho c)``
+    finite and > 0 (``rho = c = 1e300`` overflows their product; the particles' values are checked again
+    where the coefficients vary)."""
+    import math
+
+    for m in (case.default_material, *case.materials):
+        if not (m.rho.is_constant and m.c.is_constant and m.k.is_constant):
+            continue
+        try:
+            rho, c, k = float(m.rho.sym), float(m.c.sym), float(m.k.sym)
+        except (TypeError, ValueError):
+            continue
+        where = "material" if m.name == case.material_name else f"material.{_key(m.name)}"
+        if not all(math.isfinite(v) and v > 0 for v in (rho, c, k)):
+            continue  # refused, naming the coefficient, where the particles' values are checked
+        capacity = rho * c
+        if not math.isfinite(capacity) or not math.isfinite(k / capacity) or k / capacity == 0:
+            raise CaseError(
+                f"{where}.rho",
+                f"rho c = {rho:g} x {c:g} and the diffusivity k / (rho c) must be finite and > 0 in floating point, "
+                f"got rho c = {capacity:g}, k / (rho c) = {k / capacity:g}: give the coefficients in units nearer 1",
+            )
+
+
+def _check_absolute(case: Case):
+    """A case with a radiating region takes absolute temperatures (kelvin): a constant initial T, Dirichlet T
+    or convection T_inf below 0 is refused, as T_amb < 0 is (:mod:`.regions`)."""
+    radiating = [name for name, b in case.boundary.items() if b.type == "radiation"]
+    if not radiating:
+        return
+    named = [("initial.T", case.T0)]
+    for name, b in case.boundary.items():
+        if b.T is not None:
+            named.append((f"boundary.{_key(name)}.T", b.T))
+        if b.T_inf is not None:
+            named.append((f"boundary.{_key(name)}.T_inf", b.T_inf))
+    for where, e in named:
+        if not e.is_constant:
+            continue
+        try:
+            value = float(e.sym)
+        except (TypeError, ValueError):
+            continue
+        if value < 0:
+            raise CaseError(
+                where,
+                f"must be >= 0: the radiating region boundary.{_key(radiating[0])} needs absolute temperatures "
+                f"(kelvin), got {value:g}",
+            )
 
 
 def check_steady(case: Case):

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import re
 import reprlib
+import sys
 
 from ..errors import CaseError
 from . import expr as _expr
@@ -66,8 +67,28 @@ def choice(value, where, allowed):
     return value
 
 
+_LONG_INTEGER = re.compile(r"(?<![\w.])\d{19,}")  # an integer literal that may not fit in 64 bits
+
+
 def expression(value, where, variables):
+    if isinstance(value, str):  # integers beyond 64 bits: refused here, in one line, before the parser sees them
+        for match in _LONG_INTEGER.finditer(value):
+            digits = match.group()
+            if len(digits) > 400 or int(digits) > int(sys.float_info.max):
+                raise CaseError(
+                    where,
+                    f"the number {digits[:12]}... ({len(digits)} digits) is beyond floating-point range "
+                    "(magnitudes up to 1.8e308)",
+                )
+            if int(digits) >= 2**63:
+                raise CaseError(
+                    where,
+                    f"the integer {digits[:12]}... ({len(digits)} digits) does not fit in 64 bits: write it as "
+                    f"a float ({float(digits):.6g})",
+                )
     try:
         return _expr.parse(value, variables)
     except _expr.ExprError as exc:
         raise CaseError(where, str(exc)) from None
+    except (TypeError, OverflowError):  # a literal the parser's checks do not take (0x... beyond 64 bits)
+        raise CaseError(where, f"has a number that is not a finite float: {show(value)}") from None

@@ -33,7 +33,7 @@ AXES = ("x", "y", "z")
 MAX_PARTS = 1000  # a case file is untrusted: bounded work
 MAX_POLYGON = 1000  # points of an extrusion's polygon (its simplicity check is quadratic)
 MAX_COORDINATE = 1e9  # |coordinates| and lengths: far beyond any part, far below overflow
-MAX_TRIANGLES = 10_000_000  # the parts' primitives together (a torus at 2048 segments has 8.4 million)
+MAX_TRIANGLES = 2_000_000  # the parts' primitives together (a torus at 1000 segments): the fill's work
 # the columns map a shape's local (a, b, c) onto the world: c along the axis, (a, b) the cyclic pair before it,
 # so every map is a rotation (determinant +1) and outward winding stays outward
 FRAMES = {
@@ -304,10 +304,14 @@ def build(parts, segments: int = SEGMENTS) -> Surface:
         target[merge_from] = merge_to
         t = target[t]
     runs = np.diff(np.asarray(mesh.run_index, dtype=np.int64)) // 3
-    origin = np.repeat(np.asarray(mesh.run_original_id, dtype=np.int64), runs)
-    order = [p.name for p in parts]
-    names = tuple(n for n in order if n in {owner[int(i)] for i in np.unique(origin)})
-    groups = np.array([names.index(owner[int(i)]) for i in origin], dtype=np.int64)
+    run_ids = np.asarray(mesh.run_original_id, dtype=np.int64)
+    runs, run_ids = runs[runs > 0], run_ids[runs > 0]  # a part that leaves nothing keeps an empty run
+    ids, run_id = np.unique(run_ids, return_inverse=True)
+    present = {owner[int(i)] for i in ids}
+    names = tuple(p.name for p in parts if p.name in present)  # in the parts' order
+    group_of = {name: k for k, name in enumerate(names)}
+    per_id = np.array([group_of[owner[int(i)]] for i in ids], dtype=np.int64)
+    groups = np.repeat(per_id[run_id.reshape(-1)], runs)  # per triangle: the group of the run it is in
     return Surface(*canonical(v, t, groups), names, source="constructive shape")
 
 

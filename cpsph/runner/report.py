@@ -239,11 +239,16 @@ class BoundaryReport:
         }
 
 
+MAX_CONDITION = 1e12  # above it, a fit's normal matrix is singular to working precision
+
+
 def _fit_gradients(x, T, idx, reach, ids=None):
     """grad T at the points ``idx`` of ``x`` from a kernel-weighted least-squares quadratic (linear where
     fewer than 12 neighbours lie within ``reach``) through T at the point: exact for quadratics. With
     material ``ids`` only the neighbours of the point's own material count (the gradient jumps across an
-    interface)."""
+    interface). Where the neighbours do not span 3-D (a plate one or two spacings thick: all of them on a
+    plane), the normal matrix is singular and the fit is the least-squares one of least norm: no gradient
+    across what the particles do not resolve, instead of an error after the run."""
     if not len(idx):
         return np.zeros((0, 3))
     ids = np.zeros(len(x), dtype=np.int64) if ids is None else np.asarray(ids, dtype=np.int64)
@@ -282,7 +287,10 @@ def _fit(idx, indptr, indices, x, T, reach, ids):
                 b[a] += wt * P[a] * d
                 for c in range(k):
                     M[a, c] += wt * P[a] * P[c]
-        c = np.linalg.solve(M, b)
+        if np.linalg.cond(M) < MAX_CONDITION:
+            c = np.linalg.solve(M, b)
+        else:  # neighbours on a plane or a line (a part about one spacing thin): the least-squares fit of least norm
+            c = np.linalg.lstsq(M, b, rcond=1.0 / MAX_CONDITION)[0]
         out[m, 0], out[m, 1], out[m, 2] = c[0] / reach, c[1] / reach, c[2] / reach
     return out
 
