@@ -23,7 +23,7 @@
 # **Methods**: `sph`, `fo-ssph`, `cpsph` (the paper's), `taylor2`, `taylor4` (`cpsph.discretise.taylor`), each with the
 # integrators `pc` (the paper's explicit predictor-corrector, dt = half the explicit limit), `rkc`
 # (Runge-Kutta-Chebyshev) and `cn` (Crank-Nicolson) at `dt = "auto"`. Beside them scikit-fem Q1 and Q2 on
-# hexahedra through the same nodes (`cpsph.tools.fem`: Crank-Nicolson; CG with a Jacobi preconditioner for the
+# hexahedra through the same nodes (`cpsph.fem.box`: Crank-Nicolson; CG with a Jacobi preconditioner for the
 # chart, the fastest of its solvers here; direct, CG-AMG and CG-Jacobi in the race), from the optional
 # `compare` extra.
 #
@@ -72,7 +72,7 @@ FIGURE = {
     "finer step) in black; the Pareto front in grey.",
 }
 try:
-    from cpsph.tools import fem
+    from cpsph.fem import box as fem
 
     fem._require("skfem", "compare")
     HAVE_FEM = True
@@ -103,9 +103,9 @@ runs, fem_runs = {}, {}
 
 
 def cached_fem(name, n, order, solver="cg-jacobi", t=T, own_dt=False):
-    """cpsph.tools.fem.solve, cached as JSON beside the run cache (keyed by the case and the code version).
+    """cpsph.fem.box.solve, cached as JSON beside the run cache (keyed by the case and the code version).
 
-    Q1 takes cpsph.tools.fem's default step (its Crank-Nicolson error a tenth of its spatial error). Q2 takes the
+    Q1 takes cpsph.fem.box's default step (its Crank-Nicolson error a tenth of its spatial error). Q2 takes the
     Q1 step at the same n, or with ``own_dt`` its own rule, a tenth of its far smaller spatial error, which
     needs 20-100x more steps (on dirichlet-variable, where both are exact in space, that buys time accuracy).
     """

@@ -27,7 +27,7 @@
 #
 # **Methods**: cpsph `taylor2` (the scheme recommended for several materials, docs/materials.md), steady
 # (`run.steady`) and transient (`rkc`, dt auto) from $T_0 = 20$ °C everywhere when the cold snap starts;
-# scikit-fem Q1 and Q2 hexahedra on meshes aligned with the material planes (`cpsph.tools.fem_case`: the
+# scikit-fem Q1 and Q2 hexahedra on meshes aligned with the material planes (`cpsph.fem.case`: the
 # same case object, the same regions and reports), steady and Crank-Nicolson (dt = 300 s; tiny 600 s).
 #
 # **Reading the flows.** cpsph reports per region the flux its boundary condition gives at the surface
@@ -176,7 +176,9 @@ FIGURES = {
 OUT = gallery.gallery_dir()
 OUT.mkdir(parents=True, exist_ok=True)
 try:
-    from cpsph.tools import fem, fem_case, fem_transient
+    from cpsph.fem import box as fem
+    from cpsph.fem import case as fem_case
+    from cpsph.fem import transient as fem_transient
 
     fem._require("skfem", "compare")
     fem._require("pyamg", "compare")
@@ -265,7 +267,7 @@ def fem_solver(order, spacing):
 
 
 def cached_fem(case, order, kind="steady"):
-    """cpsph.tools.fem_case's steady or transient solution, its reports kept as JSON beside the run cache
+    """cpsph.fem.case's steady or transient solution, its reports kept as JSON beside the run cache
     (keyed by the case and the code version)."""
     solver = fem_solver(order, case.spacing)
     path = cache_dir() / f"fem-case-{cache_key(case)}-q{order}-{solver}-{kind}.json"

@@ -29,7 +29,7 @@
 # (filled by the bolts).
 #
 # **Methods**: cpsph `taylor2` (the scheme recommended for parts), steady (`run.steady`) and a warm-up
-# from 20 °C (`rkc`, dt auto, safety 0.35); scikit-fem P1 and P2 tetrahedra (`cpsph.tools.fem_tet.solve`,
+# from 20 °C (`rkc`, dt auto, safety 0.35); scikit-fem P1 and P2 tetrahedra (`cpsph.fem.tet.solve`,
 # the same `case.boundary` regions) on tetgen meshes of the same STL surface (`tet_mesh` below:
 # `fem_tet.mesh_surface` with the coplanar facets merged), steady and Crank-Nicolson (dt = 10 s). P1 meshes
 # take cpsph's spacing, P2 meshes twice it (about as many unknowns as P1). The wall times include the
@@ -229,7 +229,8 @@ OUT.mkdir(parents=True, exist_ok=True)
 BUILD = cache_dir() / "09_heat_sink"  # the STL and the case file that reads it
 BUILD.mkdir(parents=True, exist_ok=True)
 try:
-    from cpsph.tools import fem, fem_tet
+    from cpsph.fem import box as fem
+    from cpsph.fem import tet as fem_tet
 
     for module, extra in (("skfem", "compare"), ("pyamg", "compare"), ("tetgen", "tetgen")):
         fem._require(module, extra)
@@ -399,7 +400,7 @@ def snapshot_json(s):
 
 
 def cached_fem(case, order, kind="steady", points=None):
-    """cpsph.tools.fem_tet's steady or warm-up solution on the STL surface with the case's regions, its reports
+    """cpsph.fem.tet's steady or warm-up solution on the STL surface with the case's regions, its reports
     (and T on the profile lines, and at ``points``) kept as JSON beside the run cache."""
     spacing = fem_spacing(order, case.spacing)
     solver = "auto" if order == 1 and kind == "steady" else "direct"  # AMG-CG fails on P2 here (rtol 1e-12)

@@ -11,7 +11,8 @@ import cpsph
 from cpsph.discretise.particles import make_particles
 from cpsph.discretise.patches import patches_of
 from cpsph.errors import CaseError
-from cpsph.problem.case import STEFAN_BOLTZMANN, from_dict
+from cpsph.problem.case import from_dict
+from cpsph.problem.regions import STEFAN_BOLTZMANN
 from cpsph.system import make_system
 
 SCHEMES = ["cpsph", "fo-ssph", "taylor2", "taylor4"]

@@ -4,7 +4,8 @@ import pytest
 
 import cpsph
 from cpsph.discretise.particles import make_particles
-from cpsph.problem.case import CaseError, load_case
+from cpsph.errors import CaseError
+from cpsph.problem.case import load_case
 
 SCHEMA_EXAMPLE = """
 name = "my-case"

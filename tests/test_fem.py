@@ -1,4 +1,4 @@
-"""The finite-element comparison solver (cpsph.tools.fem): its nodes, its convergence orders, its errors."""
+"""The finite-element comparison solver (cpsph.fem.box): its nodes, its convergence orders, its errors."""
 
 import json
 import math
@@ -10,9 +10,9 @@ import pytest
 
 from cpsph import CaseError, load_case
 from cpsph.discretise.particles import box_lattice
-from cpsph.tools import fem
+from cpsph.fem import box as fem
 
-pytest.importorskip("skfem")  # cpsph.tools.fem itself imports scikit-fem only when it solves
+pytest.importorskip("skfem")  # cpsph.fem.box itself imports scikit-fem only when it solves
 
 # every observed order is checked from both sides, |slope - expected| <= WINDOW. Expected: Q1's O(d0^2) (nodal
 # values and L2 norm alike, the theoretical order; the default dt makes Crank-Nicolson's O(dt^2) = O(d0^2)),
@@ -135,7 +135,7 @@ def test_a_missing_package_names_the_extra(monkeypatch):
 
 
 def test_import_cpsph_loads_neither_skfem_nor_pyamg():
-    code = "import sys, cpsph, cpsph.tools.fem; print(sorted({'skfem', 'pyamg'} & set(sys.modules)))"
+    code = "import sys, cpsph, cpsph.fem; print(sorted({'skfem', 'pyamg'} & set(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 

@@ -1,4 +1,4 @@
-"""The finite-element case solver (cpsph.tools.fem_case): exact layered walls, region flows, the transient."""
+"""The finite-element case solver (cpsph.fem.case): exact layered walls, region flows, the transient."""
 
 import subprocess
 import sys
@@ -11,9 +11,10 @@ pytest.importorskip("skfem")
 pytest.importorskip("pyamg")
 
 from cpsph.discretise.particles import box_axes, uniform  # noqa: E402
-from cpsph.problem.case import CaseError, from_dict  # noqa: E402
-from cpsph.tools.fem_case import SIGMA, solve_case_steady  # noqa: E402
-from cpsph.tools.fem_transient import solve_case_transient  # noqa: E402
+from cpsph.errors import CaseError
+from cpsph.fem.case import SIGMA, solve_case_steady  # noqa: E402
+from cpsph.fem.transient import solve_case_transient  # noqa: E402
+from cpsph.problem.case import from_dict  # noqa: E402
 
 # --- the three-layer wall: piecewise linear, exact on the aligned mesh ------------------------------------------
 
@@ -176,7 +177,7 @@ def test_refusals():
     with pytest.raises(CaseError, match="boundary.xmin.T"):
         solve_case_steady(from_dict(steady_t))
     insulated = slab_doc({"xmin": {"type": "flux", "q": "1"}})
-    with pytest.raises(CaseError, match="singular"):
+    with pytest.raises(CaseError, match="not unique"):  # the case loader refuses it now, before the FEM's own check
         solve_case_steady(from_dict(insulated))
     cylinder = {"domain": {"shape": "cylinder"}, "boundary": {"default": {"T": "0"}}}
     with pytest.raises(CaseError, match="domain.shape"):
@@ -186,7 +187,7 @@ def test_refusals():
 
 
 def test_import_cpsph_stays_free_of_scikit_fem():
-    code = "import sys, cpsph, cpsph.tools.fem_case; assert 'skfem' not in sys.modules and 'pyamg' not in sys.modules"
+    code = "import sys, cpsph, cpsph.fem.case; assert 'skfem' not in sys.modules and 'pyamg' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

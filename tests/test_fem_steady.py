@@ -6,7 +6,7 @@ import pytest
 pytest.importorskip("skfem")
 pytest.importorskip("pyamg")
 
-from cpsph.tools.fem_steady import SIGMA, box_nodes, steady_box  # noqa: E402
+from cpsph.fem.steady import SIGMA, box_nodes, steady_box  # noqa: E402
 
 SOLVERS = [("direct", 1e-10), ("amg", 1e-13)]  # (solver, rtol): amg tight enough for round-off comparisons
 
@@ -198,6 +198,6 @@ def test_bad_input(kw, message):
 
 
 def test_solvers_listed():
-    from cpsph.tools.fem_steady import STEADY_SOLVERS
+    from cpsph.fem.steady import STEADY_SOLVERS
 
     assert STEADY_SOLVERS == ("direct", "amg")

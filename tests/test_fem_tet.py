@@ -1,4 +1,4 @@
-"""The tetrahedral finite-element yardstick (cpsph.tools.fem_tet): tetgen meshes of closed surfaces with their
+"""The tetrahedral finite-element yardstick (cpsph.fem.tet): tetgen meshes of closed surfaces with their
 groups, exact polynomial fields, the convected sphere, Crank-Nicolson's order, region flows and balances."""
 
 import math
@@ -12,10 +12,10 @@ pytest.importorskip("tetgen")
 manifold3d = pytest.importorskip("manifold3d")
 
 from cpsph.errors import CaseError  # noqa: E402
+from cpsph.fem import tet as fem_tet  # noqa: E402
 from cpsph.problem.expr import parse, parse_condition  # noqa: E402
 from cpsph.problem.regions import STEFAN_BOLTZMANN, Boundary  # noqa: E402
 from cpsph.problem.surface import Surface  # noqa: E402
-from cpsph.tools import fem_tet  # noqa: E402
 
 CUBE_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 

@@ -13,7 +13,8 @@ from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from test_case import SCHEMA_EXAMPLE  # noqa: E402
 
-from cpsph.problem.case import KNOWN, CaseError, from_dict, load_case  # noqa: E402
+from cpsph.errors import CaseError  # noqa: E402
+from cpsph.problem.case import KNOWN, from_dict, load_case  # noqa: E402
 from cpsph.problem.expr import ExprError, parse  # noqa: E402
 
 FUZZ = settings(

@@ -10,8 +10,9 @@ import pytest
 
 import cpsph
 from cpsph.discretise.particles import make_particles
+from cpsph.errors import CaseError
 from cpsph.integrate import INTEGRATORS
-from cpsph.problem.case import CaseError, from_dict
+from cpsph.problem.case import from_dict
 from cpsph.problem.expr import parse
 from cpsph.system import make_system
 from cpsph.system.general import System, build_system

@@ -8,7 +8,7 @@ from cpsph.discretise import operators as op
 from cpsph.discretise import taylor
 from cpsph.discretise.kernels import SUPPORT
 from cpsph.discretise.particles import make_particles
-from cpsph.problem.case import CaseError
+from cpsph.errors import CaseError
 from cpsph.schemes import SCHEMES, scheme
 from cpsph.tools.spectrum import analyse
 

@@ -72,8 +72,7 @@ def make_particles(case: Case) -> Particles:
 def surface_spacing(case: Case) -> float:
     """d0 of a surface or constructive domain: ``spacing``, or ``n`` particles along its bounding box's
     longest edge."""
-    lo, hi = np.array(case.domain.lower), np.array(case.domain.upper)
-    return case.spacing if case.spacing is not None else float((hi - lo).max() / (case.n - 1))
+    return case.d0
 
 
 def surface_layout(case: Case) -> Particles:
@@ -117,7 +116,7 @@ def box_axes(case: Case) -> tuple[list, float]:
     spacing there may differ from d0 (docs/materials.md)."""
     lower, upper = np.array(case.domain.lower), np.array(case.domain.upper)
     lengths = upper - lower
-    d0 = case.spacing if case.spacing is not None else lengths.max() / (case.n - 1)
+    d0 = case.d0
     axes = []
     for a, (axis, length) in enumerate(zip("xyz", lengths)):
         m = length / d0
@@ -173,7 +172,7 @@ def layout_size(case: Case) -> tuple[float, float, tuple | None]:
         surface, d0 = surface_of(d), surface_spacing(case)
         return surface.volume / d0**3 + surface.area / d0**2, d0, None
     R, (z0, z1) = d.radius, d.z
-    d0 = case.spacing if case.spacing is not None else 2 * R / (case.n - 1)
+    d0 = case.d0
     layers = max(2, round((z1 - z0) / d0) + 1)
     return (np.pi * (R / d0 + 0.5) ** 2 + 1) * layers, d0, None
 
@@ -208,12 +207,8 @@ def cylinder(case: Case) -> Particles:
     """
     d = case.domain
     R, (z0, z1) = d.radius, d.z
-    if case.spacing is not None:
-        d0 = case.spacing
-        n = int(round(2 * R / d0)) + 1
-    else:
-        n = case.n
-        d0 = 2 * R / (n - 1)
+    d0 = case.d0
+    n = case.n if case.spacing is None else int(round(2 * R / d0)) + 1
     nz = max(2, int(round((z1 - z0) / d0)) + 1)
     zs = np.linspace(z0, z1, nz)
     if d.layout == "rings":

@@ -16,11 +16,10 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import CaseError
-from ..schemes import METHODS, ONE_PASS, SCHEMES  # noqa: F401 (METHODS, ONE_PASS: re-exported)
+from ..schemes import METHODS, SCHEMES
+from ..timesteppers import NAMES
 from . import expr as _expr
-from .domain import (  # noqa: F401 (BOX_FACES, CYLINDER_FACES: re-exported)
-    BOX_FACES,
-    CYLINDER_FACES,
+from .domain import (
     DOMAIN_KEYS,
     Domain,
     check_domain,
@@ -37,22 +36,12 @@ from .fields import printable as _printable
 from .fields import show as _show
 from .materials import MATERIAL_KEYS, Material, dump_material, parse_materials, tensor_text
 from .quantities import REPORT_KEYS, Report, check_time, dump_report, parse_report
-from .regions import (  # noqa: F401 (re-exported: the boundary's vocabulary)
-    BC_TYPES,
-    BOUNDARY_KEYS,
-    FLUX_TERMS,
-    FLUX_TYPES,
-    STEFAN_BOLTZMANN,
-    Boundary,
-    check_flux_values,
-    dump_region,
-    parse_regions,
-)
+from .regions import BOUNDARY_KEYS, dump_region, parse_regions
 
 UPWIND = ("consistent", "literal")
 REFERENCES = ("cylinder-series", "fgm-1d", "layered-1d")
 VOLUMES = ("density", "lattice")
-INTEGRATORS = ("pc", "rkc", "cn")  # predictor-corrector (the paper's), Runge-Kutta-Chebyshev, Crank-Nicolson
+INTEGRATORS = NAMES  # the time integrators (cpsph.timesteppers): pc (the paper's), rkc, cn
 PATHS = ("auto", "stencil", "general")  # operator storage: one stencil per lattice class, or weights per pair
 
 # Bounds on what a case file may ask for (a case file is untrusted input: it is refused early, in one line).
@@ -140,6 +129,11 @@ class Case:
     def default_material(self) -> Material:
         """The default material ([material]): what no region of :attr:`materials` takes."""
         return Material(self.material_name, self.rho, self.c, self.k, k_tensor=self.k_tensor)
+
+    @property
+    def d0(self) -> float:
+        """The particle spacing: ``spacing``, or the one ``n`` gives (:meth:`cpsph.problem.domain.Domain.spacing`)."""
+        return self.spacing if self.spacing is not None else self.domain.spacing(self.n)
 
     @property
     def layered(self) -> bool:
@@ -555,6 +549,21 @@ def check_steady(case: Case):
     for where, e in named:
         if "t" in e.variables:
             raise CaseError(where, "depends on t; a steady state (run.steady = true) needs data constant in time")
+    if not any(_fixes_level(b) for b in case.boundary.values()):
+        raise CaseError(
+            "run.steady",
+            "no boundary region fixes the temperature (dirichlet, convection with h > 0 or radiation with "
+            "emissivity > 0): with zero-flux and prescribed-flux regions only the steady state is not unique; "
+            "add such a region or run the transient (run.steady = false)",
+        )
+
+
+def _fixes_level(b) -> bool:
+    """Whether a region can fix the steady state's level: dirichlet, or a coefficient of T (h, emissivity)
+    that is not the constant zero (a varying one is checked on the particles, :mod:`cpsph.runner.setup`)."""
+    if b.type == "dirichlet":
+        return True
+    return any(e is not None and not (e.is_constant and float(e.sym) == 0.0) for e in (b.h, b.emissivity))
 
 
 def _check_lengths(field: str, coordinates, lengths):
@@ -573,7 +582,7 @@ def _check_counts(case: Case, spacing):
     lengths = edges(d)
     if spacing is None:  # n along the longest edge (box, surface) or across the diameter (cylinder)
         field = "particles.n"
-        d0 = (lengths["the diameter"] if d.shape == "cylinder" else max(lengths.values())) / (case.n - 1)
+        d0 = d.spacing(case.n)
     else:
         field, d0 = "particles.spacing", spacing
     for axis, length in lengths.items():

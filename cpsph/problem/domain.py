@@ -78,6 +78,13 @@ class Domain:
             return (*self.centre, 0.5 * (self.z[0] + self.z[1]))
         return tuple(0.5 * (a + b) for a, b in zip(self.lower, self.upper))
 
+    def spacing(self, n: int) -> float:
+        """d0 of ``n`` particles along the domain's longest extent: the longest edge of the bounding box (box,
+        surface, constructive shape) or the diameter (cylinder). The one place d0 is derived from ``n``."""
+        if self.shape == "cylinder":
+            return 2 * self.radius / (n - 1)
+        return float(max(u - lo for lo, u in zip(self.lower, self.upper))) / (n - 1)
+
     @property
     def bounds(self) -> tuple:
         """(lower, upper) of the domain's bounding box."""

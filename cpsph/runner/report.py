@@ -37,8 +37,8 @@ from ..config import njit
 from ..discretise.interfaces import material_ids, shares
 from ..discretise.kernels import SUPPORT, quintic_w
 from ..discretise.patches import patches_of, quadrature_volumes
-from ..problem.case import FLUX_TYPES
 from ..problem.materials import all_materials
+from ..problem.regions import FLUX_TYPES
 from ..system.boundary import add_source, coefficient
 from ..system.flux import FluxTerms
 

@@ -22,11 +22,12 @@ from ..discretise.interfaces import heat_capacity, interfaces_of
 from ..discretise.particles import Particles
 from ..discretise.patches import patches_of
 from ..errors import CaseError
-from ..problem.case import FLUX_TYPES, Case
+from ..problem.case import Case
 from ..problem.expr import Expr
 from ..problem.fields import key
 from ..problem.materials import TENSOR_INDEX, all_materials, assign
 from ..problem.materials import values as material_values
+from ..problem.regions import FLUX_TYPES
 from .flux import FluxTerms
 
 TENSOR_CHUNK = 65_536  # rows per eigenvalue solve of the positive-definiteness check (bounded memory)

@@ -27,8 +27,9 @@ from scipy import sparse
 from scipy.spatial import cKDTree
 
 from ..config import njit
-from ..problem.case import STEFAN_BOLTZMANN, Case, check_flux_values
+from ..problem.case import Case
 from ..problem.expr import Expr
+from ..problem.regions import STEFAN_BOLTZMANN, check_flux_values
 
 
 class FluxTerms:

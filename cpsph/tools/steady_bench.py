@@ -6,12 +6,12 @@ measurement runs in a fresh child process, cpsph and FEM alternating (interleave
 
 - cpsph: ``setup_s`` (particles, system, boundary data, compile excluded by a warm-up child) plus the
   steady solve (:mod:`cpsph.steady`: preconditioner set-up and GMRES), as ``cpsph run`` reports them;
-- FEM: scikit-fem Q1 on the lattice nodes (:mod:`cpsph.tools.fem_steady`), AMG set-up (pyamg smoothed
+- FEM: scikit-fem Q1 on the lattice nodes (:mod:`cpsph.fem.steady`), AMG set-up (pyamg smoothed
   aggregation) plus preconditioned CG to the same relative residual; its assembly is reported apart and
   not counted (it is scikit-fem's Python assembly, far slower than either solve).
 
 Printed: the medians, the ratio cpsph / FEM of set-up plus solve, and each method's maximum nodal error
-against the exact solution. Set ``OPENBLAS_NUM_THREADS=1`` on a shared machine (see cpsph.tools.fem).
+against the exact solution. Set ``OPENBLAS_NUM_THREADS=1`` on a shared machine (see cpsph.fem.box).
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def child(which: str, n: int, method: str) -> dict:
             "solver": r.steady["solver"],
             "error": float(np.max(np.abs(r.fields[0] - _exact(r.x)))),
         }
-    from .fem_steady import box_nodes, steady_box
+    from ..fem.steady import box_nodes, steady_box
 
     counts = (n, n, n)
     faces = {"xmin": ("dirichlet", 0.0), "xmax": ("convection", 10.0, 1.0)}

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from ..problem.case import BOX_FACES
-from .fem import INTORDER, ORDERS, _box_basis, _require, nested_dissection
+from ..problem.domain import BOX_FACES
+from .box import INTORDER, ORDERS, box_basis, nested_dissection, require
 
 SIGMA = 5.670374419e-8  # Stefan-Boltzmann constant, W m^-2 K^-4 (CODATA 2018, exact)
 STEADY_SOLVERS = ("direct", "amg")
@@ -63,7 +63,7 @@ def box_nodes(lower, upper, counts) -> np.ndarray:
     return np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])
 
 
-def _values(fn, x, name: str, positive: bool = False) -> np.ndarray:
+def checked_values(fn, x, name: str, positive: bool = False) -> np.ndarray:
     """``fn(*x)`` (a callable, or a number taken as a constant) broadcast to the points' shape; finite, checked."""
     shape = np.shape(x[0])
     v = fn(*x) if callable(fn) else fn
@@ -105,7 +105,7 @@ def _lattice_index(doflocs, lower, upper, counts) -> np.ndarray:
     return index, ijk
 
 
-class _SteadyLinear:
+class SteadyLinear:
     """The linear solver of :func:`steady_box`: ``setup(A)`` once (or per matrix for "direct"), ``solve(A, b)``."""
 
     def __init__(self, solver: str, rtol: float, ijk: np.ndarray, stride: int):
@@ -182,9 +182,9 @@ def steady_box(lower, upper, counts, k, f, faces, order=1, solver="amg", rtol=1e
     if any(m < 2 for m in counts) or (order == 2 and any(m < 3 or m % 2 == 0 for m in counts)):
         raise ValueError(f"counts {counts}: Q1 needs >= 2 nodes per axis, Q2 an odd number >= 3")
     conditions = _faces(faces)
-    skfem = _require("skfem", "scikit-fem")
+    skfem = require("skfem", "scikit-fem")
     if solver == "amg":
-        _require("pyamg", "pyamg")
+        require("pyamg", "pyamg")
     from skfem.helpers import dot, grad
 
     @skfem.BilinearForm
@@ -201,12 +201,12 @@ def steady_box(lower, upper, counts, k, f, faces, order=1, solver="amg", rtol=1e
 
     timings = {"assemble": 0.0, "setup": 0.0, "solve": 0.0}
     start = time.perf_counter()
-    mesh, element, basis = _box_basis(skfem, lower, upper, counts, order)
+    mesh, element, basis = box_basis(skfem, lower, upper, counts, order)
     nodes = basis.doflocs
     index, ijk = _lattice_index(nodes, lower, upper, counts)
     xq = np.asarray(basis.global_coordinates())
-    A = skfem.asm(stiffness, basis, k=_values(k, xq, "k", positive=True))
-    F = skfem.asm(load, basis, f=_values(f, xq, "f"))
+    A = skfem.asm(stiffness, basis, k=checked_values(k, xq, "k", positive=True))
+    F = skfem.asm(load, basis, f=checked_values(f, xq, "f"))
     spacing = min((hi - lo) / (m - 1) for lo, hi, m in zip(lower, upper, counts))
     fixed = np.zeros(basis.N, dtype=bool)
     g = np.zeros(basis.N)
@@ -217,7 +217,7 @@ def steady_box(lower, upper, counts, k, f, faces, order=1, solver="amg", rtol=1e
         kind = bc[0]
         if kind == "dirichlet":
             on = (np.abs(nodes[a] - plane) < 1e-9 * spacing) & ~fixed
-            g[on] = _values(bc[1], nodes[:, on], f"{face}: g")
+            g[on] = checked_values(bc[1], nodes[:, on], f"{face}: g")
             fixed |= on
             continue
         if kind == "neumann":
@@ -228,17 +228,17 @@ def steady_box(lower, upper, counts, k, f, faces, order=1, solver="amg", rtol=1e
         fb = skfem.FacetBasis(mesh, element, facets=facets, intorder=INTORDER[order])
         xf = np.asarray(fb.global_coordinates())
         if kind == "flux":
-            F += skfem.asm(load, fb, f=_values(bc[1], xf, f"{face}: q"))
+            F += skfem.asm(load, fb, f=checked_values(bc[1], xf, f"{face}: q"))
             continue
         if kind == "radiation":
-            es = SIGMA * _values(bc[1], xf, f"{face}: eps")
+            es = SIGMA * checked_values(bc[1], xf, f"{face}: eps")
             if (es < 0).any():
                 raise ValueError(f"{face}: eps must be >= 0")
-            radiating.append((fb, es, _values(bc[2], xf, f"{face}: T_amb")))
+            radiating.append((fb, es, checked_values(bc[2], xf, f"{face}: T_amb")))
             if len(bc) == 3:
                 continue
             bc = bc[2:]
-        h, T_inf = _values(bc[1], xf, f"{face}: h"), _values(bc[2], xf, f"{face}: T_inf")
+        h, T_inf = checked_values(bc[1], xf, f"{face}: h"), checked_values(bc[2], xf, f"{face}: T_inf")
         if (h < 0).any():
             raise ValueError(f"{face}: h must be >= 0")
         A = A + skfem.asm(boundary_mass, fb, h=h)
@@ -261,7 +261,7 @@ def steady_box(lower, upper, counts, k, f, faces, order=1, solver="amg", rtol=1e
         A0, b0 = A_II, b
     timings["assemble"] = time.perf_counter() - start
 
-    linear = _SteadyLinear(solver, rtol, ijk[:, free], order)
+    linear = SteadyLinear(solver, rtol, ijk[:, free], order)
     start = time.perf_counter()
     linear.setup(A0)
     timings["setup"] += time.perf_counter() - start

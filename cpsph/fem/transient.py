@@ -1,4 +1,4 @@
-"""The transient of :mod:`cpsph.tools.fem_case`: Crank-Nicolson (Rannacher's start) or backward Euler on
+"""The transient of :mod:`cpsph.fem.case`: Crank-Nicolson (Rannacher's start) or backward Euler on
 the material-aligned hexahedral mesh, M T' + G(T, t) = 0 on the free nodes, with the per-region heat flows
 and per-material stored heat at each output time (the transient yardstick of notebook 08).
 """
@@ -12,10 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from ..problem.case import Case, CaseError
-from .fem import TIME_TO_SPACE, _time_grid
-from .fem_case import Snapshot, _check_solver, _Problem
-from .fem_steady import NEWTON_MAX, NEWTON_RTOL
+from ..errors import CaseError
+from ..problem.case import Case
+from .box import TIME_TO_SPACE, time_grid
+from .case import Problem, Snapshot, check_solver
+from .steady import NEWTON_MAX, NEWTON_RTOL
 
 SCHEMES = ("cn", "euler")
 RANNACHER_STEPS = 2  # Crank-Nicolson's first steps taken as twice as many backward-Euler half-steps
@@ -55,7 +56,7 @@ class CaseTransientResult:
         return float(sum(self.timings.values()))
 
 
-class _MassSolver:
+class MassSolver:
     """M^-1 b for the free nodes' mass matrix by CG preconditioned by its diagonal: a mass matrix is spectrally
     equivalent to its diagonal with constants of the reference element's, whatever the jumps of rho c, so a
     few tens of iterations reach round-off (a factorisation would cost as much as the step matrix's)."""
@@ -86,7 +87,7 @@ class _MassSolver:
 
 
 def default_step(order: int, h_min: float, length: float, kappa: float) -> float:
-    """:func:`cpsph.tools.fem.default_dt`'s rule on the aligned mesh (h_min its shortest element edge):
+    """:func:`cpsph.fem.box.default_dt`'s rule on the aligned mesh (h_min its shortest element edge):
     Crank-Nicolson's time error of the slowest mode 1/TIME_TO_SPACE of the spatial one,
     Q1: dt = h L / (3 pi sqrt(r) kappa), Q2: dt = h^2 / (3 sqrt(60 r) kappa), kappa = max k/(rho c)."""
     r = TIME_TO_SPACE
@@ -130,7 +131,7 @@ def solve_case_transient(
         One :class:`Snapshot` per output time: T, per-region flows (Dirichlet: the semi-discrete
         reaction M T' + G(T) at the output time), per-material stored heat, dE/dt and the balance.
     """
-    _check_solver(solver)
+    check_solver(solver)
     if scheme not in SCHEMES:
         raise CaseError("scheme", f"must be one of {', '.join(SCHEMES)}, got {scheme!r}")
     if times is not None:
@@ -140,15 +141,15 @@ def solve_case_transient(
         case = case.replace(outputs=tuple(times), t_end=times[-1])
     timings = {"assemble": 0.0, "setup": 0.0, "step": 0.0, "report": 0.0}
     start = time.perf_counter()
-    p = _Problem(case, order, refine)
+    p = Problem(case, order, refine)
     if dt is None:
         L = float(max(np.subtract(case.domain.upper, case.domain.lower)))
         target = default_step(order, p.h_min, L, float(np.max(p.k / p.rho_c)))
-        dt, marks = _time_grid(case.outputs, target, False)
+        dt, marks = time_grid(case.outputs, target, False)
     else:
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (math.isfinite(dt) and dt > 0):
             raise CaseError("dt", f"must be a number > 0, got {dt!r}")
-        dt, marks = _time_grid(case.outputs, float(dt), True)
+        dt, marks = time_grid(case.outputs, float(dt), True)
     free = p.free
     timings["assemble"] = time.perf_counter() - start
     linear = p.linear(solver, free)
@@ -177,7 +178,7 @@ def solve_case_transient(
 
 
 def march(p, linear, T, marks, times, dt, scheme, timings, clock="step"):
-    """The time loop of a finite-element problem ``p`` (:class:`cpsph.tools.fem_case._Problem` or one built
+    """The time loop of a finite-element problem ``p`` (:class:`cpsph.fem.case.Problem` or one built
     like it): from ``T`` (Dirichlet values set here) to each output time ``times[k]`` at step ``marks[k]``,
     Crank-Nicolson with Rannacher's start or backward Euler (``scheme``), each theta-step
     ``(M_ff + theta h J_ff) delta = -(M (T1 - T0) + h (theta G1 + (1 - theta) G0))_f`` (Newton's method
@@ -188,7 +189,7 @@ def march(p, linear, T, marks, times, dt, scheme, timings, clock="step"):
     M_ff = p.M[free][:, free].tocsr()
     M_fd = p.M[free][:, fixed].tocsr()
     constant_matrix = not p.radiating and not p.time_dependent_h
-    mass = _MassSolver(M_ff)
+    mass = MassSolver(M_ff)
     factored = {"key": None}
     counts = {"newton": 0, "iterations": 0}
 

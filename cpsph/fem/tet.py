@@ -3,7 +3,7 @@ mesh of a closed triangulated :class:`~cpsph.problem.surface.Surface`, steady an
 regions (:class:`~cpsph.problem.regions.Boundary`) on the surface's named groups, and the per-region heat
 flows and surface temperatures, the stored heat and the wall times (meshing included) that cpsph reports.
 
-Problem, as :mod:`cpsph.tools.fem_case` (whose ``_Problem`` gives the residual G, its Jacobian, the Dirichlet
+Problem, as :mod:`cpsph.fem.case` (whose ``Problem`` gives the residual G, its Jacobian, the Dirichlet
 values and the reports; here the mesh, coefficients, regions and held dofs are built): T in V_h (P1 or P2 on
 straight-sided tetrahedra), T = g on the Dirichlet regions, for every v in V_h vanishing there
 (rho c T_t, v) + (k grad T, grad v) = (f, v) + sum_r (q_in,r(T), v)_r, q_in = q + h (T_inf - T)
@@ -30,7 +30,7 @@ the dofs of a region's facets, the mean area-weighted.
 
 Steady: one solve (Newton from T = mean(T_amb) with radiation). Transient: Crank-Nicolson with Rannacher's
 start (the first two steps as four backward-Euler half-steps, whose matrix M + dt/2 J is Crank-Nicolson's)
-or backward Euler, as :mod:`cpsph.tools.fem_transient`, the reports at each output using the semi-discrete
+or backward Euler, as :mod:`cpsph.fem.transient`, the reports at each output using the semi-discrete
 rate T'. tetgen, scikit-fem and pyamg are imported inside the functions only.
 """
 
@@ -46,10 +46,10 @@ import scipy.sparse as sp
 
 from ..errors import CaseError
 from ..problem.surface import Surface
-from .fem import INTORDER, ORDERS, _require, _time_grid
-from .fem_case import RTOL, Snapshot, _interpolation, _Problem, _Region
-from .fem_steady import NEWTON_MAX, NEWTON_RTOL, _SteadyLinear, _values
-from .fem_transient import SCHEMES, _MassSolver, default_step, march
+from .box import INTORDER, ORDERS, require, time_grid
+from .case import RTOL, Problem, Region, Snapshot, interpolation
+from .steady import NEWTON_MAX, NEWTON_RTOL, SteadyLinear, checked_values
+from .transient import SCHEMES, MassSolver, default_step, march
 
 MIN_DIHEDRAL = 10.0  # tetgen -q: the smallest dihedral angle (degrees) ...
 MIN_RATIO = 1.5  # ... and the largest radius-edge ratio it keeps
@@ -77,7 +77,7 @@ def mesh_surface(surface: Surface, max_volume=None, spacing=None, mindihedral=MI
         max_volume = _positive(spacing, "spacing") ** 3 / (6 * math.sqrt(2))
     elif max_volume is not None:
         max_volume = _positive(max_volume, "max_volume")
-    tetgen = _require("tetgen", "tetgen")
+    tetgen = require("tetgen", "tetgen")
     start = time.perf_counter()
     tg = tetgen.TetGen(
         np.ascontiguousarray(surface.vertices, dtype=np.float64),
@@ -162,14 +162,14 @@ def _positive(value, name):
 # --- the problem on the tet mesh ----------------------------------------------------------------------------
 
 
-class _TetProblem(_Problem):
+class _TetProblem(Problem):
     """fem_case's problem (G, its Jacobian, the Dirichlet values, the reports) on a tet mesh: only the set-up
     differs (mesh, coefficients at the quadrature points, the regions' facets, the held dofs)."""
 
     def __init__(self, surface, regions, mesh, k, rho_c, f, order):
         if order not in ORDERS:
             raise CaseError("order", f"must be one of {', '.join(map(str, ORDERS))}, got {order!r}")
-        skfem = _require("skfem", "scikit-fem")
+        skfem = require("skfem", "scikit-fem")
         from skfem.helpers import dot, grad
 
         nodes, tets, (faces, groups) = mesh
@@ -259,10 +259,10 @@ class _TetProblem(_Problem):
         self.owner, self.region_names, self.regions, self.held = owner, names, [], []
         self.holder = np.full(self.N, -1, dtype=np.int64)
         for r, name in enumerate(names):
-            region = _Region(name, regions[name], self.facets[owner == r])
+            region = Region(name, regions[name], self.facets[owner == r])
             if len(region.facets):
                 fb = self.skfem.FacetBasis(self.mesh, self.element, facets=region.facets, intorder=INTORDER[self.order])
-                region.I, region.w = _interpolation(fb), np.asarray(fb.dx).ravel()
+                region.I, region.w = interpolation(fb), np.asarray(fb.dx).ravel()
                 region.xq = np.asarray(fb.global_coordinates()).reshape(3, -1)
                 if self.order == 1:  # the facets' vertices (get_dofs builds scikit-fem's facet-to-edge map)
                     region.dofs = np.unique(self.mesh.facets[:, region.facets])
@@ -300,11 +300,11 @@ class _TetProblem(_Problem):
             solver = "direct" if len(free) <= DIRECT_MAX else "jacobi" if mass_dominated else "amg"
         if solver == "direct":
             return _Direct()
-        return _Jacobi() if solver == "jacobi" else _SteadyLinear("amg", RTOL, None, self.order)
+        return _Jacobi() if solver == "jacobi" else SteadyLinear("amg", RTOL, None, self.order)
 
 
 def _at(value, x, name: str, positive: bool = False) -> np.ndarray:
-    """fem_steady._values (a number, an array or a callable of (x, y, z); an Expr by its fn), checked, with
+    """fem.steady.checked_values (a number, an array or a callable of (x, y, z); an Expr by its fn), checked, with
     its complaint as a CaseError."""
     if hasattr(value, "fn"):
         if "t" in value.variables:
@@ -315,7 +315,7 @@ def _at(value, x, name: str, positive: bool = False) -> np.ndarray:
     ):
         raise CaseError(name, f"must be a number or a callable of (x, y, z), got {value!r}")
     try:
-        return _values(value, x, name, positive)
+        return checked_values(value, x, name, positive)
     except ValueError as exc:
         raise CaseError(name, str(exc).removeprefix(f"{name} ")) from None
 
@@ -347,7 +347,7 @@ class _Jacobi:
     name = "jacobi"
 
     def setup(self, A):
-        self.cg = _MassSolver(A)
+        self.cg = MassSolver(A)
 
     def solve(self, A, b):
         before = self.cg.iterations
@@ -360,7 +360,7 @@ class _Jacobi:
 @dataclass
 class TetResult:
     """:func:`solve`'s answer. ``nodes`` (M, 3), ``tets`` (E, 4): the mesh; ``x`` (N, 3) the dofs' coordinates;
-    ``snapshots``: one :class:`~cpsph.tools.fem_case.Snapshot` per output time (steady: one, t = None), with T
+    ``snapshots``: one :class:`~cpsph.fem.case.Snapshot` per output time (steady: one, t = None), with T
     at the dofs, ``regions`` name -> RegionFlow (area, flow inward, T_min / T_max / T_mean), ``materials``
     {"body": volume, stored heat (NaN without rho_c)}, ``sources`` (f, 1), ``rate`` dE/dt and ``balance``;
     ``initial`` the transient's t = 0 snapshot; ``facet_nodes`` (B, 3) the boundary facets' vertices,
@@ -450,7 +450,7 @@ def solve(
     if solver not in SOLVERS:
         raise CaseError("solver", f"must be one of {', '.join(SOLVERS)}, got {solver!r}")
     if solver == "amg":
-        _require("pyamg", "pyamg")
+        require("pyamg", "pyamg")
     if steady and times is not None:
         raise CaseError("times", "output times are the transient's: give steady=False")
     if not steady:
@@ -477,9 +477,9 @@ def solve(
         kappa = float(np.max(p.k / p.rho_c))
         if dt is None:
             extent = float(np.max(mesh[0].max(axis=0) - mesh[0].min(axis=0)))
-            dt, marks = _time_grid(times, default_step(order, p.h_mean, extent, kappa), False)
+            dt, marks = time_grid(times, default_step(order, p.h_mean, extent, kappa), False)
         else:
-            dt, marks = _time_grid(times, _positive(dt, "dt"), True)
+            dt, marks = time_grid(times, _positive(dt, "dt"), True)
         linear = p.linear(solver, p.free, mass_dominated=dt * kappa <= p.h_mean**2)
         out = _transient(p, linear, T0, times, marks, dt, scheme, timings) | dict(steady=False, dt=dt, scheme=scheme)
     return TetResult(timings=timings, solver=getattr(linear, "name", "amg"), **out, **common)
@@ -501,7 +501,7 @@ def _steady(p: _TetProblem, linear, timings) -> dict:
     for newton in range(NEWTON_MAX + 1):
         tick = time.perf_counter()
         J = p.jacobian(T, 0.0)[free][:, free].tocsr()
-        if newton == 0 or not isinstance(linear, _SteadyLinear):  # AMG keeps its first hierarchy
+        if newton == 0 or not isinstance(linear, SteadyLinear):  # AMG keeps its first hierarchy
             linear.setup(J)
         timings["setup"] += time.perf_counter() - tick
         tick = time.perf_counter()
@@ -520,7 +520,7 @@ def _steady(p: _TetProblem, linear, timings) -> dict:
 
 
 def _transient(p: _TetProblem, linear, T0, times, marks, dt, scheme, timings) -> dict:
-    """Crank-Nicolson (Rannacher's start) or backward Euler: :func:`cpsph.tools.fem_transient.march`."""
+    """Crank-Nicolson (Rannacher's start) or backward Euler: :func:`cpsph.fem.transient.march`."""
     T = _at(T0, p.x.T, "T0")
     initial, snapshots, n, counts = march(p, linear, T, marks, times, dt, scheme, timings, "solve")
     return dict(snapshots=snapshots, initial=initial, steps=n, newton=counts["newton"], iterations=counts["iterations"])

@@ -45,7 +45,7 @@ the mean area-weighted (integral_r T dA / A_r); a region that owns no facet repo
 NaN temperatures.
 
 Steady: G(T) = 0; linear in one solve, with radiation by Newton's method from T = mean(T_amb), whose
-first step is the solution linearised about T_amb (as :func:`cpsph.tools.fem_steady.steady_box`). Transient: Crank-Nicolson (theta = 1/2, second order)
+first step is the solution linearised about T_amb (as :func:`cpsph.fem.steady.steady_box`). Transient: Crank-Nicolson (theta = 1/2, second order)
 with a Rannacher start, the first two steps taken as four backward-Euler half-steps: a Dirichlet value
 that differs from T0 is a jump at t = 0, whose stiff modes Crank-Nicolson (amplification -> -1) would
 carry undamped; backward Euler with dt/2 has the matrix M + dt/2 J of Crank-Nicolson's own, so the start
@@ -68,12 +68,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from ..problem.case import BOX_FACES, Case, CaseError, check_steady
+from ..errors import CaseError
+from ..problem.case import Case, check_steady
+from ..problem.domain import BOX_FACES
 from ..problem.materials import all_materials, assign
 from ..problem.materials import values as material_values
 from ..problem.regions import check_flux_values
-from .fem import INTORDER, ORDERS, _require
-from .fem_steady import NEWTON_MAX, NEWTON_RTOL, SIGMA, STEADY_SOLVERS, _SteadyLinear
+from .box import INTORDER, ORDERS, require
+from .steady import NEWTON_MAX, NEWTON_RTOL, SIGMA, STEADY_SOLVERS, SteadyLinear
 
 RTOL = 1e-12  # the "amg" CG's relative residual
 _NORMALS = {f: np.eye(3)[("xyz".index(f[0]))] * (-1.0 if f.endswith("min") else 1.0) for f in BOX_FACES}
@@ -182,7 +184,7 @@ class CaseSteadyResult:
 
 
 @dataclass
-class _Region:
+class Region:
     """A boundary region's facets and its facet quadrature: ``I`` (points x dofs) interpolates, ``w`` the
     points' weights, ``xq`` (3, points) their coordinates, ``dofs`` the nodes of its facets."""
 
@@ -196,7 +198,7 @@ class _Region:
     cache: dict = field(default_factory=dict)
 
 
-def _interpolation(basis) -> sp.csr_matrix:
+def interpolation(basis) -> sp.csr_matrix:
     """I with I @ T = T at the basis's quadrature points (element-major, as ``basis.dx.ravel()``)."""
     nel, nqp = basis.dx.shape
     rows = np.arange(nel * nqp).reshape(nel, nqp)
@@ -228,7 +230,7 @@ def aligned_axes(case: Case, refine: int = 1) -> list:
     return out
 
 
-class _Problem:
+class Problem:
     """A case assembled on the aligned mesh: matrices, regions, and G(T, t), its Jacobian and the reports."""
 
     def __init__(self, case: Case, order: int, refine: int):
@@ -238,7 +240,7 @@ class _Problem:
             raise CaseError("refine", f"must be an integer >= 1, got {refine!r}")
         if case.domain.shape != "box":
             raise CaseError("domain.shape", f"the FEM case solver meshes a box only, got {case.domain.shape!r}")
-        skfem = _require("skfem", "scikit-fem")
+        skfem = require("skfem", "scikit-fem")
         from skfem.helpers import dot, grad
 
         self.case, self.order, self.skfem = case, order, skfem
@@ -346,10 +348,10 @@ class _Problem:
             )
         self.regions = []
         for r, name in enumerate(names):
-            region = _Region(name, case.boundary[name], facets[owner == r])
+            region = Region(name, case.boundary[name], facets[owner == r])
             if len(region.facets):
                 fb = skfem.FacetBasis(mesh, self.element, facets=region.facets, intorder=INTORDER[self.order])
-                region.I = _interpolation(fb)
+                region.I = interpolation(fb)
                 region.w = np.asarray(fb.dx).ravel()
                 region.xq = np.asarray(fb.global_coordinates()).reshape(3, -1)
                 region.dofs = np.unique(self.basis.get_dofs(facets=region.facets).flatten())
@@ -376,7 +378,7 @@ class _Problem:
 
     # --- data at an instant ---------------------------------------------------------------------------------
 
-    def flux_data(self, region: _Region, t: float) -> dict:
+    def flux_data(self, region: Region, t: float) -> dict:
         """The region's flux coefficients at its quadrature points at time ``t`` (q, h, T_inf, es = eps
         sigma, T_amb, each present when given), checked; kept while they do not depend on t."""
         key = region.cache.get("key")
@@ -397,7 +399,7 @@ class _Problem:
         region.cache.update(key=t, timed=timed, data=data)
         return data
 
-    def inward_flux(self, region: _Region, Tq: np.ndarray, t: float) -> np.ndarray:
+    def inward_flux(self, region: Region, Tq: np.ndarray, t: float) -> np.ndarray:
         """q_in = q + h (T_inf - T) + eps sigma (T_amb^4 - T^4) at the region's quadrature points."""
         d = self.flux_data(region, t)
         out = np.zeros_like(Tq)
@@ -501,15 +503,15 @@ class _Problem:
             time_of, T.copy(), regions, materials, sources, 0.0 if rate is None else float((self.M @ rate).sum())
         )
 
-    def linear(self, solver: str, free: np.ndarray) -> _SteadyLinear:
-        return _SteadyLinear(solver, RTOL, self.ijk[:, free], self.order)
+    def linear(self, solver: str, free: np.ndarray) -> SteadyLinear:
+        return SteadyLinear(solver, RTOL, self.ijk[:, free], self.order)
 
 
-def _check_solver(solver):
+def check_solver(solver):
     if solver not in STEADY_SOLVERS:
         raise CaseError("solver", f"must be one of {', '.join(STEADY_SOLVERS)}, got {solver!r}")
     if solver == "amg":
-        _require("pyamg", "pyamg")
+        require("pyamg", "pyamg")
 
 
 def solve_case_steady(case: Case, order: int = 1, solver: str = "direct", refine: int = 1) -> CaseSteadyResult:
@@ -523,7 +525,7 @@ def solve_case_steady(case: Case, order: int = 1, solver: str = "direct", refine
         Q1 (8-node) or Q2 (27-node) elements, on the same element grid (see the module docstring).
     solver : {"direct", "amg"}
         SuperLU in nested-dissection order, or CG preconditioned by pyamg's smoothed aggregation
-        (relative residual 1e-12), as :func:`cpsph.tools.fem_steady.steady_box`.
+        (relative residual 1e-12), as :func:`cpsph.fem.steady.steady_box`.
     refine : int
         Cut every interval of the :func:`box_axes` lattice into this many.
 
@@ -537,11 +539,11 @@ def solve_case_steady(case: Case, order: int = 1, solver: str = "direct", refine
     T = mean(T_amb) on the free nodes, whose first step is the solution linearised about T_amb,
     eps sigma T^4 ~ eps sigma T_amb^4 + 4 eps sigma T_amb^3 (T - T_amb), to max|dT| <= 1e-10 max|T|.
     """
-    _check_solver(solver)
+    check_solver(solver)
     check_steady(case)
     timings = {"assemble": 0.0, "setup": 0.0, "solve": 0.0, "report": 0.0}
     start = time.perf_counter()
-    p = _Problem(case, order, refine)
+    p = Problem(case, order, refine)
     if not p.fixed.size and not any(r.bc.type in ("convection", "radiation") or r.bc.h is not None for r in p.fluxing):
         raise CaseError("boundary", "no dirichlet, convection or radiation region: the steady problem is singular")
     free, fixed = p.free, p.fixed
