@@ -20,6 +20,7 @@ ENVIRONMENT = {
     "CPSPH_CACHE": ("~/.cache/cpsph", "folder of the run cache that notebooks and the gallery use"),
     "CPSPH_REFRESH": ("0", "1 recomputes cached runs and overwrites their entries"),
     "CPSPH_PROGRESS": ("0", "1 shows the progress bar of `cpsph run` even when stderr is not a terminal"),
+    "CPSPH_MAX_STEPS": ("1e8", "the most time steps a run may take (more is refused before the run, exit code 2)"),
     "CPSPH_SIZE": ("quick", "the notebooks' size: tiny | quick | paper"),
     "CPSPH_GALLERY": ("", "folder the notebooks write their figures to (make gallery sets it)"),
     "CPSPH_HEADLESS": ("0", "1 makes the interactive views static pictures (set when notebooks run headless)"),

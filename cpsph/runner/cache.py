@@ -11,12 +11,15 @@ One entry is ``<dir>/<case>-<fingerprint>-<version>.npz`` in the run result's en
 
 from __future__ import annotations
 
+import logging
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from ..config import env
+from ..errors import CaseError
 from ..problem.case import fingerprint
 from ..version import __version__
 from .files import safe_stem
@@ -64,11 +67,39 @@ def cached_run(case, *, directory=None, refresh: bool = False, quiet: bool = Tru
     from .solver import run
 
     path = entry(case, directory)
+    check_cache(directory)
     refresh = refresh or env("CPSPH_REFRESH") not in ("", "0")
-    if path.exists() and not refresh:
-        return _load(case, path)
+    if path.is_file() and not refresh:
+        try:
+            return _load(case, path)
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:  # a broken entry: run again
+            logging.getLogger("cpsph").warning(f"run cache: {path.name} is unreadable ({exc}); running again")
     result = run(case, quiet=quiet, observers=observers)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _save(result, path)
+    try:
+        _save(result, path)
+    except OSError as exc:  # a full disk: the run stands, uncached
+        logging.getLogger("cpsph").warning(f"run cache: could not write {path}: {exc.strerror or exc}")
     result.from_cache = False
     return result
+
+
+def check_cache(directory=None):
+    """Refuse (CaseError) a cache folder (``directory``, else ``$CPSPH_CACHE``) that cannot be created or
+    written, before the runs that would fill it."""
+    if directory is not None:
+        check_folder(Path(directory), "cache directory")
+    else:
+        check_folder(cache_dir(), "CPSPH_CACHE")
+
+
+def check_folder(folder: Path, name: str):
+    """Create the cache folder, or refuse (CaseError naming ``name``) one that cannot be: a path through a
+    file, no permission. Before any run, so that no work is lost to a cache that cannot hold it."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise PermissionError(13, "permission denied")
+    except OSError as exc:
+        why = "it is a file, or a path through one" if isinstance(exc, (FileExistsError, NotADirectoryError)) else (
+            exc.strerror or type(exc).__name__)  # fmt: skip
+        raise CaseError(name, f"cannot use {str(folder)!r} as the run cache's folder: {why}") from None

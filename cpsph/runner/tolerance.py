@@ -26,9 +26,20 @@ import math
 from ..errors import CaseError
 from ..schemes import METHODS, scheme
 from . import richardson
+from .cache import check_cache
 from .guards import guard_memory
 from .quantities import names as quantity_names
-from .verify import accepts, cost, level_counts, quantity_studies, run_level
+from .verify import (
+    FINEST_WINDOW,
+    accepts,
+    cost,
+    failed_levels,
+    guard_finest,
+    level_counts,
+    nearest_accepted,
+    quantity_studies,
+    run_level,
+)
 
 log = logging.getLogger("cpsph")
 TARGET = 0.95  # aim the predicted band at this fraction of the tolerance
@@ -87,10 +98,18 @@ class Trial:
         return ca * ((n - 1) / (a.n - 1)) ** q
 
 
-def _failed(studied) -> str | None:
-    """A level that did not finish (unstable, unconverged): refining cannot mend it."""
+def _failed(studied, results) -> str | None:
+    """A level that did not finish (unstable, unconverged), or nothing left to estimate: refining cannot mend
+    it, and a tolerance "met" on no quantity would be a success signal with no answer behind it."""
+    bad = failed_levels([cost(r) for r in results[:3]])
+    if bad:
+        return f"a level did not finish: {bad}"
     q = next((q for q in studied if q["status"] == "failed"), None)
-    return f"{q['name']}: {q['note']}" if q else None
+    if q:
+        return f"{q['name']}: {q['note']}"
+    if not studied:
+        return "no quantity to estimate: the levels gave no values"
+    return None
 
 
 def _blocked(studied, tol, rtol) -> str | None:
@@ -124,13 +143,15 @@ def run_to_tolerance(case, *, tol=None, rtol=None, quantity=None, method=None, n
     if tol is None and rtol is None:
         raise CaseError("--tol", "give --tol (absolute, in the quantity's units) or --rtol (relative), or both")
     for flag, value in (("--tol", tol), ("--rtol", rtol)):
-        if value is not None and not value > 0:
-            raise CaseError(flag, f"must be a number > 0, got {value!r}")
+        if value is not None and not (value > 0 and math.isfinite(value)):
+            raise CaseError(flag, f"must be a finite number > 0, got {value!r}")
     names = [quantity] if isinstance(quantity, str) else (list(quantity) if quantity else None)
     known = [*quantity_names(case), "E2(field)"]
     for name in names or ():
         if name not in known:  # before any run
             raise CaseError("--quantity", f"{name!r} is not a quantity of this case; it has {', '.join(known)}")
+    n_start = guard_finest(case, n_start, memory_available=memory_available)  # before any loop over the counts
+    check_cache(directory)
     ns = level_counts(n_start, ratio, accept=accepts(case))
     methods = candidates(case) if method == "auto" else [method or case.method]
     trials, chosen, table = [], None, []
@@ -139,7 +160,7 @@ def run_to_tolerance(case, *, tol=None, rtol=None, quantity=None, method=None, n
         trial = Trial(case.replace(method=m), ns, names, directory)
         trials.append(trial)
         studied = trial.studies()
-        reason = _blocked(studied, tol, rtol)
+        reason = _failed(studied, trial.results) or _blocked(studied, tol, rtol)
         n_next = None if reason else trial.predict(studied, tol, rtol)
         predicted = trial.predicted_cost(n_next) if n_next else cost(trial.results[0])["particle_steps"]
         table.append({"method": m, "n_predicted": n_next or trial.results[0].n, "predicted_particle_steps": predicted,
@@ -155,39 +176,50 @@ def run_to_tolerance(case, *, tol=None, rtol=None, quantity=None, method=None, n
     while True:
         studied = trial.studies()
         reason = _blocked(studied, tol, rtol)
-        if _failed(studied):
-            status, reason = "refused", _failed(studied)
+        if _failed(studied, trial.results):
+            status, reason = "refused", _failed(studied, trial.results)
             break
         if reason and blind >= MAX_BLIND:
             status = "refused"
             break
         n_next = None if reason else trial.predict(studied, tol, rtol)
         early = [q["name"] for q in studied if not q["asymptotic"] and q["status"] == "converging"]
+        by_ratio = None
         if (reason or (early and n_next is not None)) and blind < MAX_BLIND:
             # not converging, or not yet asymptotic (its band is a cautious one, Fs = 3): the coarse levels may be
             # pre-asymptotic, so one more level by the ratio, unless the cautious prediction is cheaper still
             blind += 1
             fine = trial.results[0]
             step = int(round((fine.n - 1) * ratio)) + 1
-            why = reason or f"{', '.join(early)} not yet in the asymptotic range"
             if n_next is None or step < n_next:
-                n_next = step
-                log.info(f"  {why}; refining by the ratio to n = {n_next}")
+                n_next, by_ratio = step, reason or f"{', '.join(early)} not yet in the asymptotic range"
         if n_next is None:
             break
         runs = len(trial.results)  # the chosen scheme's levels (the other candidates' start levels not counted)
         if runs >= max_runs:
             status, reason = "refused", f"the tolerance is not met after {runs} runs (at most {max_runs})"
             break
-        accept = accepts(trial.case)
-        while not accept(n_next) and n_next < 100 * trial.results[0].n:
-            n_next += 1  # a box's edges are whole numbers of spacings: the next count the case takes
+        # a box's edges are whole numbers of spacings: the first count from n_next up that the case takes, searched
+        # after the count's own range is checked (the search is bounded) and guarded for memory before it runs
         try:
-            guard_memory(trial.case.replace(n=n_next, spacing=None), available=memory_available)
+            trial.case.replace(n=n_next, spacing=None)
         except CaseError as exc:
-            status, reason = "refused", f"the predicted level n = {n_next} does not fit: {exc}"
+            status, reason = "refused", f"the predicted level n = {n_next} cannot run: {exc}"
             break
-        log.info(f"  predicted n = {n_next} (about {trial.predicted_cost(n_next):.3g} particle-steps)")
+        taken = nearest_accepted(n_next, n_next, n_next + FINEST_WINDOW, accepts(trial.case))
+        if taken is None:
+            status, reason = "refused", f"no count from n = {n_next} to {n_next + FINEST_WINDOW} is one this case takes"
+            break
+        try:
+            guard_memory(trial.case.replace(n=taken, spacing=None), available=memory_available)
+        except CaseError as exc:
+            status, reason = "refused", f"the predicted level n = {taken} does not fit: {exc}"
+            break
+        n_next = taken
+        if by_ratio:
+            log.info(f"  {by_ratio}; refining by the ratio to n = {n_next}")
+        else:
+            log.info(f"  predicted n = {n_next} (about {trial.predicted_cost(n_next):.3g} particle-steps)")
         trial.results.insert(0, run_level(trial.case, n_next, directory=directory))
     levels = [cost(r) for t in trials for r in t.results]
     fine = trial.results[0]

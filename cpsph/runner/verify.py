@@ -23,31 +23,36 @@ import numpy as np
 from ..discretise.interpolate import at_points
 from ..discretise.particles import box_axes
 from ..errors import CaseError
-from ..integrate import ORDER
 from ..schemes import scheme
+from ..timesteppers import stepper
 from . import richardson
-from .cache import cached_run
+from .cache import cached_run, check_cache
 from .quantities import evaluate
 
 log = logging.getLogger("cpsph")
 MIN_RATIO = 1.3  # below it the differences between levels are too small to carry an order
 N_MIN = 5  # the coarsest level has at least this many particles along the longest edge
+FINEST_WINDOW = 64  # a finest count the case does not take moves at most this far
 
 
 def level_counts(n_fine: int, ratio: float, count: int = 3, accept=None) -> list[int]:
     """Particle counts per edge, finest first, whose spacings ``L/(n-1)`` grow by about ``ratio`` (each step
     at least :data:`MIN_RATIO`). ``accept(n)`` says whether the case takes ``n`` (a box's edges must be whole
-    numbers of spacings); the nearest accepted count to the ratio's is taken. Raises CaseError when the
-    coarsest would have fewer than :data:`N_MIN`."""
-    if not ratio >= MIN_RATIO:
-        raise CaseError("--ratio", f"must be at least {MIN_RATIO} (the refinement ratio of the spacings), got {ratio}")
+    numbers of spacings); the nearest accepted count to the ratio's is taken, and a finest ``n_fine`` the case
+    does not take moves to the nearest one it takes (the smaller on a tie). The search goes outwards from each
+    target, so its cost is the distance to the nearest accepted count, not ``n_fine``. Raises CaseError when
+    the coarsest would have fewer than :data:`N_MIN`."""
+    if not (ratio >= MIN_RATIO and math.isfinite(ratio)):
+        raise CaseError(
+            "--ratio", f"must be a number from {MIN_RATIO} (the refinement ratio of the spacings), got {ratio}"
+        )
     accept = accept or (lambda m: True)
-    ns = [int(n_fine)]
+    ns = [finest_count(n_fine, accept)]
     for _ in range(count - 1):
         target = (ns[-1] - 1) / ratio + 1
         top = int(math.floor((ns[-1] - 1) / MIN_RATIO)) + 1  # the largest count still MIN_RATIO coarser
-        fits = sorted((m for m in range(2, top + 1) if accept(m)), key=lambda m: (abs(m - target), -m))
-        ns.append(fits[0] if fits else 1)
+        found = nearest_accepted(target, 2, top, accept)
+        ns.append(found if found is not None else 1)
     if ns[-1] < N_MIN:
         finest = int(math.ceil((N_MIN - 1) * ratio ** (count - 1))) + 1
         raise CaseError(
@@ -56,6 +61,34 @@ def level_counts(n_fine: int, ratio: float, count: int = 3, accept=None) -> list
             f"{ns[-1]}; give --n {finest} or more",
         )
     return ns
+
+
+def finest_count(n: int, accept) -> int:
+    """``n``, or the nearest count within :data:`FINEST_WINDOW` of it that ``accept`` takes (the smaller on a
+    tie: the cheaper run), logged; CaseError on ``--n`` when there is none."""
+    found = nearest_accepted(int(n), max(2, int(n) - FINEST_WINDOW), int(n) + FINEST_WINDOW, accept,
+                             larger_on_tie=False)  # fmt: skip
+    if found is None:
+        raise CaseError("--n", f"no count within {FINEST_WINDOW} of {n} is one this case takes (every edge of a box a "
+                        "whole number of spacings, material boxes' faces on lattice planes)")  # fmt: skip
+    if found != n:
+        log.info(f"n = {n} is not a count this case takes (every edge a whole number of spacings): n = {found}")
+    return found
+
+
+def nearest_accepted(target: float, lo: int, hi: int, accept, *, larger_on_tie: bool = True) -> int | None:
+    """The count in ``[lo, hi]`` nearest ``target`` that ``accept`` takes (None if none), searched in rings
+    outwards from ``target``: every count of a ring is nearer than any of the next, so the search stops at the
+    first ring holding an accepted count."""
+    below, above = math.floor(target), math.ceil(target)
+    r = 0
+    while below - r >= lo or above + r <= hi:
+        ring = sorted({m for m in (below - r, above + r) if lo <= m <= hi})
+        fits = [m for m in ring if accept(m)]
+        if fits:
+            return min(fits, key=lambda m: (abs(m - target), -m if larger_on_tie else m))
+        r += 1
+    return None
 
 
 def count_of(case) -> int:
@@ -214,16 +247,36 @@ def field_study(results, spacings, formal_order, t=None) -> dict:
     return entry
 
 
+def guard_finest(case, n: int, *, memory_available=None) -> int:
+    """The finest count (``n``, or the nearest one the case takes, :func:`finest_count`), after refusing
+    (CaseError) one the case cannot take or the machine cannot hold: before any loop over the counts below
+    it (:func:`level_counts`) and before any run."""
+    from .guards import guard_memory
+
+    case.replace(n=n, spacing=None)  # the count's own range (particles.n), before any search near it
+    first = finest_count(n, accepts(case))
+    guard_memory(case.replace(n=first, spacing=None), available=memory_available)
+    return first
+
+
 def verify(case, *, n: int | None = None, ratio: float = 1.5, time_levels: int = 3, time_ratio: float = 2.0,
-           directory=None) -> dict:  # fmt: skip
+           directory=None, memory_available=None) -> dict:  # fmt: skip
     """The refinement study of ``case`` (finest level at ``n``, default the case's): a JSON-able dict with
-    ``levels`` (cost per level), ``quantities`` (one study each), and ``time`` (the time-step study at the
-    finest spacing, or None for a steady case or ``time_levels = 0``)."""
+    ``levels`` (cost per level), ``quantities`` (one study each), ``time`` (the time-step study at the
+    finest spacing, or None for a steady case or ``time_levels = 0``), and ``status``: ``"ok"``, or
+    ``"failed"`` with its ``reason`` when a level did not finish (unstable, unconverged): then the
+    estimates are not estimates of anything."""
     n = n if n is not None else count_of(case)
     if time_levels not in (0, 2, 3):
         raise CaseError("--time-levels", f"must be 0, 2 or 3, got {time_levels}")
-    if not time_ratio >= MIN_RATIO:
-        raise CaseError("--time-ratio", f"must be at least {MIN_RATIO}, got {time_ratio}")
+    if not (time_ratio >= MIN_RATIO and math.isfinite(time_ratio)):
+        raise CaseError("--time-ratio", f"must be a number from {MIN_RATIO}, got {time_ratio}")
+    if not (ratio >= MIN_RATIO and math.isfinite(ratio)):
+        raise CaseError(
+            "--ratio", f"must be a number from {MIN_RATIO} (the refinement ratio of the spacings), got {ratio}"
+        )
+    n = guard_finest(case, n, memory_available=memory_available)
+    check_cache(directory)
     ns = level_counts(n, ratio, accept=accepts(case))
     log.info(f"{case.name} ({case.method}): spatial levels n = {', '.join(map(str, ns))}")
     results = [run_level(case, m, directory=directory) for m in ns]
@@ -243,7 +296,16 @@ def verify(case, *, n: int | None = None, ratio: float = 1.5, time_levels: int =
         out["time"] = time_study(case, results[0], time_levels, time_ratio, directory=directory)
     extra = (out["time"] or {}).get("levels", [])[:-1]  # the coarsest step is the finest spatial level's run
     out["particle_steps"] = sum(level["particle_steps"] for level in out["levels"] + extra)
+    failed = failed_levels(out["levels"] + extra)
+    out["status"] = "failed" if failed else "ok"
+    out["reason"] = f"a level did not finish: {failed}" if failed else None
     return out
+
+
+def failed_levels(levels) -> str | None:
+    """The levels (:func:`cost` dicts) that did not finish (unstable, unconverged), as one phrase; None if all did."""
+    bad = [f"n = {lv['n']}, dt {lv['dt']:.3g} ({lv['status']})" for lv in levels if lv["status"] != "ok"]
+    return "; ".join(bad) if bad else None
 
 
 def time_study(case, fine, levels: int, ratio: float, *, directory=None) -> dict:
@@ -254,7 +316,7 @@ def time_study(case, fine, levels: int, ratio: float, *, directory=None) -> dict
     results = [fine] + [run_level(level_case, dt=d, directory=directory) for d in dts[1:]]
     results = results[::-1]  # finest step first
     dts = dts[::-1]
-    order = ORDER[case.integrator]
+    order = stepper(case.integrator).order
     return {
         "integrator": case.integrator,
         "formal_order": order,

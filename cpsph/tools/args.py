@@ -43,6 +43,23 @@ def number(text):
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
 
 
+def ranged(low, high, *, integer: bool = False):
+    """An argument type: a finite number (an integer with ``integer``) from ``low`` to ``high``; refuses
+    NaN, the infinities and anything outside, saying what it accepts."""
+    what = f"{'an integer' if integer else 'a number'} from {low:g} to {high:g}"
+
+    def parse(text):
+        try:
+            value = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+        if not low <= value <= high:  # also NaN
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
+        return value
+
+    return parse
+
+
 MAX_TIMES = 10_000  # as many output times as a case file may give
 
 

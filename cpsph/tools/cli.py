@@ -1,8 +1,10 @@
 """The ``cpsph`` command: argument parsing and wiring only.
 
 Exit codes: 0 ok, 2 bad input (one line on stderr, ``cpsph: error: <field>: <what is accepted>``),
-3 unstable (the summary is still printed), 4 a tolerance (``run --tol``) refused with its reason, 130 / 143 interrupted by SIGINT / SIGTERM (after a checkpoint,
-with the command that resumes on stderr).
+3 unstable (the summary is still printed), 4 a tolerance (``run --tol``) refused or a refinement study
+(``verify``) failed, with its reason, 5 unconverged (a steady or Newton solve that did not reach its
+tolerance: the summary is still printed, with its residual), 130 / 143 interrupted by SIGINT / SIGTERM
+(after a checkpoint, with the command that resumes on stderr).
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ from ..config import env
 from ..errors import BadInput
 from .args import Parser, metavar_error, number, positive_int, time_step, times
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSTABLE = 0, 2, 3
+EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSTABLE, EXIT_UNCONVERGED = 0, 2, 3, 5
+STATUS_CODES = {"ok": EXIT_OK, "unstable": EXIT_UNSTABLE, "unconverged": EXIT_UNCONVERGED}
 log = logging.getLogger("cpsph")
 
 
@@ -192,7 +195,22 @@ def _run(args, rank, extra_observers, memory_available) -> int:
     if args.restart is not None:
         from pathlib import Path
 
-        state = checkpoint.load(args.restart)
+        if not str(args.restart).strip():
+            raise CaseError("--restart", "is empty; give the directory of the checkpointed run (its --out)")
+        if args.case is None:  # the checkpoint says the case and options; any given here would be dropped
+            given = [name for name in OVERRIDES if overrides[name] is not None]
+            if given:
+                flag = "--" + given[0].replace("_", "-")
+                raise CaseError(
+                    flag,
+                    "a restart continues the checkpointed run as it was; leave it out (or give the case and the "
+                    "same options, which the checkpoint is checked against)",
+                )
+        try:
+            state = checkpoint.load(args.restart)
+        except OSError as exc:  # a directory that cannot be read
+            why = exc.strerror or type(exc).__name__
+            raise CaseError("--restart", f"cannot read the checkpoint in {args.restart!r}: {why}") from None
         if out is not None and Path(out).resolve() != Path(args.restart).resolve():
             raise CaseError(
                 "--out", f"a restart writes into its checkpoint directory {args.restart!r}; leave --out out"
@@ -233,7 +251,7 @@ def _run(args, rank, extra_observers, memory_available) -> int:
         ]
     observers.append(control.Signals())  # last: it reads the flag that a signal set during the others
     result = run(case, comm=comm, observers=observers, resume=state, memory_available=memory_available)
-    code = EXIT_UNSTABLE if result.status == "unstable" else EXIT_OK
+    code = STATUS_CODES.get(result.status, EXIT_OK)
     if result.status == "interrupted":
         code = 128 + result.signal
         if rank == 0:
@@ -312,7 +330,11 @@ def _particles(args, memory_available) -> int:
     if args.out is not None:
         from ..runner.io import write_particles
 
-        written = write_particles(found, args.out)
+        try:
+            written = write_particles(found, args.out)
+        except OSError as exc:  # a read-only directory, a full disk
+            why = exc.strerror or type(exc).__name__
+            raise CaseError("--out", f"cannot write the particle files into {args.out!r}: {why}") from None
         summary["files"] = {k: str(v) for k, v in written.items()}
     if args.json:
         print(json.dumps(summary), flush=True)

@@ -17,9 +17,14 @@ import numpy as np
 
 
 def add_arguments(parser):
-    parser.add_argument("--triangles", type=int, default=100_000, help="triangles of the sphere (about)")
-    parser.add_argument("--particles", type=float, default=1e6, help="particles to generate (about)")
-    parser.add_argument("--repeat", type=int, default=3, help="timed fills (medians reported)")
+    from .args import ranged
+
+    parser.add_argument("--triangles", type=ranged(8, 1e8, integer=True), default=100_000,
+                        help="triangles of the sphere (about; 8 to 1e8)")  # fmt: skip
+    parser.add_argument("--particles", type=ranged(1, 1e9), default=1e6,
+                        help="particles to generate (about; 1 to 1e9)")  # fmt: skip
+    parser.add_argument("--repeat", type=ranged(1, 100, integer=True), default=3,
+                        help="timed fills (medians reported; 1 to 100)")  # fmt: skip
 
 
 def sphere(triangles: int):

@@ -17,7 +17,8 @@ import sys
 from pathlib import Path
 
 from .. import paper
-from .args import integers
+from ..errors import CaseError
+from .args import integers, positive_int
 
 # docs/method.md section 6: seconds per step on 1 / 2 / 12 / 24 / 36 / 60 CPUs, and the first step at 81^3
 PAPER_CPUS = paper.CPUS
@@ -28,9 +29,14 @@ PAPER_FIRST_STEP = paper.FIRST_STEP
 def add_arguments(parser):
     parser.add_argument("--n", default="41,61,81", help="comma-separated lattice sizes")
     parser.add_argument("--ranks", default="1,2,4", help="comma-separated MPI rank counts")
-    parser.add_argument("--steps", type=int, default=10, help="steps per run (the first is excluded from s/step)")
+    parser.add_argument(
+        "--steps", type=positive_int, default=10, help="steps per run (the first is excluded from s/step)"
+    )
     parser.add_argument("--case", default="dirichlet-constant", help="built-in case or TOML path")
-    parser.add_argument("--threads", type=int, default=1, help="numba threads per rank")
+    parser.add_argument("--threads", type=positive_int, default=1, help="numba threads per rank")
+    parser.add_argument(
+        "--oversubscribe", action="store_true", help="allow more ranks x threads than this machine has cores"
+    )
     parser.add_argument("--json", action="store_true", help="one JSON object per line per (n, ranks)")
 
 
@@ -84,8 +90,29 @@ def measure(case: str, n: int, ranks: int, steps: int, threads: int) -> dict:
     }
 
 
+def cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system says, else ``os.cpu_count``)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 def run(args) -> int:
+    from ..problem.case import load_case
+    from ..runner.guards import guard_memory
+
     ns, ranks = integers(args.n, "--n"), integers(args.ranks, "--ranks")
+    have = cores()
+    if not args.oversubscribe and max(ranks) * args.threads > have:
+        raise CaseError(
+            "--ranks",
+            f"{max(ranks)} ranks x {args.threads} threads is more than the {have} cores of this machine (the "
+            "timings would measure the contention); give fewer, or --oversubscribe",
+        )
+    for n in ns:  # refuse a bad case or a size that does not fit before any rank starts
+        case = load_case(args.case, n=n, path="general")
+        guard_memory(case, ranks=min(ranks))
     rows = []
     for n in ns:
         base = None

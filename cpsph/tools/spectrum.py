@@ -75,6 +75,10 @@ def analyse(case: Case, k: int = 6) -> dict:
     particles = make_particles(case)
     system = make_system(case, particles)
     free, matvec = operator(system)
+    if not len(free):
+        from ..errors import CaseError
+
+        raise CaseError("boundary", "every particle is held (dirichlet): the operator acts on no free particle")
     scale = float(np.max(system.kc)) / particles.d0**2
     if len(free) <= DENSE_MAX:
         lam = np.linalg.eigvals(dense_matrix(system))
@@ -85,6 +89,7 @@ def analyse(case: Case, k: int = 6) -> dict:
         solver = "dense"
     else:
         A = LinearOperator((len(free), len(free)), matvec=matvec, dtype=float)
+        k = min(k, len(free) - 2)  # ARPACK finds fewer than n - 1
         try:
             rightmost = eigs(A, k=k, which="LR", tol=1e-8, maxiter=20000, return_eigenvectors=False)
         except ArpackNoConvergence as exc:
@@ -114,21 +119,29 @@ def analyse(case: Case, k: int = 6) -> dict:
 
 
 def add_arguments(parser):
-    from ..problem.case import METHODS, UPWIND
+    from ..problem.case import UPWIND
+    from ..schemes import METHODS
 
     parser.add_argument("case", help="built-in case name or path to a .toml file")
-    parser.add_argument("--n", type=int, help="particles along the longest edge (cylinder: across the diameter)")
+    from .args import number, positive_int, ranged
+
+    parser.add_argument(
+        "--n", type=positive_int, help="particles along the longest edge (cylinder: across the diameter)"
+    )
     parser.add_argument("--method", choices=METHODS)
     parser.add_argument("--upwind", choices=UPWIND)
-    parser.add_argument("--sigma", type=float, help="stabilising blend fraction (0 = none)")
-    parser.add_argument("--k", type=int, default=6, help="how many rightmost eigenvalues")
+    parser.add_argument("--sigma", type=number, help="stabilising blend fraction (0 = none)")
+    parser.add_argument("--k", type=ranged(1, 1000, integer=True), default=6,
+                        help="how many rightmost eigenvalues (1 to 1000)")  # fmt: skip
     parser.add_argument("--json", action="store_true")
 
 
 def run(args) -> int:
     from ..problem.case import load_case
+    from ..runner.guards import guard_memory
 
     case = load_case(args.case, n=args.n, method=args.method, upwind=args.upwind, sigma=args.sigma, path="general")
+    guard_memory(case)
     out = analyse(case, args.k)
     if args.json:
         import json

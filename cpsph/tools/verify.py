@@ -11,7 +11,9 @@ import math
 
 from .args import number, positive_int
 
-EXIT_OK, EXIT_NOT_MET = 0, 4  # --tol refused (not converging, too large, runs used up): the reason is printed
+# 4: --tol refused (not converging, too large, runs used up, a level unstable or unconverged), or a study with a
+# level that did not finish: the reason is printed
+EXIT_OK, EXIT_NOT_MET = 0, 4
 
 
 def add_arguments(p):
@@ -55,6 +57,11 @@ def run(args) -> int:
         print(json.dumps(_plain(study)), flush=True)
     else:
         print_study(study)
+    if study["status"] != "ok":
+        import logging
+
+        logging.getLogger("cpsph").error(f"error: the study failed: {study['reason']}")
+        return EXIT_NOT_MET
     return EXIT_OK
 
 
@@ -121,6 +128,8 @@ def print_study(study: dict):
               + ", ".join(f"{lv['dt']:.3g}" for lv in time["levels"]))  # fmt: skip
         print_quantities(time["quantities"])
     print(f"cost of the study: {study['particle_steps']:.4g} particle-steps")
+    if study.get("status", "ok") != "ok":
+        print(f"failed: {study['reason']}")
 
 
 def print_tolerance(out: dict):
