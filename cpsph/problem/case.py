@@ -564,21 +564,6 @@ def _fixes_level(b) -> bool:
     if b.type == "dirichlet":
         return True
     return any(e is not None and not (e.is_constant and float(e.sym) == 0.0) for e in (b.h, b.emissivity))
-    if not any(_fixes_level(b) for b in case.boundary.values()):
-        raise CaseError(
-            "run.steady",
-            "no boundary region fixes the temperature (dirichlet, convection with h > 0 or radiation with "
-            "emissivity > 0): with zero-flux and prescribed-flux regions only the steady state is not unique; "
-            "add such a region or run the transient (run.steady = false)",
-        )
-
-
-def _fixes_level(b) -> bool:
-    """Whether a region can fix the steady state's level: dirichlet, or a coefficient of T (h, emissivity)
-    that is not the constant zero (a varying one is checked on the particles, :mod:`cpsph.runner.setup`)."""
-    if b.type == "dirichlet":
-        return True
-    return any(e is not None and not (e.is_constant and float(e.sym) == 0.0) for e in (b.h, b.emissivity))
 
 
 def _check_lengths(field: str, coordinates, lengths):
