@@ -5,9 +5,11 @@ notebook folder, settings and run cache) and Chromium driven by Selenium (Debian
 ``chromium-driver``: ``make test`` installs them). The notebook test opens a notebook in JupyterLab, runs its
 cell (Shift+Enter) that shows ``explore(result)`` of a small run, and drags the time slider and the plane's
 slider with the mouse; the app test serves ``cpsph explore CASE --port P``, sets n, clicks Run and waits for
-the run's view and its point on the speed-accuracy chart. A view counts as drawn when its screenshot is not
-blank (grey-level spread and number of distinct colours), and as changed when the mean absolute pixel
-difference between two screenshots passes a threshold.
+the run's view and its point on the speed-accuracy chart, then switches its field and time. The 3-D views
+are judged on the part's own pixels (tests/pixels.py): with the explorer's *part only* on (no colour bar,
+text or widgets) every non-white pixel is the part; it counts as drawn when it covers a share of the view
+and shows a colour map, as changed when the mean absolute difference over its pixels passes a threshold
+(tests/test_view_checks.py shows both failing on a frozen clip and on a blank part).
 
 Screenshots: ``build/browser/`` (test artifacts; one of each is copied by hand into ``gallery/``). The
 tests carry the ``browser`` marker and skip when Chromium, its driver, Selenium or JupyterLab is absent.
@@ -16,7 +18,6 @@ tests carry the ``browser`` marker and skip when Chromium, its driver, Selenium 
 from __future__ import annotations
 
 import contextlib
-import io
 import json
 import os
 import re
@@ -31,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pixels import image, part_changed, part_drawn, part_mask
 
 ROOT = Path(__file__).resolve().parents[1]
 ARTIFACTS = ROOT / "build" / "browser"
@@ -44,10 +46,10 @@ pytestmark = [
     pytest.mark.skipif(CHROMIUM is None or CHROMEDRIVER is None, reason="chromium / chromedriver not installed"),
 ]
 
-# a view is "drawn" when its grey levels spread (std, 0-255) and a colour map shows: saturated pixels in at
-# least MIN_HUES of the 24 hue bins of 15 degrees (a loading spinner has 3, the turbo map of a field 15-20)
-MIN_STD, MIN_HUES = 12.0, 8
-MIN_CHANGE = 1.0  # mean |difference| (0-255) between two screenshots of the view that count as different
+# the 3-D views are judged on the part's own pixels (tests/pixels.py): the view drawn with its *part only*
+# control on (no colour bar, text, outline or widgets), where every pixel that is not white background is
+# the part; tests/test_view_checks.py shows each check failing on a frozen clip and on a blank part
+MIN_CHANGE = 1.0  # mean |difference| (0-255) between two screenshots of a plot that count as different
 
 
 def free_port() -> int:
@@ -176,26 +178,6 @@ def browser():
 
 
 # ---------------------------------------------------------------------------------------------- screenshots
-def image(png: bytes) -> np.ndarray:
-    from PIL import Image
-
-    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
-
-
-def hue_bins(a: np.ndarray, min_pixels: int = 20) -> int:
-    """How many of the 24 hue bins (15 degrees) hold at least ``min_pixels`` saturated pixels of ``a``."""
-    q = a.reshape(-1, 3) / 255.0
-    hi, chroma = q.max(axis=1), np.ptp(q, axis=1)
-    keep = (chroma > 0.25) & (hi > 0.2)
-    (r, g, b), hi, chroma = q[keep].T, hi[keep], chroma[keep]
-    hue = np.where(hi == r, ((g - b) / chroma) % 6, np.where(hi == g, (b - r) / chroma + 2, (r - g) / chroma + 4))
-    return int((np.bincount((hue * 4).astype(int) % 24, minlength=24) >= min_pixels).sum())
-
-
-def drawn(a: np.ndarray) -> bool:
-    return a.mean(axis=2).std() > MIN_STD and hue_bins(a) >= MIN_HUES
-
-
 def difference(a: np.ndarray, b: np.ndarray) -> float:
     if a.shape != b.shape:
         return float("inf")
@@ -234,18 +216,34 @@ def wait_until(predicate, timeout: float, what, interval: float = 0.5):
     return value
 
 
-def wait_drawn(element, timeout: float, what: str) -> np.ndarray:
-    return wait_until(lambda: (lambda a: a if drawn(a) else None)(shoot(element)), timeout, what)
+TOOLBAR = 48  # pixels: the band at the top of the notebook's 3-D view that holds pyvista's toolbar
 
 
-def wait_changed(element, before: np.ndarray, timeout: float, what: str, view: bool = True) -> np.ndarray:
-    """The element's screenshot once it differs from ``before`` (and, for a 3-D ``view``, is drawn)."""
+def shoot_part(view) -> np.ndarray:
+    """The 3-D view's screenshot without the notebook view's toolbar band (grey icons, not the part)."""
+    a = shoot(view)
+    return a[TOOLBAR:] if "cpsph-view" in (view.get_attribute("class") or "") else a
+
+
+def wait_part(view, timeout: float, what: str, colours: bool = True) -> np.ndarray:
+    """The part-only view's screenshot once the part is drawn (:func:`pixels.part_drawn`)."""
+    return wait_until(lambda: (lambda a: a if part_drawn(a, colours) else None)(shoot_part(view)), timeout, what)
+
+
+def wait_part_changed(view, before: np.ndarray, timeout: float, what, colours: bool = True) -> np.ndarray:
+    """The part-only view's screenshot once the part's pixels differ from ``before`` (and it is drawn)."""
 
     def changed():
-        a = shoot(element)
-        return a if (drawn(a) or not view) and difference(a, before) > MIN_CHANGE else None
+        a = shoot_part(view)
+        return a if part_drawn(a, colours) and part_changed(a, before) else None
 
     return wait_until(changed, timeout, what)
+
+
+def wait_changed(element, before: np.ndarray, timeout: float, what: str) -> np.ndarray:
+    """A plot's screenshot once it differs from ``before``."""
+    return wait_until(lambda: (lambda a: a if difference(a, before) > MIN_CHANGE else None)(shoot(element)),
+                      timeout, what)  # fmt: skip
 
 
 def find(driver, css: str, timeout: float = 30):
@@ -335,38 +333,73 @@ def test_notebook_explore(jupyter, browser):
             break
         else:
             pytest.fail(f"the explorer never showed; the cell reads {cell.text[-300:]!r}")
-        first = wait_drawn(view, 60, "the 3-D view to be drawn")
-        wait_until(lambda: "t = 0.5" in status(d), 30, "the status line at the last output")
         output = find(d, ".jp-Cell-outputArea")
+        wait_until(lambda: "t = 0.5" in status(d), 60, "the status line at the last output")
         save(d, output, "explore_notebook")
+        part_only = find(d, ".cpsph-part-only input")
+        part_only.click()  # the part alone: the checks below look at its pixels only
+        first = wait_part(view, 60, "the part, alone, to be drawn in colour")
 
         drag_slider(d, ".cpsph-time", -400)  # to the first output
         wait_until(lambda: "t = 0.02" in status(d), 30, lambda: f"t = 0.02 after the drag (status: {status(d)!r})")
-        after_time = wait_changed(view, first, 30, "the view to change with the time slider")
-        save(d, output, "explore_notebook-time")
+        after_time = wait_part_changed(view, first, 30, "the part to change with the time slider")
 
         before = status(d)
         drag_slider(d, ".cpsph-plane", -30)  # the plane x = 0.5 towards x = 0
         wait_until(lambda: status(d) != before, 30, "the status line to follow the plane slider")
-        wait_changed(view, after_time, 30, "the view to change with the plane")
-        save(d, output, "explore_notebook-plane")
+        shown = wait_part_changed(view, after_time, 30, "the part (the clip, not only the plane) to change")
         assert "t = 0.02" in status(d)
+
+        # each field and each boundary quantity redraws the part
+        from selenium.webdriver.support.ui import Select
+
+        # each output's own colour range: a field's pattern shows at any time (in the range fixed over every
+        # output, the error at t = 0.02 is one flat colour); T itself looks the same: t = 0.02 holds its maximum
+        find(d, ".cpsph-clim").find_element(By.XPATH, ".//button[normalize-space()='per time']").click()
+        wait_until(lambda: "colours per time" in status(d), 30, "the status line to say colours per time")
+        field = Select(find(d, ".cpsph-field select"))
+        for name in ("error", "T_exact"):  # each against the one before: T_exact against T is the error alone
+            field.select_by_visible_text(name)
+            wait_until(lambda name=name: f"field {name}, " in status(d), 30, f"the status line to name {name}")
+            shown = wait_part_changed(view, shown, 30, f"the part to change with the field {name}")
+        for name in ("flux", "region", "off"):
+            find(d, ".cpsph-boundary").find_element(By.XPATH, f".//button[normalize-space()='{name}']").click()
+            wanted = "T_exact" if name == "off" else name  # off: the volume field chosen above
+            wait_until(lambda wanted=wanted: f"field {wanted}, " in status(d), 30, f"the status line to name {wanted}")
+            shown = wait_part_changed(view, shown, 30, f"the part to change with the boundary {name}",
+                                      colours=name != "region")  # one region: one colour, by right  # fmt: skip
 
         history = find(d, ".cpsph-history")  # the probe's T(t) plot follows the probe point
         plot = shoot(history)
         probe = find(d, ".cpsph-probe-x input")
         probe.send_keys(Keys.CONTROL, "a")
         probe.send_keys("0.25", Keys.ENTER)
-        wait_changed(history, plot, 30, "the probe's plot to follow the probe point", view=False)
+        plot = wait_changed(history, plot, 30, "the probe's plot to follow the probe point")
+
+        # a right click on the part, with the plane widget over it, picks a point of the part: the plot follows
+        mask = part_mask(shoot_part(view))
+        rows, cols = np.nonzero(mask)
+        y, x = int(np.median(rows)) + TOOLBAR, int(np.median(cols))
+        assert mask[y, x], "the middle of the part's pixels is on the part"
+        part_only.click()  # the widgets back: the pick goes through them
+        wait_until(lambda: not part_only.is_selected(), 10, "the part-only box to clear")
+        w, h = view.size["width"], view.size["height"]
+        typed = [float(find(d, f".cpsph-probe-{c} input").get_attribute("value")) for c in "xyz"]
+        ActionChains(d).move_to_element_with_offset(view, x - w // 2, y - h // 2).context_click().perform()
+        wait_changed(history, plot, 30, "the probe's plot after a right click on the part")
+        picked = [float(find(d, f".cpsph-probe-{c} input").get_attribute("value")) for c in "xyz"]
+        assert picked != typed and all(-1e-6 <= v <= 1 + 1e-6 for v in picked), picked  # in the unit cube
+        save(d, output, "explore_notebook-probe")
 
         # the part turns: a drag that starts in the view's corner, off the part and its plane, rotates the camera
         # (the status line, which names the plane, stays as it was: the drag did not move the plane)
-        before, turned_from = status(d), shoot(view)
-        w, h = view.size["width"], view.size["height"]
+        part_only.click()
+        turned_from = wait_part(view, 30, "the part alone again")
+        before = status(d)
         ActionChains(d).move_to_element_with_offset(view, -w // 2 + 12, h // 2 - 12).click_and_hold().move_by_offset(
             60, -20
         ).move_by_offset(60, -20).release().perform()
-        wait_changed(view, turned_from, 30, "the view to turn with a drag")
+        wait_part_changed(view, turned_from, 30, "the part to turn with a drag")
         save(d, output, "explore_notebook-turned")
         assert status(d) == before
 
@@ -397,6 +430,7 @@ def app(tmp_path):
 
 def test_case_explorer_runs_a_case(app, browser):
     """The case explorer: set n, click Run; the run's view is drawn and its point (a red star) is on the chart."""
+    from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
 
     d = browser
@@ -412,9 +446,24 @@ def test_case_explorer_runs_a_case(app, browser):
         wait_until(lambda: find(d, "#cpsph-status").text.startswith("done"), 120,
                    lambda: f"the run to finish (status: {find(d, '#cpsph-status').text!r})")  # fmt: skip
         view = find(d, "#cpsph-view")
-        wait_drawn(view, 60, "the run's 3-D view")
         after = wait_until(lambda: (lambda a: a if red_pixels(a) > 30 else None)(shoot(chart)), 30,
                            "the run's red star on the speed-accuracy chart")  # fmt: skip
         assert red_pixels(before) < red_pixels(after) and difference(before, after) > MIN_CHANGE
         assert "n = 9" in find(d, "#cpsph-status").text
         save(d, find(d, "body"), "explore_app")
+
+        # the view's own controls: the part alone, then the field and the time each redraw it
+        # vuetify puts the ids on <input>s that it hides under its own controls: click those
+        d.find_element(By.XPATH, "//label[normalize-space()='part only']").click()
+        shown = wait_part(view, 60, "the run's part, alone, drawn in colour")
+        d.find_element(By.ID, "cpsph-field").find_element(By.XPATH, "ancestor::div[contains(@class,'v-field')][1]").click()
+        find(d, ".v-overlay .v-list-item[role='option']", timeout=10)
+        d.find_element(By.XPATH, "//div[contains(@class,'v-list-item') and normalize-space()='error']").click()
+        # (one flat colour may be right here: the error at the last output in the range of every output)
+        shown = wait_part_changed(view, shown, 30, "the part to change with the field (error)", colours=False)
+        slider = find(d, ".v-slider-thumb")
+        slider.send_keys(Keys.HOME)  # the first output
+        wait_until(lambda: "t = 0.02" in d.find_element(By.CSS_SELECTOR, ".v-slider").text, 30,
+                   lambda: f"the time label at t = 0.02 ({d.find_element(By.CSS_SELECTOR, '.v-slider').text!r})")  # fmt: skip
+        wait_part_changed(view, shown, 30, "the part to change with the time", colours=False)
+        save(d, find(d, "body"), "explore_app-controls")

@@ -4,7 +4,8 @@ Element ids, for a browser (and the tests) to find: ``cpsph-case``, ``cpsph-meth
 ``cpsph-sigma``, ``cpsph-integrator`` (the choices), ``cpsph-run`` (the button), ``cpsph-progress`` (the
 bar, ``aria-valuenow`` 0-100), ``cpsph-status`` (one line: ``ready``, ``running ...``, ``done: ...``,
 ``error: ...``), ``cpsph-view`` (the 3-D view), ``cpsph-field`` and ``cpsph-time`` (what it shows),
-``cpsph-chart`` (the speed-accuracy chart, an ``img``), ``cpsph-error`` (E2 at each output, an ``img``).
+``cpsph-part-only`` (the part alone: no colour bar or text), ``cpsph-chart`` (the speed-accuracy chart, an
+``img``), ``cpsph-error`` (E2 at each output, an ``img``).
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ def build(session, case=None, *, method=None, n=None, sigma=None, integrator=Non
         "n": first.n if first.n is not None else 21, "sigma": first.sigma,
         "integrators": list(INTEGRATORS), "integrator": first.integrator,
         "progress": 0, "running": False, "status": "ready: choose and press Run",
-        "fields": ["T"], "field": "T", "k": 0, "k_max": 0, "t_label": "",
+        "fields": ["T"], "field": "T", "k": 0, "k_max": 0, "t_label": "", "part_only": False,
         "chart": _data_url(session.chart(first.name)), "error_chart": _data_url(session.error_chart()),
     })  # fmt: skip
     plotter = pv.Plotter(off_screen=True, window_size=[640, 470])
@@ -116,12 +117,13 @@ def build(session, case=None, *, method=None, n=None, sigma=None, integrator=Non
         ex.times.value = min(max(k, 0), len(ex.result.times) - 1)
         if state.field in ex.fields.options:
             ex.fields.value = state.field
+        ex.part_only.value = bool(state.part_only)
         plotter.remove_actor("title", render=False)
         ex.draw(plotter)
         state.t_label = f"t = {ex.result.times[ex.k]:g}"
         ctrl.view_update()
 
-    @state.change("k", "field")
+    @state.change("k", "field", "part_only")
     def _changed(**_):
         show()
 
@@ -212,6 +214,8 @@ def build(session, case=None, *, method=None, n=None, sigma=None, integrator=Non
                                density="compact", style="max-width: 160px")  # fmt: skip
                     v3.VSlider(id="cpsph-time", v_model=("k",), min=0, max=("k_max",), step=1,
                                label=("t_label",), density="compact", classes="ml-4")  # fmt: skip
+                    v3.VCheckbox(id="cpsph-part-only", label="part only", v_model=("part_only",), density="compact",
+                                 hide_details=True, classes="ml-4", style="max-width: 140px")  # fmt: skip
                 with v3.VRow(dense=True):
                     with html.Div(id="cpsph-view", style="width: 640px; height: 470px; position: relative"):
                         view = PyVistaRemoteView(plotter)

@@ -183,6 +183,9 @@ class Explorer:
                                             else "off", description="boundary"), "cpsph-boundary")  # fmt: skip
         self.clim_mode = cls(w.ToggleButtons(options=list(CLIM_MODES), value="fixed", description="colours"),
                              "cpsph-clim")  # fmt: skip
+        # the part alone, for a clean picture (and the browser tests' mask of the part's pixels)
+        self.part_only = cls(w.Checkbox(value=False, description="part only", indent=False,
+                                        layout=w.Layout(width="110px")), "cpsph-part-only")  # fmt: skip
         self.cut = cls(w.ToggleButtons(options=list(CUTS), value=VIEWS.get(view, "clip"), description="cut"),
                        "cpsph-cut")  # fmt: skip
         self.axis = cls(w.ToggleButtons(options=list(AXES), value="x", description="normal"), "cpsph-plane-axis")
@@ -205,7 +208,7 @@ class Explorer:
         self._point_size = 0
         self._exact_cache = {}
         self.widget = w.VBox([
-            w.HBox([self.times, self.fields]), w.HBox([self.clim_mode, *([self.boundary] if on_boundary else [])]),
+            w.HBox([self.times, self.fields]), w.HBox([self.clim_mode, *([self.boundary] if on_boundary else []), self.part_only]),
             w.HBox([self.cut, self.axis]), self.position,
             self.output,
             w.HBox([w.VBox([w.HBox(self.probe[:2]), self.probe[2], self.history_image]),
@@ -213,7 +216,7 @@ class Explorer:
             self.status,
         ])  # fmt: skip
         self.widget.add_class("cpsph-explorer")
-        for c in (self.times, self.fields, self.boundary, self.clim_mode, self.cut, self.position):
+        for c in (self.times, self.fields, self.boundary, self.clim_mode, self.cut, self.position, self.part_only):
             c.observe(lambda _change: self.update(), names="value")
         self.axis.observe(self._axis_changed, names="value")
         for c in self.probe:
@@ -311,8 +314,12 @@ class Explorer:
             cmap = region_colours(len(names))
             kw.update(n_colors=len(cmap), annotations={float(i): name for i, name in enumerate(names)})
             bar.update(n_labels=0, title="region")
+        alone = bool(self.part_only.value)
         p.add_mesh(mesh, scalars=self.field, clim=(lo, hi), cmap=cmap, name="field", pickable=True,
-                   scalar_bar_args=bar, **kw)  # fmt: skip
+                   scalar_bar_args=bar, show_scalar_bar=not alone, **kw)  # fmt: skip
+        self._show_widgets(p, not alone)
+        if alone:  # the part alone: no bar, outline, marks, text or widgets (a clean picture; the tests' mask)
+            return
         p.add_mesh(pv_box(self.lo, self.hi), color="black", name="outline", pickable=False)
         if self.plots:
             p.add_mesh(_pv().Sphere(radius=0.35 * r.d0, center=self.probe_point), color="magenta", name="probe",
@@ -321,6 +328,15 @@ class Explorer:
             p.add_mesh(_pv().Line(*self.line), color="blue", line_width=3, name="line", pickable=False)
         p.add_text(f"{r.case.name}: {self.field}, t = {r.times[self.k]:g}", position="lower_left", font_size=10,
                    color="black", name="title")  # fmt: skip
+
+    def _show_widgets(self, p, on: bool):
+        """The plane and line widgets of plotter ``p`` on or off (the part-only view hides them)."""
+        widgets = list(p.widgets.plane_widgets) if hasattr(p, "widgets") else []
+        if getattr(self, "_widget_plotter", None) is p and self._line_widget is not None:
+            widgets.append(self._line_widget)
+        for widget in widgets:
+            if bool(widget.GetEnabled()) != on:
+                widget.SetEnabled(on)
 
     def plotter(self, off_screen: bool = True):
         """A new pyvista Plotter of the current state (not shown)."""
@@ -367,8 +383,8 @@ class Explorer:
         if self._busy:
             return
         if self.backend == "trame":
-            self.draw(self._live)
             self._sync_plane_widget()
+            self.draw(self._live)
             self.view.viewer.update()
         elif self.backend == "static":
             p = self.plotter()
