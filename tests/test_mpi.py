@@ -70,9 +70,20 @@ def test_decomposition_owns_once_and_halo_is_exactly_the_off_rank_neighbours(nam
     np.testing.assert_array_equal(owned_total, 1)
 
 
+# by default one variable-k box on 2 ranks and the cylinder's rings on 3 (20 s each on a loaded 2-core machine);
+# every case on 2 and 3 ranks under `slow` (make test-all)
+DEFAULT_MPI = {("dirichlet-variable", 2), ("cylinder-mixed", 3)}
+
+
 @needs_mpi
-@pytest.mark.parametrize("ranks", [2, 3])
-@pytest.mark.parametrize("name, n", CASES)
+@pytest.mark.parametrize(
+    "name, n, ranks",
+    [
+        (name, n, ranks) if (name, ranks) in DEFAULT_MPI else pytest.param(name, n, ranks, marks=pytest.mark.slow)
+        for name, n in CASES
+        for ranks in (2, 3)
+    ],
+)
 def test_fields_equal_serial(tmp_path, name, n, ranks):
     serial, parallel = tmp_path / "serial.npz", tmp_path / "parallel.npz"
     subprocess.run([sys.executable, *map(str, [HERE / "mpi_driver.py", serial, name, n, 30])], check=True, timeout=180)
@@ -85,17 +96,19 @@ def test_fields_equal_serial(tmp_path, name, n, ranks):
 
 
 @needs_mpi
-def test_one_pass_and_fo_ssph_equal_serial(tmp_path):
-    for method in ("sph", "fo-ssph", "taylor2", "taylor4"):
-        serial, parallel = tmp_path / f"s-{method}.npz", tmp_path / f"p-{method}.npz"
-        subprocess.run(
-            [sys.executable, *map(str, [HERE / "mpi_driver.py", serial, "fgm", 11, 20, method])],
-            check=True,
-            timeout=180,
-        )
-        proc = mpiexec(2, sys.executable, HERE / "mpi_driver.py", parallel, "fgm", 11, 20, method)
-        assert proc.returncode == 0, proc.stderr
-        np.testing.assert_allclose(np.load(parallel)["T"], np.load(serial)["T"], rtol=1e-12, atol=1e-12)
+@pytest.mark.parametrize(
+    "method", ["taylor2", *(pytest.param(m, marks=pytest.mark.slow) for m in ("sph", "fo-ssph", "taylor4"))]
+)
+def test_one_pass_and_fo_ssph_equal_serial(tmp_path, method):
+    serial, parallel = tmp_path / f"s-{method}.npz", tmp_path / f"p-{method}.npz"
+    subprocess.run(
+        [sys.executable, *map(str, [HERE / "mpi_driver.py", serial, "fgm", 11, 20, method])],
+        check=True,
+        timeout=180,
+    )
+    proc = mpiexec(2, sys.executable, HERE / "mpi_driver.py", parallel, "fgm", 11, 20, method)
+    assert proc.returncode == 0, proc.stderr
+    np.testing.assert_allclose(np.load(parallel)["T"], np.load(serial)["T"], rtol=1e-12, atol=1e-12)
 
 
 FLUX_CASE = """

@@ -109,9 +109,10 @@ def run_script(path, env, timeout=600):
     return proc.stdout
 
 
-# the paper's four cases run in `make test` (20-40 s each at tiny); the notebooks past the paper take 40-140 s each
-# and run in `make test-all` (and in `make gallery`, at the quick size): make test stays near its budget
-QUICK_NOTEBOOKS = ("01_dirichlet_constant", "02_dirichlet_variable", "03_neumann_cube", "04_cylinder_mixed")
+# make test runs notebook 01 as a script here (twice: the second from the cache) and 04 through nbclient below,
+# each with its own checks; the others (50-140 s each at tiny on a loaded 2-core machine) run in `make test-all`
+# and, at the quick size, in `make gallery`
+QUICK_NOTEBOOKS = ("01_dirichlet_constant",)
 EXECUTED = [p if p.stem in QUICK_NOTEBOOKS else pytest.param(p, marks=pytest.mark.slow) for p in NOTEBOOKS]
 
 

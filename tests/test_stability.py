@@ -14,26 +14,32 @@ def analyse(name, n, **kw):
     return spectrum.analyse(cpsph.load_case(name, n=n, path="general", **kw))
 
 
-@pytest.mark.parametrize("method", ["fo-ssph", "cpsph"])
-@pytest.mark.parametrize("name", CASES)
+# fo-ssph is cpsph without upwinding: on a constant k (no convection term) the two operators are the same, so
+# by default fo-ssph is checked where k varies; the neumann cube's 1331 free particles make its dense solve
+# the costliest (40 s each on a loaded 2-core machine): its blend is checked by the long run below
+N11_SLOW = {("neumann-cube", "cpsph"), ("neumann-cube", "fo-ssph"), ("dirichlet-constant", "fo-ssph"),
+            ("cylinder-mixed", "fo-ssph"), ("fgm", "fo-ssph")}  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "name, method",
+    [
+        pytest.param(c, m, marks=pytest.mark.slow) if (c, m) in N11_SLOW else (c, m)
+        for c in CASES
+        for m in ("fo-ssph", "cpsph")
+    ],
+)
 def test_blend_leaves_no_growing_mode_n11(name, method):
     s = analyse(name, 11, method=method, sigma=SIGMA)
     # with zero-flux faces only, the constant is an eigenvector at 0
     assert s["max_real"] <= 1e-8 * s["spectral_radius"], s["rightmost"][:3]
 
 
-# n = 15: dense eigen-solves of 2197 free particles on the Dirichlet boxes, but of 3150 (fgm) and 3375
-# (neumann-cube), 3-4x the cost (n^3) and the three slowest tests of the default run (650 s of its 2700 s on a
-# loaded 2-core machine): those are slow; n = 11 checks every case and both methods by default
-HEAVY_AT_15 = {"fgm", "neumann-cube"}
-
-
+# n = 15: dense eigen-solves of 2197 to 3375 free particles, 40-90 s each on a loaded 2-core machine: the
+# refinement check of the n = 11 ones, under `slow` (make test-all)
+@pytest.mark.slow
 @pytest.mark.parametrize(
-    "name, method",
-    [
-        pytest.param(c, m, marks=pytest.mark.slow) if c in HEAVY_AT_15 else (c, m)
-        for c, m in [(c, "cpsph") for c in CASES] + [("dirichlet-variable", "fo-ssph"), ("fgm", "fo-ssph")]
-    ],
+    "name, method", [(c, "cpsph") for c in CASES] + [("dirichlet-variable", "fo-ssph"), ("fgm", "fo-ssph")]
 )
 def test_blend_leaves_no_growing_mode_n15(name, method):
     s = analyse(name, 15, method=method, sigma=SIGMA)

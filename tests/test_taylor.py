@@ -1,5 +1,7 @@
 """taylor2 and taylor4: exactness for their polynomials, observed order, spectra, closures, accuracy."""
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -159,15 +161,22 @@ def test_observed_order_dirichlet_constant(method):
     assert abs(slope - expected) <= 0.15, (method, e, slope)
 
 
+@functools.lru_cache(maxsize=None)
+def spectrum_at(name, n, method):
+    """The dense spectrum of a built-in case, computed once per module (two tests read the neumann cube's)."""
+    return analyse(cpsph.load_case(name, n=n, method=method))
+
+
 @pytest.mark.parametrize("method", MOMENT_METHODS)
 @pytest.mark.parametrize("name", BOX_CASES + ["cylinder-mixed"])
 def test_spectrum_non_positive_at_11(name, method):
-    r = analyse(cpsph.load_case(name, n=11, method=method))
+    r = spectrum_at(name, 11, method)
     assert r["solver"] == "dense"
     # the Neumann cube has the constant mode (eigenvalue 0): round-off relative to the spectral radius
     assert r["max_real"] <= 1e-12 * r["spectral_radius"], r["rightmost"][:2]
 
 
+@pytest.mark.slow  # 30-50 s each on a loaded 2-core machine: the refinement check of the n = 11 ones
 @pytest.mark.parametrize("method", MOMENT_METHODS)
 @pytest.mark.parametrize("name", ["dirichlet-constant"])
 def test_spectrum_non_positive_at_15(name, method):
@@ -188,7 +197,7 @@ def test_spectrum_non_positive_at_15_slow(name, method):
 def test_neumann_cube_first_mode_decay_rate():
     """The slowest non-constant mode of T_t = Lap T on [0, pi]^3 with zero flux decays at rate 1 (cos x)."""
     for method, tol in (("taylor2", 0.03), ("taylor4", 1e-3)):
-        r = analyse(cpsph.load_case("neumann-cube", n=11, method=method))
+        r = spectrum_at("neumann-cube", 11, method)
         assert abs(r["rightmost"][1][0] + 1.0) < tol, (method, r["rightmost"][1])
 
 
