@@ -1,7 +1,8 @@
 """Surface files: reading a closed triangulated surface with its named groups, and writing one.
 
 Read: STL (ASCII, one group per ``solid <name>`` block; binary, one group) by :func:`_read_stl`; OBJ, PLY,
-gmsh ``.msh`` and the other formats meshio reads through meshio; VTK (``.vtk``, ``.vtu``, ``.vtp``) through
+gmsh ``.msh`` and the other formats meshio reads through meshio (never VTK's readers for OBJ and PLY: a
+damaged binary PLY crashes VTK's with a segmentation fault); VTK (``.vtk``, ``.vtu``, ``.vtp``) through
 pyvista (VTK's own readers), meshio where pyvista is absent. Only triangles are kept (quads split in two);
 points, lines and volume cells are ignored and other surface cells refused. Corners closer than
 ``WELD * diagonal`` are welded (an STL stores each triangle's corners apart) and triangles left degenerate
@@ -20,6 +21,7 @@ import contextlib
 import io
 import logging
 import mmap
+import os
 import re
 import struct
 import warnings
@@ -34,6 +36,7 @@ WELD = 1e-9  # corners closer than WELD * (bounding-box diagonal) are one vertex
 FORMATS = "STL (ASCII or binary), OBJ, PLY, VTK (.vtk, .vtu, .vtp), gmsh (.msh) and the other surface formats of meshio"
 GROUP_ARRAYS = re.compile(r"group|region|physical|entity|zone|ref", re.IGNORECASE)  # integer cell data naming groups
 VTK_SUFFIXES = (".vtk", ".vtu", ".vtp")
+MESHIO_ONLY = (".ply", ".obj", ".off", ".msh")  # VTK's C++ readers of these crash (SIGSEGV) on damaged files
 IGNORED_CELLS = ("vertex", "line", "tetra", "hexahedron", "wedge", "pyramid", "polyhedron")  # meshio's, by prefix
 COORDINATES = (1e-30, 1e30)  # the part's size and |coordinate| (cpsph.problem.case.LENGTHS: beyond, squares overflow)
 COMPRESSED = 10_000  # at most this many bytes of data per byte of a compressed VTK XML file (zlib: 1032)
@@ -59,7 +62,13 @@ def read_surface(path, scale: float = 1.0, field: str = "domain.file") -> Surfac
     if suffix == ".stl":
         v, t, g, names = _read_stl(path, field)
     else:
-        readers = (_read_pyvista, _read_meshio) if suffix in VTK_SUFFIXES else (_read_meshio, _read_pyvista)
+        readers = (
+            (_read_pyvista, _read_meshio)
+            if suffix in VTK_SUFFIXES
+            else (_read_meshio,)
+            if suffix in MESHIO_ONLY
+            else (_read_meshio, _read_pyvista)
+        )
         reasons = []
         for reader in readers:
             try:
@@ -423,7 +432,14 @@ def _split(kind, cells, field, name):
 def _group_ids(per_block, blocks, names_by_id=None):
     """Per triangle, its group from per-cell integer ids (one array per block); names ``group_<id>``
     unless named; one id and no name gives ``surface``."""
-    ids = np.concatenate([np.asarray(a).reshape(-1)[index] for a, (_, index) in zip(per_block, blocks)])
+    per_block = [np.asarray(a).reshape(-1) for a in per_block]
+    if len(per_block) != len(blocks) or any(
+        len(index) and (index.max() >= len(a)) for a, (_, index) in zip(per_block, blocks)
+    ):
+        raise _Unread("its array of groups has fewer values than it has cells")
+    if not blocks:
+        return np.zeros(0, dtype=np.int64), ("surface",)
+    ids = np.concatenate([a[index] for a, (_, index) in zip(per_block, blocks)])
     values, groups = np.unique(ids.astype(np.int64), return_inverse=True)
     names_by_id = names_by_id or {}
     if len(values) == 1 and int(values[0]) not in names_by_id:
@@ -440,7 +456,8 @@ def _read_meshio(path, field):
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
             mesh = meshio.read(path)
     except (Exception, SystemExit) as exc:  # meshio exits on some files it cannot read
-        raise _Unread(f"meshio: {' '.join(str(exc).split())[:120] or type(exc).__name__}") from None
+        reason = "cannot read it" if isinstance(exc, SystemExit) else " ".join(str(exc).split())[:120]
+        raise _Unread(f"meshio: {reason or type(exc).__name__}") from None
     blocks = [_split(b.type, b.data, field, path.name) for b in mesh.cells]
     t = np.concatenate([tri for tri, _ in blocks]) if blocks else np.zeros((0, 3), dtype=np.int64)
     groups, names = np.zeros(len(t), dtype=np.int64), ("surface",)
@@ -486,28 +503,16 @@ VTK_IGNORED = {0, 1, 2, 3, 4, 10, 11, 12, 13, 14, 15, 16, 21, 24, 25, 26, 27, 29
 
 
 def _read_pyvista(path, field):
+    """A VTK file read by VTK's own reader in a child process (:func:`_isolated`): a damaged legacy file
+    crashes that reader (SIGSEGV), which must not take the run with it."""
     try:
-        import pyvista
+        import pyvista  # noqa: F401 (imported here, before the fork: the child only reads)
     except ImportError:
         raise _Unread("reading it needs pyvista: pip install pyvista") from None
-    catcher = None
-    try:
-        with warnings.catch_warnings(), _quiet_vtk() as catcher:  # VTK's complaints come back as the reason
-            warnings.simplefilter("ignore")
-            mesh = pyvista.read(path)
-            if isinstance(mesh, pyvista.MultiBlock):
-                mesh = mesh.combine()
-            grid = mesh if isinstance(mesh, pyvista.UnstructuredGrid) else mesh.cast_to_unstructured_grid()
-    except Exception as exc:  # noqa: BLE001 (VTK raises many kinds)
-        reason = (_vtk_reason(catcher) if catcher is not None else "") or " ".join(str(exc).split())
-        reason = re.sub(r"\s*\(0x[0-9a-fA-F]+\)", "", reason)[:120]
-        raise _Unread(f"pyvista: {reason or type(exc).__name__}") from None
-    reason = _vtk_reason(catcher)
-    if reason and catcher.error_events and grid.n_cells == 0:
-        raise _Unread(f"VTK: {reason}")
-    types = np.asarray(grid.celltypes)
-    offset = np.asarray(grid.cell_offsets if hasattr(grid, "cell_offsets") else grid.offset, dtype=np.int64)
-    conn = np.asarray(grid.cell_connectivity, dtype=np.int64)
+    got = _isolated(_pyvista_arrays, path)
+    if isinstance(got, str):
+        raise _Unread(got)
+    types, offset, conn, points, group, stored = got
     size = np.diff(offset)
     tri, index = [], []
     for kind, n, pattern in (
@@ -537,12 +542,85 @@ def _read_pyvista(path, field):
     t = np.concatenate(tri) if tri else np.zeros((0, 3), dtype=np.int64)
     cell = np.concatenate(index) if index else np.zeros(0, dtype=np.int64)
     groups, names = np.zeros(len(t), dtype=np.int64), ("surface",)
-    keys = [k for k in grid.cell_data if GROUP_ARRAYS.search(k) and np.issubdtype(grid.cell_data[k].dtype, np.integer)]
-    if keys:
-        stored = mesh.field_data["group_names"] if "group_names" in getattr(mesh, "field_data", {}) else []
-        named = {i: str(s) for i, s in enumerate(np.atleast_1d(stored))}
-        groups, names = _group_ids([np.asarray(grid.cell_data[keys[0]])], [(None, cell)], named)
-    return np.asarray(grid.points, dtype=np.float64), t, groups, names
+    if group is not None:
+        if len(group) != len(offset) - 1:
+            raise _Unread(f"VTK: the cell array of groups has {len(group)} values for {len(offset) - 1} cells")
+        named = {i: str(s) for i, s in enumerate(stored)}
+        groups, names = _group_ids([group], [(None, cell)], named)
+    return points, t, groups, names
+
+
+def _pyvista_arrays(path):
+    """What :func:`_read_pyvista` needs of a VTK file, as plain arrays: cell types, offsets, connectivity,
+    points, the first integer cell array naming groups (or None) and the ``group_names`` field array; or
+    the reason it cannot be read (a string)."""
+    import pyvista
+
+    catcher = None
+    try:
+        with warnings.catch_warnings(), _quiet_vtk() as catcher:  # VTK's complaints come back as the reason
+            warnings.simplefilter("ignore")
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+                mesh = pyvista.read(path)  # for formats VTK lacks pyvista calls meshio, which prints and exits
+            if isinstance(mesh, pyvista.MultiBlock):
+                mesh = mesh.combine()
+            grid = mesh if isinstance(mesh, pyvista.UnstructuredGrid) else mesh.cast_to_unstructured_grid()
+            reason = _vtk_reason(catcher)
+            if reason and catcher.error_events and grid.n_cells == 0:
+                return f"VTK: {reason}"
+            offset = grid.cell_offsets if hasattr(grid, "cell_offsets") else grid.offset
+            keys = [
+                k
+                for k in grid.cell_data
+                if GROUP_ARRAYS.search(k) and np.issubdtype(grid.cell_data[k].dtype, np.integer)
+            ]
+            stored = mesh.field_data["group_names"] if "group_names" in getattr(mesh, "field_data", {}) else []
+            return (
+                np.asarray(grid.celltypes, dtype=np.int64),
+                np.asarray(offset, dtype=np.int64),
+                np.asarray(grid.cell_connectivity, dtype=np.int64),
+                np.asarray(grid.points, dtype=np.float64),
+                np.asarray(grid.cell_data[keys[0]], dtype=np.int64).reshape(-1) if keys else None,
+                [str(x) for x in np.atleast_1d(stored)],
+            )
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 (VTK raises many kinds; meshio exits)
+        reason = (_vtk_reason(catcher) if catcher is not None else "") or " ".join(str(exc).split())
+        reason = re.sub(r"\s*\(0x[0-9a-fA-F]+\)", "", reason)[:120]
+        return f"pyvista: {reason or type(exc).__name__}"
+
+
+def _isolated(function, *args):
+    """``function(*args)`` in a forked child process, its result sent back pickled; where the child dies of
+    a signal (a C++ reader's segmentation fault or abort on a damaged file), the reason as a string.
+    Without ``os.fork`` (not POSIX), called here."""
+    import pickle
+    import signal
+
+    if not hasattr(os, "fork"):
+        return function(*args)
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: read, send, leave without running the parent's exit handlers
+        code = 0
+        try:
+            os.close(read_end)
+            with os.fdopen(write_end, "wb") as out:
+                pickle.dump(function(*args), out, protocol=pickle.HIGHEST_PROTOCOL)
+        except BaseException:  # noqa: BLE001 (anything: the parent reports an unreadable file)
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(write_end)
+    with os.fdopen(read_end, "rb") as inp:
+        data = inp.read()
+    _, status = os.waitpid(pid, 0)
+    code = os.waitstatus_to_exitcode(status)
+    if code < 0:
+        name = signal.Signals(-code).name if -code in signal.Signals._value2member_map_ else str(-code)
+        return f"VTK's reader crashed on it ({name}): a damaged file"
+    if code != 0 or not data:
+        return "VTK's reader failed on it"
+    return pickle.loads(data)  # our own child's arrays, over a pipe only it writes
 
 
 # ---------------------------------------------------------------------------------------------------------------
