@@ -325,6 +325,7 @@ def test_mpi_on_a_surface_layout_equals_serial(tmp_path, method, flux):
     assert_equal_serial(tmp_path, "bracket", text, method)
 
 
+@pytest.mark.slow  # four processes, 45 s on a loaded 2-core machine; restarts are checked by default in test_checkpoint.py
 def test_checkpoint_and_restart_on_a_surface_layout(tmp_path):
     """Interrupted by SIGTERM after step 7 of 20 and restarted: the uninterrupted run's field (bit for bit
     here; to 1e-13 asserted, as the three processes may find a kernel compiled or cached, which rounds

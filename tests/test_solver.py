@@ -100,6 +100,7 @@ def test_variable_coefficients_mixed_faces_second_order():
     assert abs(slope - scheme("cpsph").order) <= WINDOW, slope
 
 
+@pytest.mark.slow  # n = 31 on the rings, 40 s on a loaded 2-core machine (notebook 04 checks their order by default)
 def test_cylinder_rings_converge():
     results = [run("cylinder-mixed", n) for n in (11, 21, 31)]
     slope = order(results)  # the registry's order (of the box cases) holds on the rings too

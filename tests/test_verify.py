@@ -115,6 +115,7 @@ def test_an_unstable_level_is_a_result(cache):
             assert "n = 21" in q["note"] and "unstable" in q["note"]
 
 
+@pytest.mark.slow  # 35 s on a loaded 2-core machine; --tol runs by default in test_cli_run_to_tolerance_prints_the_estimate
 def test_tolerance_is_met_against_the_exact_solution_near_the_cheapest_cost(cache):
     """--tol on T(a): the run stops with the estimate below the tolerance, its true error is below it too, and
     its cost (particles: one steady solve per level, every level counted) is at most twice that of the
