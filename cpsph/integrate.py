@@ -39,7 +39,7 @@ def amplification(name: str):
 
 @njit(parallel=True)
 def _axpy(x, a, y, out):
-    """out = x + a y in one sweep (numpy's multiply-then-add makes two; at 81^3 that was 5% of a step)."""
+    """out = x + a y in one sweep (numpy's multiply-then-add makes two)."""
     for i in prange(len(out)):
         out[i] = x[i] + a * y[i]
 

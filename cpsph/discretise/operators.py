@@ -169,8 +169,8 @@ def _corrected_weights(indptr, indices, x, V, h, side_axis, side_sign):
 
     side_axis < 0 selects all neighbours; side_sign is per particle (0 there means: skip, weights 0).
     Returns (w, ok): ok[i] is False where A_i is singular (then w is 0 for particle i). ``w`` is stored
-    component by component (Fortran order): at 81^3 the divergence pass took 149 ms with (x, y, z)
-    interleaved per pair, whose loads LLVM turns into gathers, and 129 ms with this layout.
+    component by component (Fortran order): (x, y, z) interleaved per pair makes LLVM turn the passes' loads
+    into gathers (docs/performance.md, the kernels' shapes).
     """
     n = len(indptr) - 1
     w = np.zeros((3, len(indices))).T  # (nnz, 3), each component contiguous: the passes load w[p, a] as vectors
@@ -210,8 +210,8 @@ def convection_weights(x, nb: Neighbours, V, h, w, a, mode: int):
     """c_ij with (a . grad T)_i = sum_j (T_j - T_i) c_ij; ``mode`` is CENTRAL, CONSISTENT or LITERAL.
 
     ``x`` holds every point the rows may see (rows first); ``a`` has one row per row of ``nb``. One pass
-    over the pairs that builds each row's one-sided A itself and writes only c: at 81^3 the numpy form
-    (three one-sided (nnz, 3) weight arrays and their temporaries) took 28 s and 8.9 GB.
+    over the pairs that builds each row's one-sided A itself and writes only c, not three one-sided (nnz, 3)
+    weight arrays and their temporaries (docs/performance.md, the kernels' shapes).
     """
     c = np.zeros(nb.nnz)
     a = np.ascontiguousarray(a, dtype=float)

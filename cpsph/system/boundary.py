@@ -257,8 +257,8 @@ def _separate_time(sym, max_terms: int = 4):
 class SeparableSource:
     """``t -> sum_m tau_m(t) S_m`` with the spatial fields ``S_m = s_m(x) / (rho c)`` evaluated once.
 
-    The general form evaluates f on every particle at every stage (at 81^3 a ``cos(10 t)`` broadcast to
-    531,441 particles: 18 ms of a 0.17 s step on one thread); here a stage costs one fused sweep. A field
+    The general form evaluates f on every particle at every stage (docs/performance.md); here a stage costs
+    one fused sweep. A field
     that is the same on every particle (``10 cos(10 t)`` with rho c constant) is kept as one number, so the
     sweep reads only the fields that vary. Returns the same buffer on every call (read it before the next call).
     """

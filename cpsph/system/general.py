@@ -158,8 +158,7 @@ def _conduct(K, q):
 
 def _unsigned(a: np.ndarray) -> np.ndarray:
     """The same non-negative indices viewed as unsigned (no copy): numba then emits no negative-index
-    wraparound in the passes' loops, which kept LLVM from vectorising the gathers (general path at 81^3:
-    gradient and divergence 1.4x each, measured)."""
+    wraparound in the passes' loops, which kept LLVM from vectorising the gathers (docs/performance.md)."""
     return a.view(np.uint64 if a.itemsize == 8 else np.uint32)
 
 
@@ -239,7 +238,7 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
         _sharp_interfaces(system, case, particles, local)
     source(system, case, x_rows, rho_c, octants(case, particles, local, n_rows) if case.layered else None)
     system.rho_c = rho_c
-    if len(x) < 2**31:  # the passes then stream half the index bytes (at 81^3: 297 MB less, 1.2x faster passes)
+    if len(x) < 2**31:  # the passes then stream half the index bytes
         system.indices = system.indices.astype(np.int32)
         system.neighbours = op.Neighbours(system.indptr, system.indices)
     return system

@@ -79,8 +79,8 @@ def _frames(system, inner, offs, seg, L, M):
     """The two frames the passes sweep: x rows (x innermost) and, when x has ends, the x-end columns along y.
 
     The particles of the 2L x-end columns have a class that changes with x, so along an x row they are
-    short runs (L particles) of per-particle weights that LLVM does not vectorise (measured: ~5x the cost
-    of an interior particle, 40% of a right-hand side at 81^3). Along y their class is constant except
+    short runs (L particles) of per-particle weights that LLVM does not vectorise (docs/performance.md).
+    Along y their class is constant except
     near the y faces, so they are swept as rows of a second, transposed frame: a padded copy of the x-end
     columns (2 blocks of L + 2R columns, y innermost), with the tables transposed to match
     (``W[cz, cx, o, col, cy]``). The x frame then covers only the x-interior segment ``[L, nx - L)``.
@@ -179,7 +179,7 @@ def _edge_frame(system, offs, L, M, B):
     """The z frame: the particles by the x-y edges with an interior z class, swept along z.
 
     By an x end and a y end at once the class changes along both x and y, so the transposed frame could
-    only sweep them in runs of L = 6 (measured at 81^3: 13% of a right-hand side for 2% of the particles).
+    only sweep them in runs of L = 6, costly beside their share of the particles (docs/performance.md).
     Along z their class is constant, so they get a third padded copy (the 2L x 2L edge columns with R
     neighbours on each side, z innermost) swept as single-row blocks of nz - 2L particles; the corners
     get weights of their own (:func:`_corners`).
@@ -245,7 +245,7 @@ def _corners(system, offs, L, M):
 
     The two-pass schemes keep the gradient's and the convection columns' weights in two CSR sets, each over
     its own nonzero offsets (one set over the union summed the gradient over the upwind columns' offsets
-    too: 1.5x slower on the corners at 81^3 with convection). Reading the first corner's weights for all eight through the
+    too, slower on the corners with convection). Reading the first corner's weights for all eight through the
     mirror symmetry of the box (``w_{S o}^alpha = s_alpha w_o^alpha``, the class tables agree to 3e-15)
     streams 8x fewer weight bytes, but the offset indirection made the sweeps 1.1-1.4x slower (measured
     at 41^3), so each corner particle has its own rows. Rows run corner by corner, ``r = c L^3 + (k L + j) L + i``.

@@ -161,8 +161,7 @@ def _geometry_dtype(fields):
 
 # The scalar geometry of a frame or of its blocks is a one-element structured array of uint64 fields, read
 # by name (in a kernel ``bg[0].row_len``, in Python ``bg[0]["row_len"]``), rather than a NamedTuple of numpy
-# scalars: a kernel call unboxes one array instead of a dozen scalars (measured: 0.4 us against 5 us per
-# call for 11 uint64 scalars in a NamedTuple).
+# scalars: a kernel call unboxes one array instead of a dozen scalars (docs/performance.md).
 FRAME_GEOMETRY = _geometry_dtype(
     ["nx", "ny", "nz", "sx", "sy", "cen", "interior", "q_plane", "q_step", "out_plane", "out_step"]
 )

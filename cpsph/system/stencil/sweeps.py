@@ -225,8 +225,8 @@ def _sph_pass(Tp, kc, coef, src, out, fr, tab, scratch):
 # Rows of the x frame that share a class (y, z) are consecutive in the padded field (stride sx), so one
 # sweep can cover several of them: the loop runs over t in [0, n) from the first row's x = L to the last
 # row's x = nx - L, through the x-end columns and the pad in between (their results are dropped: the
-# transposed frame computes the x-ends). Measured at 81^3: per-row sweeps of 69 particles spent about as
-# much in each sweep's set-up (pointers, weights, LLVM's run-time alias checks) as in its loop.
+# transposed frame computes the x-ends). Per-row sweeps spend about as much in each sweep's set-up (pointers,
+# weights, LLVM's run-time alias checks) as in its loop (docs/performance.md).
 
 
 @njit(inline="always")
