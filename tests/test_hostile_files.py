@@ -232,10 +232,14 @@ def test_a_scale_beyond_floating_point_is_refused(tmp_path, block, cli, scale, w
     refused(cli("particles", surface_case(tmp_path, "block.stl", extra=f"scale = {scale}")), "domain.file", words)
 
 
-def test_a_vertex_at_1e30_is_not_called_degenerate(tmp_path, cli):
+def test_a_vertex_far_away_is_named_as_the_reason(tmp_path, cli):
     (tmp_path / "far.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1e31\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 3 1 4\n")
     line = refused(cli("particles", surface_case(tmp_path, "far.obj")), "domain.file", "1e+31")
     assert "degenerate" not in line
+    (tmp_path / "far.obj").write_text(
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 1e30 0 0\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 3 1 4\nf 5 1 2\n"
+    )
+    refused(cli("particles", surface_case(tmp_path, "far.obj")), "domain.file", "1e+30 across", "vertex far")
 
 
 def test_a_case_file_of_any_suffix_names_files_beside_itself(tmp_path, block, cli, monkeypatch):

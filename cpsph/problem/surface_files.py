@@ -109,7 +109,15 @@ def read_surface(path, scale: float = 1.0, field: str = "domain.file") -> Surfac
         )
     v, t, g = weld(v, t, g)
     if len(t) == 0:
-        raise CaseError(field, f"{path.name} has only degenerate (zero-area) triangles")
+        far = (
+            ""
+            if extent == 0
+            else (
+                f"; corners closer than {WELD:g} of its size ({extent:.3g} across) are one: a vertex far from the "
+                "others makes the rest one point"
+            )
+        )
+        raise CaseError(field, f"{path.name} has only degenerate (zero-area) triangles{far}")
     g, names = _compact(g, clean_names(names))
     return Surface(*canonical(v, t, g), names, source=path.name)
 
