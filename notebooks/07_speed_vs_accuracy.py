@@ -74,7 +74,7 @@ FIGURE = {
 try:
     from cpsph.fem import box as fem
 
-    fem._require("skfem", "compare")
+    fem.require("skfem", "compare")
     HAVE_FEM = True
 except (ImportError, cpsph.CaseError) as exc:
     HAVE_FEM = False

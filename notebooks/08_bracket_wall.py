@@ -180,8 +180,8 @@ try:
     from cpsph.fem import case as fem_case
     from cpsph.fem import transient as fem_transient
 
-    fem._require("skfem", "compare")
-    fem._require("pyamg", "compare")
+    fem.require("skfem", "compare")
+    fem.require("pyamg", "compare")
     HAVE_FEM = True
 except (ImportError, cpsph.CaseError) as exc:
     HAVE_FEM = False

@@ -233,7 +233,7 @@ try:
     from cpsph.fem import tet as fem_tet
 
     for module, extra in (("skfem", "compare"), ("pyamg", "compare"), ("tetgen", "tetgen")):
-        fem._require(module, extra)
+        fem.require(module, extra)
     HAVE_FEM = True
 except (ImportError, cpsph.CaseError) as exc:
     HAVE_FEM = False
