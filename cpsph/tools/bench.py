@@ -70,7 +70,8 @@ def threads() -> int:
 
 
 def run(args) -> int:
-    from ..problem.case import CaseError, load_case
+    from ..errors import CaseError
+    from ..problem.case import load_case
 
     try:
         sizes = [int(v) for v in str(args.n).split(",") if v.strip()]
