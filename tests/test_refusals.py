@@ -154,6 +154,9 @@ def test_an_unconverged_newton_solve_exits_5_with_its_residual(tmp_path):
     assert "Newton did not converge" in steady["error"] and steady["newton_steps"] == 30
     assert steady["residual"] > 1.0  # far from a steady state, and said so
     assert "Traceback" not in proc.stderr
+    table = cpsph("run", case_file(tmp_path, SINK, f="-1e5", T0="300"), "--quiet")
+    assert table.returncode == 5 and "status unconverged" in table.stdout
+    assert "steady solve: Newton did not converge in 30 steps" in table.stdout
 
 
 def test_a_final_residual_above_the_tolerance_is_not_a_steady_state():

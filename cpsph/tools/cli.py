@@ -363,6 +363,9 @@ def _print_table(s: dict):
         f"set-up {s['setup_s']:.2f} s, {s['wall_s']:.2f} s stepping, status {s['status']}"
         + (f" at t = {s['unstable_at']:.4g}" if s["unstable_at"] is not None else "")
     )
+    steady = s.get("steady") or {}
+    if "error" in steady:  # unconverged: no field; how far the solve got
+        print(f"steady solve: {steady['error']}")
     print(f"{'t':>10} {'E2':>12} {'max |error|':>12} {'centre error':>12}")
     fmt = lambda v: f"{v:12.4e}" if v is not None else f"{'-':>12}"  # noqa: E731
     for o in s["outputs"]:
