@@ -106,7 +106,8 @@ HOSTILE_HEADERS = {  # a file under 300 bytes declaring a billion items, and wha
 
 @pytest.mark.parametrize("name", sorted(HOSTILE_HEADERS))
 def test_declared_counts_beyond_the_file_size_are_refused_before_reading(tmp_path, name):
-    from cpsph.problem.surface_files import check_declared, read_surface
+    from cpsph.problem.file_limits import check_declared
+    from cpsph.problem.surface_files import read_surface
 
     text, named = HOSTILE_HEADERS[name]
     path = tmp_path / name
@@ -130,7 +131,8 @@ def test_a_ply_declaring_a_billion_vertices_does_not_abort(tmp_path):
 
 @pytest.mark.parametrize("suffix", [".ply", ".vtk", ".vtp", ".vtu", ".msh", ".obj", ".stl"])
 def test_real_files_pass_the_size_check_and_read_back(tmp_path, block, suffix):
-    from cpsph.problem.surface_files import check_declared, read_surface, write_surface
+    from cpsph.problem.file_limits import check_declared
+    from cpsph.problem.surface_files import read_surface, write_surface
 
     path = tmp_path / f"block{suffix}"
     write_surface(block, path)
@@ -141,7 +143,8 @@ def test_real_files_pass_the_size_check_and_read_back(tmp_path, block, suffix):
 
 def test_a_compressed_vtp_is_not_refused_for_its_counts(tmp_path):
     pyvista = pytest.importorskip("pyvista")
-    from cpsph.problem.surface_files import check_declared, read_surface
+    from cpsph.problem.file_limits import check_declared
+    from cpsph.problem.surface_files import read_surface
 
     sphere = pyvista.Sphere(theta_resolution=60, phi_resolution=60).triangulate()
     path = tmp_path / "sphere.vtp"

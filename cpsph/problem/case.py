@@ -12,13 +12,13 @@ import dataclasses
 import re
 import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 from ..errors import CaseError
 from ..schemes import METHODS, SCHEMES
 from ..timesteppers import NAMES
 from . import expr as _expr
+from .builtins import builtin_names, builtin_text
 from .domain import (
     DOMAIN_KEYS,
     Domain,
@@ -35,6 +35,7 @@ from .fields import one_line as _one_line
 from .fields import printable as _printable
 from .fields import show as _show
 from .materials import MATERIAL_KEYS, Material, dump_material, parse_materials, tensor_text
+from .physical import check_absolute, check_capacities
 from .quantities import REPORT_KEYS, Report, check_time, dump_report, parse_report
 from .regions import BOUNDARY_KEYS, dump_region, parse_regions
 
@@ -173,12 +174,6 @@ _DEFAULT = {f.name: f.default for f in dataclasses.fields(Case) if f.default is 
 EXPRESSION_DEFAULTS = {"rho": "1", "c": "1", "k": "1", "f": "0", "T0": "0"}  # material, source, initial
 
 
-def builtin_names() -> list[str]:
-    return sorted(
-        p.name[:-5] for p in resources.files(__package__).joinpath("cases").iterdir() if p.name.endswith(".toml")
-    )
-
-
 def load_case(name_or_path, **overrides) -> Case:
     """Load a built-in case by name or a TOML file by path, then apply ``overrides``.
 
@@ -216,13 +211,6 @@ def load_case(name_or_path, **overrides) -> Case:
         kept = tuple(t for t in case.outputs if t < overrides["t_end"])
         overrides["outputs"] = (*kept, overrides["t_end"])
     return validate(dataclasses.replace(case, **overrides))
-
-
-def builtin_text(name: str) -> str:
-    """The TOML text of the built-in case ``name`` (CaseError naming the built-in cases otherwise)."""
-    if name not in builtin_names():
-        raise CaseError("case", f"unknown built-in case {name!r}; built-in cases: {', '.join(builtin_names())}")
-    return resources.files(__package__).joinpath("cases", f"{name}.toml").read_text()
 
 
 def _read(name_or_path):
@@ -445,8 +433,8 @@ def validate(case: Case) -> Case:
     check_domain(d, _check_lengths)
     _check_counts(case, changes.get("spacing"))
     _check_material_boxes(case)
-    _check_derived(case)
-    _check_absolute(case)
+    check_capacities(case)
+    check_absolute(case)
     if case.exact == "cylinder-series" and d.shape != "cylinder":
         raise CaseError("exact.T", 'the reference "cylinder-series" needs domain.shape = "cylinder"')
     if case.exact in ("fgm-1d", "layered-1d") and d.shape != "box":
@@ -485,58 +473,6 @@ def _check_material_boxes(case: Case):
                     f"material.{_key(m.name)}.box",
                     f"lies outside the domain along {axis}: {a0:g} .. {a1:g} against the domain's {b0:g} .. {b1:g}",
                 )
-
-
-def _check_derived(case: Case):
-    """Per material with constant coefficients: the heat capacity ``rho c`` and the diffusivity ``k / (rho c)``
-    finite and > 0 (``rho = c = 1e300`` overflows their product; the particles' values are checked again
-    where the coefficients vary)."""
-    import math
-
-    for m in (case.default_material, *case.materials):
-        if not (m.rho.is_constant and m.c.is_constant and m.k.is_constant):
-            continue
-        try:
-            rho, c, k = float(m.rho.sym), float(m.c.sym), float(m.k.sym)
-        except (TypeError, ValueError):
-            continue
-        where = "material" if m.name == case.material_name else f"material.{_key(m.name)}"
-        if not all(math.isfinite(v) and v > 0 for v in (rho, c, k)):
-            continue  # refused, naming the coefficient, where the particles' values are checked
-        capacity = rho * c
-        if not math.isfinite(capacity) or not math.isfinite(k / capacity) or k / capacity == 0:
-            raise CaseError(
-                f"{where}.rho",
-                f"rho c = {rho:g} x {c:g} and the diffusivity k / (rho c) must be finite and > 0 in floating point, "
-                f"got rho c = {capacity:g}, k / (rho c) = {k / capacity:g}: give the coefficients in units nearer 1",
-            )
-
-
-def _check_absolute(case: Case):
-    """A case with a radiating region takes absolute temperatures (kelvin): a constant initial T, Dirichlet T
-    or convection T_inf below 0 is refused, as T_amb < 0 is (:mod:`.regions`)."""
-    radiating = [name for name, b in case.boundary.items() if b.type == "radiation"]
-    if not radiating:
-        return
-    named = [("initial.T", case.T0)]
-    for name, b in case.boundary.items():
-        if b.T is not None:
-            named.append((f"boundary.{_key(name)}.T", b.T))
-        if b.T_inf is not None:
-            named.append((f"boundary.{_key(name)}.T_inf", b.T_inf))
-    for where, e in named:
-        if not e.is_constant:
-            continue
-        try:
-            value = float(e.sym)
-        except (TypeError, ValueError):
-            continue
-        if value < 0:
-            raise CaseError(
-                where,
-                f"must be >= 0: the radiating region boundary.{_key(radiating[0])} needs absolute temperatures "
-                f"(kelvin), got {value:g}",
-            )
 
 
 def check_steady(case: Case):

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import CaseError
+from .builtins import builtin_names
 from .fields import choice, number, show, vector
 
 BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
@@ -193,8 +194,6 @@ def surface_path(file, source: str) -> Path:
 def case_folder(source: str) -> Path:
     """The folder a case's files are named relative to: the case file's own (resolved), whatever its
     name ends in; the working folder for a case that is no file (a built-in name, ``"<dict>"``)."""
-    from .case import builtin_names
-
     where = Path(str(source))
     try:
         if str(source) not in builtin_names() and (where.suffix == ".toml" or where.exists()):
