@@ -225,11 +225,6 @@ def shoot_part(view) -> np.ndarray:
     return a[TOOLBAR:] if "cpsph-view" in (view.get_attribute("class") or "") else a
 
 
-def wait_part(view, timeout: float, what: str, colours: bool = True) -> np.ndarray:
-    """The part-only view's screenshot once the part is drawn (:func:`pixels.part_drawn`)."""
-    return wait_until(lambda: (lambda a: a if part_drawn(a, colours) else None)(shoot_part(view)), timeout, what)
-
-
 def wait_part_changed(view, before: np.ndarray, timeout: float, what, colours: bool = True) -> np.ndarray:
     """The part-only view's screenshot once the part's pixels differ from ``before`` (and it is drawn)."""
 
@@ -337,8 +332,11 @@ def test_notebook_explore(jupyter, browser):
         wait_until(lambda: "t = 0.5" in status(d), 60, "the status line at the last output")
         save(d, output, "explore_notebook")
         part_only = find(d, ".cpsph-part-only input")
+        whole = shoot_part(view)
         part_only.click()  # the part alone: the checks below look at its pixels only
-        first = wait_part(view, 60, "the part, alone, to be drawn in colour")
+        wait_until(lambda: "part only" in status(d), 30, "the status line to say part only")
+        # (the frame once it has changed: the one before, with its colour bar, is not the part alone)
+        first = wait_part_changed(view, whole, 60, "the part, alone, to be drawn in colour")
 
         drag_slider(d, ".cpsph-time", -400)  # to the first output
         wait_until(lambda: "t = 0.02" in status(d), 30, lambda: f"t = 0.02 after the drag (status: {status(d)!r})")
@@ -382,7 +380,7 @@ def test_notebook_explore(jupyter, browser):
         y, x = int(np.median(rows)) + TOOLBAR, int(np.median(cols))
         assert mask[y, x], "the middle of the part's pixels is on the part"
         part_only.click()  # the widgets back: the pick goes through them
-        wait_until(lambda: not part_only.is_selected(), 10, "the part-only box to clear")
+        wait_until(lambda: "part only" not in status(d), 30, lambda: f"part only off (status: {status(d)!r})")
         w, h = view.size["width"], view.size["height"]
         typed = [float(find(d, f".cpsph-probe-{c} input").get_attribute("value")) for c in "xyz"]
         ActionChains(d).move_to_element_with_offset(view, x - w // 2, y - h // 2).context_click().perform()
@@ -393,8 +391,10 @@ def test_notebook_explore(jupyter, browser):
 
         # the part turns: a drag that starts in the view's corner, off the part and its plane, rotates the camera
         # (the status line, which names the plane, stays as it was: the drag did not move the plane)
+        whole = shoot_part(view)
         part_only.click()
-        turned_from = wait_part(view, 30, "the part alone again")
+        wait_until(lambda: "part only" in status(d), 30, "the status line to say part only again")
+        turned_from = wait_part_changed(view, whole, 30, "the part alone again")
         before = status(d)
         ActionChains(d).move_to_element_with_offset(view, -w // 2 + 12, h // 2 - 12).click_and_hold().move_by_offset(
             60, -20
@@ -454,8 +454,9 @@ def test_case_explorer_runs_a_case(app, browser):
 
         # the view's own controls: the part alone, then the field and the time each redraw it
         # vuetify puts the ids on <input>s that it hides under its own controls: click those
+        whole = shoot_part(view)
         d.find_element(By.XPATH, "//label[normalize-space()='part only']").click()
-        shown = wait_part(view, 60, "the run's part, alone, drawn in colour")
+        shown = wait_part_changed(view, whole, 60, "the run's part, alone, drawn in colour")
         d.find_element(By.ID, "cpsph-field").find_element(By.XPATH, "ancestor::div[contains(@class,'v-field')][1]").click()
         find(d, ".v-overlay .v-list-item[role='option']", timeout=10)
         d.find_element(By.XPATH, "//div[contains(@class,'v-list-item') and normalize-space()='error']").click()

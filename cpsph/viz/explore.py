@@ -15,7 +15,7 @@ back. Server rendering is what makes VTK's own widgets work in the page: the pla
 the user drags (it moves the position slider), the line a VTK line widget with two handles (it fills the
 line's end points), and a right click on the part picks the probe point; in client rendering (vtk.js) those
 widgets are inert. It also needs no WebGL in the browser, so a headless Chromium shows it too. Every
-control is also an ipywidget with a CSS class (``cpsph-time``, ``cpsph-field``, ``cpsph-boundary``, ``cpsph-clim``,
+control is also an ipywidget with a CSS class (``cpsph-time``, ``cpsph-field``, ``cpsph-boundary``, ``cpsph-clim``, ``cpsph-part-only``,
 ``cpsph-cut``, ``cpsph-plane-axis``, ``cpsph-plane``, ``cpsph-probe-x|y|z``, ``cpsph-line-a|b``; the view
 ``cpsph-view``, the plots ``cpsph-history``, ``cpsph-profile``, a one-line state ``cpsph-status``), so a
 test or a script moves it the way a hand would.
@@ -254,7 +254,8 @@ class Explorer:
         return {"k": self.k, "t": float(self.result.times[self.k]), "field": self.field,
                 "clim_mode": self.clim_mode.value, "clim": self.clim(), "cut": self.cut.value,
                 "axis": self.axis.value, "position": float(self.position.value),
-                "probe": self.probe_point.tolist(), "line": [p.tolist() for p in self.line] if self.line else None}  # fmt: skip
+                "probe": self.probe_point.tolist(), "line": [p.tolist() for p in self.line] if self.line else None,
+                "part_only": bool(self.part_only.value)}  # fmt: skip
 
     # ------------------------------------------------------------------ the scene
     def _normal(self):
@@ -398,7 +399,7 @@ class Explorer:
         s = self.state()
         self.status.value = (f"<code>t = {s['t']:g}, field {s['field']}, colours {s['clim_mode']} "
                              f"[{s['clim'][0]:.4g}, {s['clim'][1]:.4g}], {s['cut']} {s['axis']} = "
-                             f"{s['position']:.4g}</code>")  # fmt: skip
+                             f"{s['position']:.4g}{', part only' if s['part_only'] else ''}</code>")  # fmt: skip
 
     # ------------------------------------------------------------------ the plane
     def _axis_changed(self, _change):
