@@ -169,9 +169,14 @@ def test_paraview_view_of_rings_is_point_gaussians(rings, tmp_path):
     loaded = pvpython(["-c", f"""
 from paraview import simple as pv
 pv.LoadState({str(state)!r})
-d = pv.GetDisplayProperties(pv.FindSource("cut-away"), pv.GetActiveViewOrCreate("RenderView"))
+cut = pv.FindSource("cut-away")
+d = pv.GetDisplayProperties(cut, pv.GetActiveViewOrCreate("RenderView"))
 print("SHOWN", d.Representation, d.GaussianRadius, d.ShaderPreset)
+cut.UpdatePipeline({report["time"]!r})
+print("KEPT", cut.GetDataInformation().GetNumberOfPoints())
 """])  # fmt: skip
+    kept = int(next(x for x in loaded.splitlines() if x.startswith("KEPT")).split()[1])
+    assert 0.8 * summary["particles"] < kept < summary["particles"]  # the octant's particles cut away, whole
     shown = next(x for x in loaded.splitlines() if x.startswith("SHOWN")).split(" ", 1)[1].replace("'", "")
     assert shown.startswith("Point Gaussian ") and shown.endswith(" Sphere"), shown
     assert float(shown.split()[-2]) == pytest.approx(0.5 * summary["spacing"])
