@@ -228,7 +228,7 @@ def test_served_case_runs_and_fractional_n_is_refused(server):
 def test_served_cases_are_the_named_ones_and_the_builtins(tmp_path):
     from cpsph.errors import CaseError
     from cpsph.problem.case import builtin_names, builtin_text
-    from cpsph.viz.app import allowed_cases, resolve_case
+    from cpsph.viz.served import allowed_cases, resolve_case
 
     (tmp_path / "a.toml").write_text(builtin_text("dirichlet-constant"))
     (tmp_path / "b.toml").write_text(builtin_text("dirichlet-constant"))

@@ -45,7 +45,8 @@ def main(args) -> int:
     import socket
 
     from ..errors import CaseError
-    from ..viz.app import HOST, allowed_cases, case_explorer
+    from ..viz.app import HOST, case_explorer
+    from ..viz.served import allowed_cases
 
     specs = args.case if isinstance(args.case, list) else [args.case] if args.case is not None else []
     host = getattr(args, "host", None) or HOST

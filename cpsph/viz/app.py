@@ -18,7 +18,7 @@ runs, the chart's points, the pictures), so it is tested without a browser.
 
 Only its own page drives it. The page's state is whatever a client sends, so the server trusts none of it:
 
-- it runs only the cases it was started with (:func:`allowed_cases`: the built-ins, the files named, the
+- it runs only the cases it was started with (:func:`cpsph.viz.served.allowed_cases`: the built-ins, the files named, the
   ``.toml`` files of a folder named), looked up by name in a table the page cannot change; any other name is
   refused before anything is opened, with the same words whether or not such a file exists;
 - it requires a token (printed with the URL at start-up, ``?token=...``, as Jupyter does): the page's first
@@ -43,54 +43,6 @@ DEFAULT_PORT = 8765
 HOST = "127.0.0.1"
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 COOKIE = "cpsph-explore-token"
-
-
-def allowed_cases(specs=()) -> dict[str, str]:
-    """The cases an explorer serves: ``{name shown: what load_case reads}``.
-
-    ``specs``: built-in names, ``.toml`` files and folders (each folder's ``*.toml``), as given on the command
-    line; the built-ins are always there, after them. This table, held by the server, is the only way from a
-    name the page sends to a file: see :func:`resolve_case`. A spec that is none of those is a
-    :class:`cpsph.errors.CaseError`.
-    """
-    from ..errors import CaseError
-    from ..problem.case import builtin_names
-
-    names = builtin_names()
-    out: dict[str, str] = {}
-    for spec in specs or ():
-        spec = str(spec)
-        path = Path(spec).expanduser()
-        if spec in names:
-            out[spec] = spec
-        elif path.is_dir():
-            files = sorted(path.glob("*.toml"))
-            if not files:
-                raise CaseError("case", f"{spec}: a folder with no .toml case files")
-            for f in files:
-                out[str(f)] = str(f.resolve())
-        elif path.is_file():
-            out[spec] = str(path.resolve())
-        else:
-            raise CaseError("case", f"{spec}: not a built-in case (see `cpsph cases`), a .toml file or a folder")
-    for name in names:
-        out.setdefault(name, name)
-    return out
-
-
-def resolve_case(choice, allowed: dict[str, str]) -> str:
-    """What :func:`cpsph.load_case` reads for the page's ``choice``, if it is one of ``allowed``'s names.
-
-    Anything else (another path, a name not served, a value that is not a string) is a
-    :class:`cpsph.errors.CaseError` raised before any file is looked at; its words are the same whether or not
-    the path exists.
-    """
-    from ..errors import CaseError
-
-    if isinstance(choice, str) and choice in allowed:
-        return allowed[choice]
-    shown = repr(choice) if isinstance(choice, str) and len(choice) <= 80 else "that name"
-    raise CaseError("case", f"{shown} is not one of the cases this explorer was started with")
 
 
 def is_loopback(host: str) -> bool:
@@ -372,12 +324,13 @@ def case_explorer(cases=None, *, port: int = DEFAULT_PORT, host: str = HOST, tok
     """Serve the case explorer on http://``host``:``port``/ (blocking with ``exec_mode="main"``; in a running
     event loop, e.g. a notebook, ``exec_mode="task"`` returns at once).
 
-    ``cases``: a built-in name, a TOML path or a folder of them, or a list of those (:func:`allowed_cases`;
+    ``cases``: a built-in name, a TOML path or a folder of them, or a list of those (:func:`cpsph.viz.served.allowed_cases`;
     the first is shown first, default the first built-in); the page can run these and the built-ins, nothing
     else. ``token`` (default: a fresh random one) is printed in the URL; ``host`` other than a loopback
     address serves beyond this machine, with a warning on stderr. The other keywords preset the choices.
     """
     from .app_page import build
+    from .served import allowed_cases
 
     specs = [cases] if isinstance(cases, (str, Path)) else list(cases or [])
     allowed = allowed_cases(specs)

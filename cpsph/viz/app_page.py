@@ -60,7 +60,7 @@ def build(session, case=None, *, method=None, n=None, sigma=None, integrator=Non
           name: str = "cpsph-explore"):  # fmt: skip
     """The trame server of the case explorer around ``session`` (a :class:`cpsph.viz.app.CaseSession`).
 
-    ``allowed`` (:func:`cpsph.viz.app.allowed_cases`, default the built-ins and ``case``) is the only table
+    ``allowed`` (:func:`cpsph.viz.served.allowed_cases`, default the built-ins and ``case``) is the only table
     from the page's case name to what is loaded; the page's other choices are checked against the server's
     own lists too, since a client can send any state.
     """
@@ -80,8 +80,8 @@ def build(session, case=None, *, method=None, n=None, sigma=None, integrator=Non
     from ..errors import CaseError
     from ..problem.case import INTEGRATORS, builtin_names
     from ..schemes import METHODS
-    from .app import allowed_cases, resolve_case
     from .explore import Explorer
+    from .served import allowed_cases, resolve_case
 
     names = builtin_names()
     if allowed is None:

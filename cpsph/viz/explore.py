@@ -29,7 +29,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import env
-from .sample import FIELDS, LABELS, available_fields, lattice, values
+from .sample import FIELDS, LABELS, lattice
+from .views import explore_fields, field_limits, field_values, fmt_point, parse_point, region_colours, region_names
 
 AXES = "xyz"
 CUTS = ("clip", "slice", "none")
@@ -69,73 +70,6 @@ def default_backend() -> str:
     except ImportError:
         return "static"
     return "trame"
-
-
-def explore_fields(result) -> tuple:
-    """The fields the explorer offers for ``result``: :data:`cpsph.viz.sample.FIELDS` where known, and the
-    boundary particles' ``flux`` (W/m^2, inward) and ``region`` where the run has boundary reports."""
-    out = list(available_fields(result))
-    if result.boundary_flux and len(result.boundary_flux) == len(result.times):
-        out.append("flux")
-    if result.boundary is not None and "region" in result.boundary:
-        out.append("region")
-    return tuple(out)
-
-
-def field_values(result, k: int, name: str) -> np.ndarray:
-    """Field ``name`` on the particles at output ``k``: NaN off the boundary for ``flux`` and ``region``."""
-    if name == "flux":
-        return np.asarray(result.boundary_flux[k], dtype=float)
-    if name == "region":
-        r = np.asarray(result.boundary["region"], dtype=float).copy()
-        r[r < 0] = np.nan
-        return r
-    return values(result, k, name)
-
-
-def region_names(result) -> list[str]:
-    """The boundary regions' names, in their index order (``region`` values 0, 1, ...)."""
-    b = result.boundary or {}
-    names = [str(n) for n in b.get("names", [])]
-    r = np.asarray(b.get("region", []), dtype=float)
-    count = int(np.nanmax(r)) + 1 if r.size and np.nanmax(r) >= 0 else 0
-    return names + [f"region {i}" for i in range(len(names), count)]
-
-
-def region_colours(count: int) -> list:
-    """One distinct colour per region (tab10, tab20 past ten)."""
-    import matplotlib
-    from matplotlib.colors import to_hex
-
-    cmap = matplotlib.colormaps["tab10" if count <= 10 else "tab20"]
-    return [to_hex(cmap(i % cmap.N)) for i in range(max(count, 1))]
-
-
-def field_limits(result, ks, name: str) -> tuple[float, float]:
-    """The range of ``name`` over outputs ``ks``, ignoring NaN (symmetric about 0 for the error; for
-    ``region`` the categories' span, -0.5 to count - 0.5, one colour each)."""
-    if name == "region":
-        return (-0.5, max(len(region_names(result)), 1) - 0.5)
-    vs = [field_values(result, k, name) for k in ks]
-    finite = [v[np.isfinite(v)] for v in vs]
-    lo = min((float(v.min()) for v in finite if len(v)), default=0.0)
-    hi = max((float(v.max()) for v in finite if len(v)), default=1.0)
-    if name == "error":
-        m = max(abs(lo), abs(hi)) or 1.0
-        return (-m, m)
-    return (lo, hi) if hi > lo else (lo - 0.5, hi + 0.5)
-
-
-def _parse_point(text: str):
-    try:
-        p = [float(v) for v in str(text).replace("(", "").replace(")", "").split(",")]
-    except ValueError:
-        return None
-    return np.array(p) if len(p) == 3 else None
-
-
-def _fmt(p) -> str:
-    return ", ".join(f"{float(c):.4g}" for c in p)
 
 
 class Explorer:
@@ -194,8 +128,8 @@ class Explorer:
                                           continuous_update=False, readout_format=".3g"), "cpsph-plane")  # fmt: skip
         self.probe = [cls(w.FloatText(value=float(c), description=f"probe {n}", layout=w.Layout(width="170px")),
                           f"cpsph-probe-{n}") for c, n in zip(centre, AXES)]  # fmt: skip
-        self.line_a = cls(w.Text(value=_fmt(a), description="line from", continuous_update=False), "cpsph-line-a")
-        self.line_b = cls(w.Text(value=_fmt(b), description="to", continuous_update=False), "cpsph-line-b")
+        self.line_a = cls(w.Text(value=fmt_point(a), description="line from", continuous_update=False), "cpsph-line-a")
+        self.line_b = cls(w.Text(value=fmt_point(b), description="to", continuous_update=False), "cpsph-line-b")
         self.history_image = cls(w.Image(format="png"), "cpsph-history")
         self.profile_image = cls(w.Image(format="png"), "cpsph-profile")
         self.status = cls(w.HTML(), "cpsph-status")
@@ -241,7 +175,7 @@ class Explorer:
 
     @property
     def line(self):
-        a, b = _parse_point(self.line_a.value), _parse_point(self.line_b.value)
+        a, b = parse_point(self.line_a.value), parse_point(self.line_b.value)
         return (a, b) if a is not None and b is not None and np.linalg.norm(b - a) > 0 else None
 
     def clim(self) -> tuple[float, float]:
@@ -574,7 +508,7 @@ class Explorer:
             return
         self._busy = True
         try:
-            self.line_a.value, self.line_b.value = _fmt(a), _fmt(b)
+            self.line_a.value, self.line_b.value = fmt_point(a), fmt_point(b)
         finally:
             self._busy = False
         self.update_line()
@@ -597,7 +531,7 @@ class Explorer:
         if na or nb:
             self._busy = True
             try:
-                self.line_a.value, self.line_b.value = _fmt(a2), _fmt(b2)
+                self.line_a.value, self.line_b.value = fmt_point(a2), fmt_point(b2)
             finally:
                 self._busy = False
         return "; ".join(n for n in (na, nb) if n) or None
