@@ -22,7 +22,7 @@ ENVIRONMENT = {
     "CPSPH_PROGRESS": ("0", "1 shows the progress bar of `cpsph run` even when stderr is not a terminal"),
     "CPSPH_MAX_STEPS": ("1e8", "the most time steps a run may take (more is refused before the run, exit code 2)"),
     "CPSPH_SIZE": ("quick", "the notebooks' size: tiny | quick | paper"),
-    "CPSPH_GALLERY": ("", "folder the notebooks write their figures to (make gallery sets it)"),
+    "CPSPH_GALLERY": ("", "folder the notebooks write their figures to (make gallery sets it; unset: the per-user cache)"),
     "CPSPH_HEADLESS": ("0", "1 makes the interactive views static pictures (set when notebooks run headless)"),
     "CPSPH_VTK_WINDOW": ("vtkEGLRenderWindow", "VTK's off-screen window class when no display is present"),
 }
