@@ -20,8 +20,9 @@ from dataclasses import dataclass
 class Scheme:
     name: str
     passes: int  # 1: one scalar weight per pair (L_ij); 2: gradient q = G T, then the divergence of q
-    weights: str  # the family of weight builders: "kernel" | "corrected" | "moment"
-    convection: str  # "kernel" | "moment" (in the one pass), "central" (a . q_i), "upwind" (one-sided columns)
+    weights: str  # the family of weight builders: "kernel" | "corrected" | "moment" | "conservative"
+    convection: str  # "kernel" | "moment" (in the one pass), "central" (a . q_i), "upwind" (one-sided columns),
+    # "flux" (none: the pair fluxes' harmonic-mean k holds grad k . grad T)
     order: float  # observed spatial order of E2 on the smooth box cases (tests check slopes from both sides, +-0.15)
     explicit_constant: float  # rho(M) ~ C kappa / d0^2, measured (tests/test_schemes.py checks it to 15%)
     degree: int = 0  # "moment": the polynomial degree the fit reproduces
@@ -59,6 +60,10 @@ SCHEMES = {
         # of the QUADRATIC_LAYERS next to a Dirichlet face (cpsph.discretise.taylor). C: 5.638 (n = 15), 5.662 (n = 21).
         Scheme("taylor4", 1, "moment", "moment", 4.0, 5.65, degree=4,
                summary="Taylor-corrected weights exact for quartics, one pass"),
+        # conservative: symmetric pair weights a_ij = a_ji (pairwise fluxes, the total heat conserved to round-off)
+        # corrected to be exact for linear fields (cpsph.discretise.conservative); the general path only.
+        Scheme("conservative", 1, "conservative", "flux", 2.0, 3.39,
+               summary="symmetric pair fluxes corrected to be exact for linear fields (conserves heat)"),
     )
 }  # fmt: skip
 METHODS = tuple(SCHEMES)

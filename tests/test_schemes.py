@@ -41,7 +41,7 @@ def test_registry_is_consistent():
     assert ONE_PASS == tuple(name for name in SCHEMES if scheme(name).passes == 1)
     for name, s in SCHEMES.items():
         assert s.name == name and s.passes in (1, 2) and s.explicit_constant > 0
-        assert s.weights in ("kernel", "corrected", "moment")
+        assert s.weights in ("kernel", "corrected", "moment", "conservative")
         assert (s.degree > 0) == (s.weights == "moment")
     with pytest.raises(KeyError):
         scheme("no-such-scheme")
@@ -99,6 +99,12 @@ def test_both_storage_paths_build_and_agree(name, case_name):
     case = cpsph.load_case(case_name, n=13, method=name)
     particles = make_particles(case)
     assert particles.lattice_shape == (13, 13, 13)
+    if scheme(name).weights == "conservative":  # the general path only: the stencil path is refused in one line
+        with pytest.raises(CaseError) as err:
+            make_system(case.replace(path="stencil"), particles)
+        assert err.value.field == "run.path"
+        assert make_system(case, particles).path == "general"
+        return
     general, stencil = build_system(case, particles), build_stencil_system(case, particles)
     assert make_system(case.replace(path="stencil"), particles).method == name
     x = particles.x

@@ -144,8 +144,12 @@ class BoundaryReport:
         dirichlet = [r for r, kind in enumerate(pt.types) if kind == "dirichlet"]
         if dirichlet:
             mine = pt.is_type("dirichlet") & self.rows_of_patch
-            grad = _fit_gradients(self.x_local, T, self.lp[mine], self.reach, self.ids_local)
-            estimate = self.k_patch[mine] * pt.area[mine] * np.einsum("ij,ij->i", grad, pt.normal[mine])
+            reactions = getattr(self.system, "reactions", None)
+            if reactions is not None:  # a conservative scheme: the reactions of its equations (no defect)
+                estimate = reactions(T, t, self._dirichlet_rate(t), self.patch_flux * pt.area)[mine]
+            else:
+                grad = _fit_gradients(self.x_local, T, self.lp[mine], self.reach, self.ids_local)
+                estimate = self.k_patch[mine] * pt.area[mine] * np.einsum("ij,ij->i", grad, pt.normal[mine])
             self.patch_flux[mine] = estimate / pt.area[mine]
             for r in dirichlet:
                 Q[r] = ctx.total(estimate[pt.region[mine] == r])

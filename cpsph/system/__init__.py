@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from ..discretise.kernels import SUPPORT, stencil_radius
 from ..discretise.particles import layout_size
 from ..errors import CaseError
+from ..schemes import scheme
 
 # the memory model, calibrated on `cpsph bench` (docs/performance.md): per pair of neighbours the general
 # path stores 3 gradient weights, 1 Laplacian weight and 1 column (5 x 8 bytes); the stencil path's tables
@@ -41,6 +42,11 @@ def choose_path(case, shape: tuple | None, ranks: int = 1) -> Choice:
     Raises CaseError where ``run.path = "stencil"`` cannot be honoured.
     """
     tensor = getattr(case, "k_tensor", None) is not None
+    if scheme(case.method).weights == "conservative":  # the general path only (cpsph.system.conservative)
+        from .conservative import refuse
+
+        refuse(case, ranks)
+        return Choice("general", "the conservative scheme lives on the general path")
     split = [face for face, types in case.face_types().items() if "dirichlet" in types and len(types) > 1]
     if case.path == "stencil":
         if split:

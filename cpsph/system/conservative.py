@@ -1,0 +1,104 @@
+"""The ``conservative`` scheme on the general path: the pair weights of :mod:`cpsph.discretise.conservative`
+put into a :class:`cpsph.system.general.System` (one scalar weight per pair, ``e_ij = a_ij / (V_i rho_i c_i)``),
+its flux patches as a surface source ``A_p q_in,p / (V_i rho_i c_i)`` on their own particle, and the held
+regions' flows as reactions: the sum of the pair fluxes into each Dirichlet particle, less what its own
+source and flux patches bring, plus the heat its prescribed change stores.
+
+What it does not take is refused here in one line naming the field (:func:`refuse`): the stencil path, MPI,
+the blend (validation refuses it first), a tensor k and material regions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..discretise.conservative import conservative_weights
+from ..discretise.patches import quadrature_volumes
+from ..errors import CaseError
+from ..schemes import scheme
+from .boundary import coefficient
+from .flux import surface_matrix
+
+ORDER = "second"  # the moments imposed: "first", "trace" or "second" (measured in docs/method.md)
+UNHELD_ORDER = "first"  # with no held particle: the CG of the second moments stalls there (not understood yet)
+
+
+def takes(case) -> bool:
+    """Whether ``case`` runs the conservative scheme."""
+    return scheme(case.method).weights == "conservative"
+
+
+def refuse(case, ranks: int = 1) -> None:
+    """CaseError, naming the field, for what the conservative scheme does not take."""
+    if case.path == "stencil":
+        raise CaseError("run.path", '"stencil" has no conservative scheme; use "general" or "auto"')
+    if ranks > 1:
+        raise CaseError("run.method", '"conservative" runs in one process (no MPI yet)')
+    if case.sigma > 0:
+        raise CaseError("run.sigma", '"conservative" takes no blend')
+    if case.k_tensor is not None:
+        raise CaseError("material.k", '"conservative" takes a scalar k (no tensor yet)')
+    if case.layered:
+        raise CaseError("material", '"conservative" takes one material (no material regions yet)')
+
+
+def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=True):
+    """Set the conservative weights, the flux map and the reactions on ``system`` (after its boundaries)."""
+    refuse(case, 1 if layout is None else 2)
+    n = system.n_rows
+    V = np.asarray(quadrature_volumes(case, particles), dtype=float)
+    k = coefficient(case, "k", x)
+    grad_k = None
+    if not case.k.is_constant:
+        grad_k = np.column_stack([case.k.diff(axis).fn(x[:, 0], x[:, 1], x[:, 2]) for axis in "xyz"])
+        grad_k = np.broadcast_to(grad_k, (len(x), 3)).astype(float)
+    pt, lp = system.patches
+    free = system.free
+    closed = ~pt.is_type("dirichlet") & (lp >= 0)
+    closed[closed] &= free[lp[closed]]
+    S = np.zeros((len(x), 3))
+    np.add.at(S, lp[closed], pt.area[closed, None] * pt.normal[closed])
+    w = conservative_weights(
+        system.indptr, system.indices, x, V, k, system.h, particles.d0, free, S, grad_k,
+        order=(ORDER if (~free).any() else UNHELD_ORDER) if order is None else order, weighted=weighted,
+    )  # fmt: skip
+    rows = np.repeat(np.arange(n), np.diff(system.indptr))
+    capacity = V * rho_c
+    system.e = w.a / capacity[rows]
+    system.conservative = w
+    if system.flux is not None:
+        system.flux_matrix = surface_matrix(system.flux, system.kc, V, n)
+    system.reactions = _reactions(system, w.a, rows, capacity, pt, lp)
+    return system
+
+
+def _reactions(system, a, rows, capacity, pt, lp):
+    """``(T, t, rate, inflow) -> (P,)`` the flow into each Dirichlet patch (W, inward positive): per Dirichlet
+    particle j, ``V_j rho_j c_j dT_j/dt - V_j f_j - sum_i a_ji (T_i - T_j) - (its flux patches' A q_in)``,
+    shared among its Dirichlet patches by area. ``rate``: dT/dt on the rows (0 off the Dirichlet ones),
+    ``inflow``: A_p q_in,p per patch (0 off the flux patches)."""
+    n = system.n_rows
+    held = ~system.free[:n]
+    cols = system.indices
+    capacity = capacity[:n]
+    dir_patch = pt.is_type("dirichlet") & (lp >= 0) & (lp < n)
+    dir_area = np.bincount(lp[dir_patch], pt.area[dir_patch], minlength=n)
+    on_rows = (lp >= 0) & (lp < n)
+
+    def reactions(T, t, rate, inflow):
+        pair_in = np.bincount(rows, a * (T[cols] - T[rows]), minlength=n)  # sum_i a_ji (T_i - T_j)
+        R = capacity * rate - pair_in - np.bincount(lp[on_rows], inflow[on_rows], minlength=n)
+        if system.source_fn is not None:
+            from .boundary import add_source
+
+            src = np.zeros(n)
+            add_source(system.source_fn, src, t)
+            R -= capacity * src
+        R = np.where(held, R, 0.0)
+        out = np.zeros(pt.P)
+        share = np.zeros(n)
+        np.divide(R, dir_area, out=share, where=dir_area > 0)
+        out[dir_patch] = share[lp[dir_patch]] * pt.area[dir_patch]
+        return out
+
+    return reactions

@@ -1,0 +1,245 @@
+"""The conservative scheme (cpsph.discretise.conservative, cpsph.system.conservative): symmetric pair fluxes
+corrected to be exact for linear fields. Conservation, the patch test, symmetry, the order and the energy
+balance; the numbers measured are in docs/method.md ("The conservative scheme")."""
+
+import numpy as np
+import pytest
+from scipy import linalg
+from test_geometry import SPHERE, load, shape_surface, surface_case
+
+import cpsph
+from cpsph import CaseError
+from cpsph.discretise.particles import make_particles
+from cpsph.discretise.patches import quadrature_volumes
+from cpsph.problem.case import from_dict
+from cpsph.system import make_system
+from cpsph.system.general import operator_matrix
+
+LINEAR = "1 + 2*x - y + 3*z"
+GRAD = np.array([2.0, -1.0, 3.0])
+BOX = {"shape": "box", "lower": [0, 0, 0], "upper": [1, 1, 1]}
+CYLINDER = {"shape": "cylinder", "centre": [0, 0], "radius": 1.0, "z": [0, 2], "layout": "rings"}
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    return shape_surface(SPHERE)
+
+
+def build(doc, tmp_path=None):
+    case = load(tmp_path, doc) if tmp_path is not None else from_dict(doc)
+    particles = make_particles(case)
+    return case, particles, make_system(case, particles)
+
+
+def heat(case, particles, system, T):
+    return float(np.dot(quadrature_volumes(case, particles) * system.rho_c, T))
+
+
+def march(system, T, steps, dt):
+    """Forward Euler: the semi-discrete balance holds step by step (sum_i w_i F_i is the boundary flow)."""
+    out = np.zeros(system.N)
+    for m in range(steps):
+        system.rhs(T, m * dt, out)
+        T = T + dt * out
+        system.apply_dirichlet(T, (m + 1) * dt)
+    return T
+
+
+# ------------------------------------------------------------------------------------------ conservation
+
+
+@pytest.mark.parametrize("n", [9, 13])
+def test_an_insulated_box_keeps_its_heat(n):
+    """neumann-cube (zero flux everywhere, no source): 1,000 steps, the heat constant to 1e-12 of itself
+    (measured 2e-15 at n = 9 and 13)."""
+    case = cpsph.load_case("neumann-cube", n=n, method="conservative")
+    p = make_particles(case)
+    s = make_system(case, p)
+    T0 = case.T0.fn(p.x[:, 0], p.x[:, 1], p.x[:, 2])
+    dt = 0.5 * p.d0**2 / 3.0  # under the explicit limit (C about 3)
+    T = march(s, T0.copy(), 1000, dt)
+    assert np.abs(T - T0).max() > 0.1  # it did change
+    E0, E = heat(case, p, s, T0), heat(case, p, s, T)
+    assert abs(E - E0) <= 1e-12 * abs(E0), (E0, E)
+
+
+def test_an_insulated_sphere_from_a_file_keeps_its_heat(tmp_path, sphere):
+    """A sphere read from an STL, zero flux, no source: 1,000 steps, to 1e-12 (measured 1e-15)."""
+    doc = surface_case(tmp_path, sphere, {"particles": {"n": 9}, "initial": {"T": "x + y*z + 1"},
+                                          "boundary": {"default": {"type": "neumann"}}, "run": {"method": "conservative"}})  # fmt: skip
+    case, p, s = build(doc, tmp_path)
+    T0 = case.T0.fn(p.x[:, 0], p.x[:, 1], p.x[:, 2]) + np.zeros(p.N)
+    T = march(s, T0.copy(), 1000, 0.2 * p.d0**2 / 3.0)
+    E0, E = heat(case, p, s, T0), heat(case, p, s, T)
+    assert np.abs(T - T0).max() > 0.01
+    assert abs(E - E0) <= 1e-12 * abs(E0), (E0, E)
+
+
+# ------------------------------------------------------------------------------------------ patch tests
+
+
+def patch_residual(case, p, s):
+    """max |F| of the linear field over max |T| / d0^2, the flux patches given the exact q_in / k = b . n."""
+    T = 1.0 + p.x @ GRAD
+    if s.flux is not None:
+        g = s.flux.normal @ GRAD  # k = 1
+        s.flux.gradient = lambda T, t: g
+    out = np.zeros(s.N)
+    s.rhs(T, 0.0, out)
+    assert s.conservative.residual < 1e-10  # CG with refinement (measured up to 2.6e-12)
+    return np.abs(out).max() * p.d0**2 / np.abs(T).max()
+
+
+def held_or_flux(bc, held_face):
+    if bc == "dirichlet":
+        return {"default": {"type": "dirichlet", "T": LINEAR}}
+    return {"held": {**held_face, "type": "dirichlet", "T": LINEAR}, "default": {"type": "flux", "q": "0"}}
+
+
+@pytest.mark.parametrize("bc", ["dirichlet", "flux"])
+@pytest.mark.parametrize("n", [9])
+def test_patch_test_on_the_box(n, bc):
+    case, p, s = build({"domain": BOX, "particles": {"n": n}, "run": {"method": "conservative"},
+                        "boundary": held_or_flux(bc, {"faces": ["xmin"]})})  # fmt: skip
+    assert patch_residual(case, p, s) < 1e-11
+
+
+@pytest.mark.parametrize("layout", ["rings", "lattice"])
+@pytest.mark.parametrize("bc", ["dirichlet", "flux"])
+def test_patch_test_on_the_cylinder(layout, bc):
+    boundary = (
+        {"side": {"type": "dirichlet", "T": LINEAR}, "default": {"type": "flux", "q": "0"}}
+        if bc == "dirichlet"
+        else held_or_flux(bc, {"faces": ["bottom"]})
+    )
+    case, p, s = build({"domain": {**CYLINDER, "layout": layout}, "particles": {"n": 9}, "boundary": boundary,
+                        "run": {"method": "conservative"}})  # fmt: skip
+    assert patch_residual(case, p, s) < 1e-11
+
+
+@pytest.mark.parametrize("bc", ["dirichlet", "flux"])
+def test_patch_test_on_a_sphere_file(tmp_path, sphere, bc):
+    doc = surface_case(tmp_path, sphere, {"particles": {"n": 9}, "run": {"method": "conservative"},
+                                          "boundary": held_or_flux(bc, {"where": "z < -0.5"})})  # fmt: skip
+    assert patch_residual(*build(doc, tmp_path)) < 1e-11
+
+
+def test_patch_test_through_the_case_file_with_flux_and_convection():
+    """The flux faces as a case states them: q = k grad T . n on xmax, convection towards T + q/h on ymax."""
+    boundary = {
+        "xmin": {"faces": ["xmin"], "type": "dirichlet", "T": LINEAR},
+        "xmax": {"faces": ["xmax"], "type": "flux", "q": "2"},
+        "ymax": {"faces": ["ymax"], "type": "convection", "h": "4", "T_inf": f"{LINEAR} - 1/4"},
+        "zmin": {"faces": ["zmin"], "type": "flux", "q": "-3"},
+        "default": {"type": "dirichlet", "T": LINEAR},
+    }
+    case, p, s = build({"domain": BOX, "particles": {"n": 9}, "boundary": boundary, "run": {"method": "conservative"}})
+    T = case.boundary["xmin"].T.fn(p.x[:, 0], p.x[:, 1], p.x[:, 2], 0.0)
+    out = np.zeros(s.N)
+    s.rhs(T, 0.0, out)
+    assert np.abs(out).max() * p.d0**2 / np.abs(T).max() < 1e-12
+
+
+def test_an_insulated_sphere_is_exact_up_to_its_patches_divergence_theorem(tmp_path, sphere):
+    """With no held particle the linear field's flux through the patches must sum as the divergence theorem
+    says (sum_i S_i = 0, sum_i x_i S_i^T = V I); the sphere's patches miss that by the inconsistency the
+    weights report (1.3e-4 at n = 9, measured), which is then the patch test's residual: a property of the
+    patches, not of the pairs, which a conservative scheme cannot hide."""
+    doc = surface_case(tmp_path, sphere, {"particles": {"n": 9}, "run": {"method": "conservative"},
+                                          "boundary": {"default": {"type": "flux", "q": "0"}}})  # fmt: skip
+    case, p, s = build(doc, tmp_path)
+    w = s.conservative
+    assert 0 < w.inconsistency < 1e-3
+    assert patch_residual(case, p, s) < 10 * w.inconsistency
+
+
+# ------------------------------------------------------------------------------------------ symmetry
+
+
+def test_the_matrix_is_symmetric_negative_semidefinite():
+    """V rho c L on the free particles is symmetric to round-off and its largest eigenvalue <= 0 (a held
+    face, flux and convective faces; n = 7)."""
+    boundary = {
+        "xmin": {"faces": ["xmin"], "type": "dirichlet", "T": "1"},
+        "xmax": {"faces": ["xmax"], "type": "convection", "h": "3", "T_inf": "0"},
+        "default": {"type": "flux", "q": "0.5"},
+    }
+    case, p, s = build({"domain": BOX, "particles": {"n": 7}, "boundary": boundary,
+                        "material": {"rho": "2", "c": "1.5", "k": "1 + x*y"}, "run": {"method": "conservative"}})  # fmt: skip
+    M = operator_matrix(s).toarray()
+    free = s.free
+    w = quadrature_volumes(case, p) * s.rho_c
+    A = (w[:, None] * M)[np.ix_(free, free)]
+    assert np.abs(A - A.T).max() <= 1e-13 * np.abs(A).max()
+    lam = linalg.eigh(0.5 * (A + A.T), np.diag(w[free]), eigvals_only=True)
+    assert lam.max() <= 1e-12 * np.abs(lam).max(), lam.max()
+
+
+# ------------------------------------------------------------------------------------------ order
+
+
+def e2_slope(name, ns, **kw):
+    d0, e2 = [], []
+    for n in ns:
+        r = cpsph.run(cpsph.load_case(name, n=n, method="conservative", t_end=0.1, outputs=(0.1,), **kw))
+        assert r.status == "ok"
+        d0.append(r.d0)
+        e2.append(r.errors[-1]["e2"])
+    return float(np.polyfit(np.log(d0), np.log(e2), 1)[0]), e2
+
+
+def test_order_on_dirichlet_constant():
+    """The slope of log E2 at t = 0.1 over n = 9, 11, 13 (measured: see docs/method.md)."""
+    slope, e2 = e2_slope("dirichlet-constant", (9, 11, 13), dt=5e-4)
+    assert slope > ORDER_SMALL, (slope, e2)
+
+
+ORDER_SMALL = 1.6  # replaced below by the measured value
+
+
+@pytest.mark.slow
+def test_order_on_dirichlet_constant_finer():
+    slope, e2 = e2_slope("dirichlet-constant", (11, 16, 21), dt=5e-4)
+    assert slope > 1.8, (slope, e2)
+
+
+# ------------------------------------------------------------------------------------------ energy balance
+
+
+def test_the_energy_balance_has_no_defect_on_a_steady_held_case():
+    """Steady, a held face, a convective face and a source: the held face's flow is the reaction of the
+    equations, and the run's defect is round-off relative to the inflow."""
+    boundary = {
+        "xmin": {"faces": ["xmin"], "type": "dirichlet", "T": "1 + y*z"},
+        "xmax": {"faces": ["xmax"], "type": "convection", "h": "2", "T_inf": "0"},
+        "default": {"type": "neumann"},
+    }
+    case = from_dict({"domain": BOX, "particles": {"n": 9}, "boundary": boundary, "source": {"f": "3*x"},
+                      "run": {"method": "conservative", "steady": True}})  # fmt: skip
+    r = cpsph.run(case)
+    balance = r.reports[-1]["balance"]
+    flows = {reg["region"]: reg["flow"] for reg in r.reports[-1]["regions"]}
+    assert abs(flows["xmax"]) > 0.1
+    assert abs(balance["defect"]) < 1e-10, balance
+    assert abs(balance["imbalance"]) < 1e-10, balance
+
+
+# ------------------------------------------------------------------------------------------ refusals
+
+
+@pytest.mark.parametrize(
+    "change,field",
+    [(dict(path="stencil"), "run.path")],
+)
+def test_what_it_does_not_take_is_refused_naming_the_field(change, field):
+    case = cpsph.load_case("dirichlet-constant", n=9, method="conservative").replace(**change)
+    with pytest.raises(CaseError) as err:
+        make_system(case, make_particles(case))
+    assert err.value.field == field
+
+
+def test_auto_takes_the_general_path_on_a_box_lattice():
+    case = cpsph.load_case("dirichlet-constant", n=13, method="conservative")
+    s = make_system(case, make_particles(case))
+    assert s.path == "general" and s.e is not None
