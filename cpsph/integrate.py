@@ -30,6 +30,11 @@ from .config import njit
 from .timesteppers import STEPPERS, stepper
 
 
+class StepError(RuntimeError):
+    """An implicit step's linear solve did not converge: the run ends ``unconverged`` (exit code 5), with the
+    outputs it had reached, never with a field that is not the step's solution."""
+
+
 def amplification(name: str):
     """R(z) with T^{n+1} = R(dt lambda) T^n for one eigenmode (explicit schemes)."""
     if stepper(name).stability_radius is None:
@@ -189,7 +194,7 @@ def crank_nicolson(system, rtol: float = 1e-10):
             A, rhs, x0=x0, rtol=rtol, atol=0.0, restart=60, maxiter=200, callback=count, callback_type="pr_norm"
         )
         if info != 0:
-            raise RuntimeError(f"GMRES did not converge in Crank-Nicolson (info {info})")
+            raise StepError(f"GMRES did not reach rtol {rtol:g} in Crank-Nicolson's step (info {info})")
         T[:] = T_next
         T[free] += u
         return T

@@ -389,3 +389,29 @@ def test_an_interrupted_run_still_restarts_with_no_options(tmp_path):
     proc = cpsph("run", "--restart", out, "--quiet", "--json")
     assert proc.returncode == 0, proc.stderr
     assert np.isclose(last_json(proc)["outputs"][-1]["t"], 0.02)
+
+
+def test_an_implicit_step_that_does_not_solve_ends_unconverged_with_exit_5(monkeypatch, capsys):
+    """Crank-Nicolson's GMRES failing (forced here) ends the run "unconverged" (exit code 5) with the outputs
+    reached before it, never a traceback or a field that is not the step's solution."""
+    import scipy.sparse.linalg
+
+    from cpsph.tools.cli import main
+
+    real = scipy.sparse.linalg.gmres
+    calls = {"n": 0}
+
+    def failing_after_a_while(*args, **kwargs):
+        calls["n"] += 1
+        x, info = real(*args, **kwargs)
+        return (x, 1) if calls["n"] > 12 else (x, info)  # the steps to the first output solve, then not
+
+    monkeypatch.setattr(scipy.sparse.linalg, "gmres", failing_after_a_while)
+    args = ["run", "dirichlet-constant", "--n", "7", "--integrator", "cn", "--dt", "1e-3", "--t-end", "0.03",
+            "--outputs", "0.01,0.03", "--json", "--quiet"]  # fmt: skip
+    code = main(args)
+    out, err = capsys.readouterr()
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert code == 5 and summary["status"] == "unconverged", (code, err)
+    assert [o["t"] for o in summary["outputs"]] == [0.01]  # the output reached before the failing step
+    assert "Traceback" not in err and "GMRES did not reach" in err

@@ -161,7 +161,7 @@ def test_observed_order_dirichlet_constant(method):
     assert abs(slope - expected) <= 0.15, (method, e, slope)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def spectrum_at(name, n, method):
     """The dense spectrum of a built-in case, computed once per module (two tests read the neumann cube's)."""
     return analyse(cpsph.load_case(name, n=n, method=method))

@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from ..integrate import StepError
 from ..problem.case import Case
 from .control import LoopState, configure_logging
 from .parallel import context
@@ -114,7 +115,12 @@ def march(case, s, ctx, observers, state, plan, start, t_loop) -> float:
         k0 = first_k if i == first_segment else 0
         state.t = t_seg + k0 * h if k0 > 0 else t_seg
         for k in range(k0 + 1, m + 1):
-            s.advance(T, state.t, h)
+            try:
+                s.advance(T, state.t, h)
+            except StepError as exc:  # an implicit step that did not solve: no field past the last output
+                result.status = "unconverged"
+                log.warning(f"step {state.step + 1} at t = {state.t:.6g}: {exc}")
+                break
             state.t, state.step = t_seg + k * h, state.step + 1
             if state.step == 1:
                 result.first_step_s = time.perf_counter() - t_loop
