@@ -25,8 +25,6 @@ from ..version import __version__
 from .files import safe_stem
 from .result import decode, encode
 
-DEFAULT_DIR = Path.home() / ".cache" / "cpsph"  # $CPSPH_CACHE overrides it
-
 
 def cache_dir() -> Path:
     """The cache folder: ``$CPSPH_CACHE`` when set (read at each call), else ``~/.cache/cpsph``."""

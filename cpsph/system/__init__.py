@@ -41,7 +41,7 @@ def choose_path(case, shape: tuple | None, ranks: int = 1) -> Choice:
     form ``div(K grad T)``, :mod:`.general`) take the general path.
     Raises CaseError where ``run.path = "stencil"`` cannot be honoured.
     """
-    tensor = getattr(case, "k_tensor", None) is not None
+    tensor = case.k_tensor is not None
     if scheme(case.method).weights == "conservative":  # the general path only (cpsph.system.conservative)
         from .conservative import refuse
 
