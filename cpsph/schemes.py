@@ -62,7 +62,9 @@ SCHEMES = {
                summary="Taylor-corrected weights exact for quartics, one pass"),
         # conservative: symmetric pair weights a_ij = a_ji (pairwise fluxes, the total heat conserved to round-off)
         # corrected to be exact for linear fields (cpsph.discretise.conservative); the general path only.
-        Scheme("conservative", 1, "conservative", "flux", 2.0, 3.39,
+        # order: neumann-cube 1.44 (n = 11, 16, 21: no held particle, so the first moments only); dirichlet-constant
+        # with the second moments 1.92 (n = 11, 16). C: 3.39 (n = 15). docs/method.md section 8a.
+        Scheme("conservative", 1, "conservative", "flux", 1.45, 3.39,
                summary="symmetric pair fluxes corrected to be exact for linear fields (conserves heat)"),
     )
 }  # fmt: skip

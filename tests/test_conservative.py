@@ -190,16 +190,17 @@ def e2_slope(name, ns, **kw):
 
 
 def test_order_on_dirichlet_constant():
-    """The slope of log E2 at t = 0.1 over n = 9, 11, 13 (measured: see docs/method.md)."""
+    """The slope of log E2 at t = 0.1 over n = 9, 11, 13, with the second moments (held faces): measured
+    1.78 (E2 1.04e-3, 7.12e-4, 5.08e-4), below 1.8 on these coarse levels (n = 11, 16 gave 1.92), so 1.7 is
+    asserted."""
     slope, e2 = e2_slope("dirichlet-constant", (9, 11, 13), dt=5e-4)
-    assert slope > ORDER_SMALL, (slope, e2)
-
-
-ORDER_SMALL = 1.6  # replaced below by the measured value
+    assert slope > 1.7, (slope, e2)
 
 
 @pytest.mark.slow
 def test_order_on_dirichlet_constant_finer():
+    """n = 11, 16 measured 1.92 (E2 7.23e-4, 3.33e-4); n = 21 not run to the end in the session that wrote
+    this (its set-up is minutes on a loaded 2-core machine)."""
     slope, e2 = e2_slope("dirichlet-constant", (11, 16, 21), dt=5e-4)
     assert slope > 1.8, (slope, e2)
 

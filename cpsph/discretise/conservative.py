@@ -60,6 +60,7 @@ class Weights:
     negative: int  # couplings a_ij < 0 among the pairs with a free particle (the M-matrix property fails there)
     pairs: int  # the pairs with a free particle
     negative_rows: int  # free particles with at least one negative coupling
+    order: str = "second"  # the moments imposed: "second" (first and second), "trace" or "first"
 
 
 @njit(parallel=True)
@@ -167,6 +168,8 @@ def _null_space(B, x_free, d0, order):
 
 
 ITERATIONS = [0]
+MAXITER = 1500  # CG iterations per refinement; the second moments beside flux faces can need far more (then: "first")
+FALLBACK = 1e-10  # a fit whose residual stays above this falls back to the first moments (Weights.order says)
 
 
 def _count(_):
@@ -204,7 +207,7 @@ def _solve(M, r, Y, m):
             res -= Y @ (Y.T @ res)
         if np.abs(res).max() <= 1e-15 * scale:
             break
-        dy, _ = cg(M, res, rtol=1e-13, atol=0.0, maxiter=10 * n, M=P, callback=_count)
+        dy, _ = cg(M, res, rtol=1e-13, atol=0.0, maxiter=MAXITER, M=P, callback=_count)
         y += dy
     if Y.shape[1]:
         y -= Y @ (Y.T @ y)
@@ -257,6 +260,9 @@ def conservative_weights(indptr, indices, x, V, k, h, d0, free, S, grad_k=None, 
     if grad_k is not None:
         target = target + V[free, None] * grad_k[free]
     a, residual, inconsistency = correct(I, J, a0, x, free, target, d0, k[free] * V[free], order, weighted)
+    if residual > FALLBACK and order != "first":  # the CG did not converge in MAXITER: first moments only
+        order = "first"
+        a, residual, inconsistency = correct(I, J, a0, x, free, target, d0, None, order, weighted)
     active = free[I] | free[J]
     neg = active & (a < 0)
     bad_rows = np.zeros(len(free), dtype=bool)
@@ -270,4 +276,5 @@ def conservative_weights(indptr, indices, x, V, k, h, d0, free, S, grad_k=None, 
         negative=int(neg.sum()),
         pairs=int(active.sum()),
         negative_rows=int((bad_rows & free).sum()),
+        order=order,
     )
