@@ -5,7 +5,9 @@ temperatures; per material the stored heat; for the domain the energy balance. T
   ``Q_r = sum_p A_p q_in(T_p)``: what the equations impose there. A zero-flux region's is 0.
 - A Dirichlet region's flow is a reaction, as in finite elements: the heat the boundary must supply to
   hold the values, estimated locally as ``k grad T . n`` integrated over its patches (the gradient of a
-  kernel-weighted quadratic fit at its particles, exact for quadratics).
+  kernel-weighted quadratic fit at its particles, exact for quadratics). A conservative scheme
+  (``system.reactions``, :mod:`cpsph.system.conservative`) gives it exactly: the pair fluxes into the held
+  particles, and then ``D`` is round-off.
 - Per material: its volume, heat capacity and stored heat; an interface particle's cell is split between
   the materials that fill it.
 - The equations fix the total: with ``w_i = V_i rho_i c_i`` (the trapezoidal volumes of
