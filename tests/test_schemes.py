@@ -12,12 +12,17 @@ import cpsph
 from cpsph import CaseError
 from cpsph.discretise.particles import make_particles
 from cpsph.schemes import DEFAULT, METHODS, ONE_PASS, SCHEMES, scheme
-from cpsph.system import make_system
+from cpsph.system import choose_path, make_system
 from cpsph.system.general import build_system
 from cpsph.system.stencil import build_stencil_system
 from cpsph.tools.spectrum import operator
 
 NAMES = list(SCHEMES)
+# the conservative scheme's set-up (a sparse least-norm solve over the pairs) takes 30 s at n = 13 and minutes
+# at n = 15-21 on a loaded 2-core machine: its runs at those sizes are under `slow` (make test-all); its own
+# tests (tests/test_conservative.py) check it at n <= 13 by default
+HEAVY = {name for name, s in SCHEMES.items() if s.weights == "conservative"}
+NAMES_AT_SIZE = [pytest.param(name, marks=pytest.mark.slow) if name in HEAVY else name for name in NAMES]
 
 
 def power_radius(system, iterations=60, seed=0):
@@ -48,7 +53,7 @@ def test_registry_is_consistent():
 
 
 @pytest.mark.parametrize("n", [15, 21])
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", NAMES_AT_SIZE)
 def test_explicit_constant_is_the_measured_spectral_radius(name, n):
     """rho(M) d0^2 / kappa on dirichlet-constant (kappa = k / (rho c) = 0.1) within 15% of ``explicit_constant``."""
     case = cpsph.load_case("dirichlet-constant", n=n, method=name)
@@ -61,7 +66,7 @@ def test_explicit_constant_is_the_measured_spectral_radius(name, n):
     assert abs(C - expected) <= 0.15 * expected, (name, n, C, expected)
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", NAMES_AT_SIZE)
 def test_order_on_the_neumann_cube(name):
     """The registry's order from both sides on neumann-cube (zero flux: mirrors, every scheme's full closure) at
     n = 11, 16, 21 (measured: cpsph and fo-ssph 1.98, sph 0.88, taylor2 2.04, taylor4 3.96)."""
@@ -103,7 +108,7 @@ def test_both_storage_paths_build_and_agree(name, case_name):
         with pytest.raises(CaseError) as err:
             make_system(case.replace(path="stencil"), particles)
         assert err.value.field == "run.path"
-        assert make_system(case, particles).path == "general"
+        assert choose_path(case, particles.lattice_shape).path == "general"  # built in tests/test_conservative.py
         return
     general, stencil = build_system(case, particles), build_stencil_system(case, particles)
     assert make_system(case.replace(path="stencil"), particles).method == name
