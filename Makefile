@@ -48,11 +48,16 @@ $(STAMP): pyproject.toml | system-libs
 	$(BIN)/python -m ipykernel install --sys-prefix --name python3  # "python3" resolves to the venv's python
 	touch $(STAMP)
 
+# the tests run on TEST_WORKERS processes (pytest-xdist), each test file whole on one of them (its module
+# fixtures built once); TEST_WORKERS=0 runs them in this process, one after another
+TEST_WORKERS ?= 2
+XDIST = $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
+
 test: $(STAMP) | system-browser
-	$(BIN)/python -m pytest -q --durations=25  # the slowest 25 in the log: what to move under `slow`
+	$(BIN)/python -m pytest -q $(XDIST) --durations=25  # the slowest 25 in the log: what to move under `slow`
 
 test-all: $(STAMP) | system-browser system-paraview
-	$(BIN)/python -m pytest -q -m ''
+	$(BIN)/python -m pytest -q $(XDIST) -m ''
 
 # every notebook off-screen at $(SIZE): gallery/fig01.png ... fig14.png, table1-3.md, README.md
 # (runs are cached in $$CPSPH_CACHE, default ~/.cache/cpsph: a second `make gallery` only redraws)
