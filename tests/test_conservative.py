@@ -244,3 +244,19 @@ def test_auto_takes_the_general_path_on_a_box_lattice():
     case = cpsph.load_case("dirichlet-constant", n=13, method="conservative")
     s = make_system(case, make_particles(case))
     assert s.path == "general" and s.e is not None
+
+
+def test_weights_that_miss_the_moment_conditions_are_refused(monkeypatch):
+    """A correction solve that did not meet the first moments (forced here) refuses the case in one line,
+    naming run.method: a run on such weights would not be exact for linear fields."""
+    import dataclasses
+
+    from cpsph.system import conservative as module
+
+    real = module.conservative_weights
+    monkeypatch.setattr(module, "conservative_weights", lambda *a, **k: dataclasses.replace(real(*a, **k), residual=0.5))
+    case = from_dict({"domain": BOX, "particles": {"n": 7}, "run": {"method": "conservative"},
+                      "boundary": {"default": {"type": "dirichlet", "T": "x"}}})  # fmt: skip
+    with pytest.raises(CaseError) as info:
+        make_system(case, make_particles(case))
+    assert info.value.field == "run.method" and "moment conditions" in info.value.reason

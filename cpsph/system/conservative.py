@@ -10,6 +10,8 @@ the blend (validation refuses it first), a tensor k and material regions.
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from ..discretise.conservative import conservative_weights
@@ -21,6 +23,8 @@ from .flux import surface_matrix
 
 ORDER = "second"  # the moments imposed: "first", "trace" or "second" (measured in docs/method.md)
 UNHELD_ORDER = "first"  # with no held particle: the CG of the second moments stalls there (not understood yet)
+EXACT = 1e-8  # the first moments' relative residual above which the weights are not linearly exact: refused
+log = logging.getLogger("cpsph")
 
 
 def takes(case) -> bool:
@@ -66,6 +70,18 @@ def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=T
     capacity = V * rho_c
     system.e = w.a / capacity[rows]
     system.conservative = w
+    wanted = (ORDER if (~free).any() else UNHELD_ORDER) if order is None else order
+    if not w.residual <= EXACT:  # also NaN: a run on these weights would not be exact for linear fields
+        raise CaseError(
+            "run.method",
+            f'"conservative": the moment conditions are not met on these particles (relative residual '
+            f"{w.residual:.2g}); use taylor2, or another spacing",
+        )
+    if w.order != wanted:
+        log.warning(
+            f"conservative: the {wanted} moments could not be met on these particles; the weights meet the "
+            f"{w.order} moments only (exact for linear fields, below second order)"
+        )
     if system.flux is not None:
         system.flux_matrix = surface_matrix(system.flux, system.kc, V, n)
     system.reactions = _reactions(system, w.a, rows, capacity, pt, lp)
