@@ -159,6 +159,41 @@ def test_case_session_caches_and_charts(tmp_path):
     assert session.chart("dirichlet-constant")[:4] == b"\x89PNG" and session.error_chart()[:4] == b"\x89PNG"
 
 
+def test_explorer_reads_no_cache_file():
+    """viz/app asks runner/session for its runs and chart points: it imports nothing else of runner/ and opens
+    no file itself (the cache's encoding is runner/'s alone)."""
+    import ast
+    import inspect
+
+    import cpsph.viz.app as app
+
+    tree = ast.parse(inspect.getsource(app))
+    runner = {f"{n.module}" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and "runner" in (n.module or "")}
+    assert runner == {"runner.session"}, runner
+    calls = {ast.unparse(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)}
+    assert not {c for c in calls if c.endswith(("np.load", "loads", "read_text", "open", "glob"))}, calls
+
+
+def test_cache_summaries_and_timing_sidecar(tmp_path):
+    """The cache's summaries skip unreadable entries and entries of another case; a broken or missing timing
+    sidecar reads as None (not known), a written one as its value rounded to 0.1 ms."""
+    import json
+
+    from cpsph.runner.cache import store_compile, stored_compile, summaries
+
+    good = {"case": "a-case", "n": 5}
+    np.savez(tmp_path / "a-case-1.npz", result=np.array(json.dumps({"summary": good})))
+    np.savez(tmp_path / "a-case-2.npz", result=np.array(json.dumps({"summary": {"case": "a-case-other"}})))
+    (tmp_path / "a-case-3.npz").write_bytes(b"not a zip file")
+    assert summaries("a-case", tmp_path) == [(tmp_path / "a-case-1.npz", good)]
+    assert summaries("a-case", tmp_path / "none") == []
+    path = tmp_path / "a-case-1.npz"
+    assert stored_compile(path) is None
+    assert store_compile(path, 1.234567) and stored_compile(path) == 1.2346
+    path.with_suffix(".compile.json").write_text("{broken")
+    assert stored_compile(path) is None
+
+
 def test_explore_port_in_use_is_bad_input():
     from cpsph.errors import CaseError
     from cpsph.tools import explore
@@ -350,7 +385,7 @@ def test_chart_time_leaves_compiling_apart(box):
     """numba's compile events are summed as the union of their outermost spans and taken off the run's time."""
     from types import SimpleNamespace
 
-    from cpsph.viz.app import compile_seconds, point
+    from cpsph.runner.session import compile_seconds, point
 
     def ev(start):
         return SimpleNamespace(is_start=start, is_end=not start)

@@ -5,9 +5,10 @@
 3-D view (the same scene as :func:`cpsph.viz.explore`: the field ``T``, ``T_exact`` or ``error`` cut by a
 plane, with a time slider), the E2 error at each output, and the speed-accuracy chart: wall seconds
 (set-up + stepping, as notebook 07) against E2 at the last output, this run beside the runs made in this
-session and those already in the run cache for the same case (:mod:`cpsph.runner.cache`, read from the
-entries' JSON summaries only). Runs go through the cache, so a case already run comes back at once; a new
-one runs in a worker thread while the page shows its progress (an :class:`~cpsph.runner.control.Observer`).
+session and those already in the run cache for the same case (read from the entries' JSON summaries only).
+Runs go through the cache, so a case already run comes back at once; a new one runs in a worker thread
+while the page shows its progress. Running, the cache, the compiling seconds and the chart's points are
+:mod:`cpsph.runner.session`'s; this module asks it for them and draws them.
 
 Why trame and not ipywidgets served by voila: the 3-D view is VTK rendered in the server either way
 (pyvista's trame view), and a trame app is that view's own home: one process and one port serve the page,
@@ -31,10 +32,8 @@ Only its own page drives it. The page's state is whatever a client sends, so the
 from __future__ import annotations
 
 import hmac
-import json
 import secrets
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -107,71 +106,9 @@ def guard(token: str, port: int, host: str = HOST):
     return middleware
 
 
-def _progress_observer(callback, every: float = 0.2):
-    """An Observer calling ``callback(fraction)`` at most every ``every`` seconds, and 1.0 at the end."""
-    from ..runner.control import Observer
-
-    class Progress(Observer):
-        def begin(self, state):
-            self.total, self.at = max(state.total_steps, 1), 0.0
-            callback(state.step / self.total)
-
-        def after_step(self, state):
-            now = time.monotonic()
-            if now - self.at >= every:
-                self.at = now
-                callback(min(state.step / self.total, 1.0))
-            return 0
-
-        def finish(self, state):
-            callback(1.0)
-
-    return Progress()
-
-
-def compile_seconds(buffer) -> float:
-    """The seconds numba spent compiling, from an ``install_recorder("numba:compile")`` buffer: the union of
-    the outermost start-end spans (a compile nests the compiles of the functions it calls)."""
-    total, depth, start = 0.0, 0, 0.0
-    for ts, ev in buffer:
-        if ev.is_start:
-            if depth == 0:
-                start = ts
-            depth += 1
-        elif depth > 0:
-            depth -= 1
-            if depth == 0:
-                total += ts - start
-    return total
-
-
-def point(result, compile_s: float | None = None) -> dict:
-    """What the chart shows of a run: its choices, the run's own seconds (set-up + stepping, without numba's
-    compiling ``compile_s`` where known: it is the process's first use of the kernels, not the run's cost)
-    and E2 at the last output. ``compile_s`` None: not known (an entry from before), charted as stored."""
-    c = result.case
-    e2 = result.errors[-1]["e2"] if result.errors else None
-    total = float(result.setup_s + result.wall_s)
-    own = max(total - compile_s, 0.0) if compile_s is not None else total
-    return {"case": c.name, "method": c.method, "n": result.n, "sigma": c.sigma, "integrator": c.integrator,
-            "seconds": own, "compile_s": compile_s, "e2": e2, "from_cache": bool(result.from_cache),
-            "status": result.status}  # fmt: skip
-
-
-def _timing_path(entry_path: Path) -> Path:
-    """The sidecar of a cache entry where the explorer keeps its run's compiling seconds."""
-    return entry_path.with_suffix(".compile.json")
-
-
-def _stored_compile(entry_path: Path) -> float | None:
-    try:
-        return float(json.loads(_timing_path(entry_path).read_text())["compile_s"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-
-
 class CaseSession:
-    """The app without its page: loads and runs cases through the cache, keeps the runs, draws the charts."""
+    """The app without its page: loads cases, runs them through :mod:`cpsph.runner.session`, keeps the runs,
+    draws the charts."""
 
     def __init__(self, directory=None):
         self.directory = directory
@@ -188,51 +125,19 @@ class CaseSession:
     def run(self, case, *, method=None, n=None, sigma=None, integrator=None, progress=None, **overrides):
         """Run (or read back) the case; the run is added to :attr:`runs` and becomes :attr:`result`.
         ``progress(fraction)`` is called from the loop of a computed run."""
-        from numba.core import event
-
-        from ..runner.cache import cached_run, entry
+        from ..runner.session import timed_run
 
         c = self.load(case, method=method, n=n, sigma=sigma, integrator=integrator, **overrides)
-        observers = [_progress_observer(progress)] if progress is not None else []
-        with event.install_recorder("numba:compile") as recorder:  # what of the run's time was compiling
-            result = cached_run(c, directory=self.directory, observers=observers)
-        path = entry(c, self.directory)
-        if result.from_cache:
-            compile_s = _stored_compile(path)
-        else:
-            compile_s = compile_seconds(recorder.buffer)
-            try:
-                _timing_path(path).write_text(json.dumps({"compile_s": round(compile_s, 4)}) + "\n")
-            except OSError:
-                pass  # a read-only cache: the point is charted, its compiling not remembered
-        p = point(result, compile_s)
-        p["entry"] = path.name
-        self.runs.append(p)
-        self.result = result
-        return result
+        run = timed_run(c, directory=self.directory, progress=progress)
+        self.runs.append(run.point())
+        self.result = run.result
+        return run.result
 
     def cached(self, case_name: str) -> list[dict]:
         """The runs of ``case_name`` in the cache folder (their summaries only; no fields are read)."""
-        from ..runner.cache import cache_dir
-        from ..runner.files import safe_stem
+        from ..runner.session import cached_points
 
-        folder = Path(self.directory) if self.directory is not None else cache_dir()
-        out = []
-        for path in sorted(folder.glob(f"{safe_stem(case_name)}-*.npz")) if folder.is_dir() else []:
-            try:
-                with np.load(path, allow_pickle=False) as z:
-                    s = json.loads(str(z["result"]))["summary"]
-            except (OSError, ValueError, KeyError):
-                continue
-            if s.get("case") != case_name:
-                continue
-            e2 = s["outputs"][-1]["e2"] if s.get("outputs") else None
-            compile_s = _stored_compile(path)
-            total = s["setup_s"] + s["wall_s"]
-            own = max(total - compile_s, 0.0) if compile_s is not None else total
-            out.append({"case": s["case"], "method": s["method"], "n": s["n"], "seconds": own, "compile_s": compile_s,
-                        "e2": e2, "from_cache": True, "status": s["status"], "entry": path.name})  # fmt: skip
-        return out
+        return cached_points(case_name, self.directory)
 
     def chart_points(self, case_name: str) -> dict:
         """``{"session": [...], "cache": [...]}`` for ``case_name``: the cache's entries not run in this session."""
