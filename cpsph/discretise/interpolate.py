@@ -78,6 +78,32 @@ def at_points(x, values, points, d0, *, degree=3, tree=None) -> np.ndarray:
     return out[:, 0] if single else out
 
 
+def linear_at_points(x, values, points, d0, *, radius=2.0, tree=None) -> np.ndarray:
+    """``values`` (N,) at ``points`` (M, 3) by a local weighted *linear* least-squares fit over the particles
+    within ``radius * d0`` of each point, with the weights ``w_j = (1 - |x_j - p| / (radius d0))^4``:
+
+    .. math:: \\min_{a, b} \\sum_j w_j \\big( a + b \\cdot (x_j - p) / d0 - T_j \\big)^2, \\qquad T(p) = a,
+
+    solved per point by ``numpy.linalg.lstsq`` (SVD) of the weighted design matrix. Exact for a linear field,
+    and a cheaper, lower-order companion of :func:`at_points`: it needs no degree to be determined, so it
+    stays defined on parts a few spacings thick. Why not a Delaunay interpolant: among the slivers of a
+    lattice-aligned particle set's Delaunay tetrahedra, locating the points is the slow part. A point
+    with no particle within the radius is NaN."""
+    x = np.asarray(x, dtype=float)
+    values = np.asarray(values, dtype=float)
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    tree = cKDTree(x) if tree is None else tree
+    reach, out = radius * d0, np.full(len(points), np.nan)
+    for i, (p, near) in enumerate(zip(points, tree.query_ball_point(points, reach))):
+        if not near:
+            continue
+        rel = x[near] - p
+        w = (1.0 - np.linalg.norm(rel, axis=1) / reach) ** 4
+        A = np.column_stack([np.ones(len(near)), rel / d0]) * np.sqrt(w)[:, None]
+        out[i] = np.linalg.lstsq(A, values[near] * np.sqrt(w), rcond=None)[0][0]
+    return out
+
+
 def _fit(tree, x, V, q, degree, d0):
     """The fit at the points ``q``: the degree with the nearest 2.5 per monomial, else with twice and four
     times as many (a face or a corner leaves too few layers across it), else one degree lower."""

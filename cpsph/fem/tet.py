@@ -54,6 +54,7 @@ from .transient import SCHEMES, MassSolver, default_step, march
 MIN_DIHEDRAL = 10.0  # tetgen -q: the smallest dihedral angle (degrees) ...
 MIN_RATIO = 1.5  # ... and the largest radius-edge ratio it keeps
 VOLUME_RTOL = 1e-8  # the tet mesh's volume against the surface's
+AREA_RTOL = 1e-9  # a merged mesh's facet area per group against the surface's
 SOLVERS = ("auto", "direct", "amg", "jacobi")
 DIRECT_MAX = 5_000  # "auto": SuperLU up to this many unknowns (3-D fill grows fast), CG above
 _EDGES = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
@@ -64,11 +65,18 @@ _DATA = ("T", "q", "h", "T_inf", "emissivity", "T_amb")
 # --- meshing ------------------------------------------------------------------------------------------------
 
 
-def mesh_surface(surface: Surface, max_volume=None, spacing=None, mindihedral=MIN_DIHEDRAL, minratio=MIN_RATIO):
+def mesh_surface(surface: Surface, max_volume=None, spacing=None, mindihedral=MIN_DIHEDRAL, minratio=MIN_RATIO,
+                 merge: bool = False):  # fmt: skip
     """Tetrahedralise a closed surface with tetgen: ``(nodes (M, 3), tets (E, 4), (faces (B, 3), groups (B,)),
     seconds)``: the boundary facets (node triples) with their groups (indices into ``surface.names``) and the
     meshing wall time. ``spacing`` s bounds the volume by s^3 / (6 sqrt 2) (tetgen's mean edge is near
-    0.85 s), ``max_volume`` directly; neither: quality refinement only."""
+    0.85 s), ``max_volume`` directly; neither: quality refinement only.
+
+    ``merge=True`` lets tetgen merge adjacent coplanar input facets (its default; without it ``-M``), so that
+    it re-triangulates each planar face in its plane. Why: manifold3d triangulates a holed face as a fan of
+    slivers, and kept as separate facets tetgen refines around them to tens of thousands of nodes at any
+    spacing (a P1 system that defeats the AMG-CG solve). The boundary is then no longer the input's triangles,
+    so each group's facet area is checked against the surface's (relative 1e-9) besides the volume."""
     if not isinstance(surface, Surface):
         raise CaseError("surface", f"must be a cpsph.problem.surface.Surface, got {type(surface).__name__}")
     if spacing is not None and max_volume is not None:
@@ -84,7 +92,9 @@ def mesh_surface(surface: Surface, max_volume=None, spacing=None, mindihedral=MI
         np.ascontiguousarray(surface.triangles, dtype=np.int32),
         (np.asarray(surface.groups) + 1).astype(np.int32),
     )
-    options = dict(order=1, quality=True, nomergefacet=True, mindihedral=float(mindihedral), minratio=float(minratio))
+    options = dict(order=1, quality=True, mindihedral=float(mindihedral), minratio=float(minratio))
+    if not merge:
+        options["nomergefacet"] = True
     if max_volume is not None:
         options.update(fixedvolume=True, maxvolume=float(max_volume))
     try:
@@ -104,7 +114,20 @@ def mesh_surface(surface: Surface, max_volume=None, spacing=None, mindihedral=MI
     bad = (groups < 0) | (groups >= len(surface.names))
     if bad.any():  # tetgen gave no marker: the input triangle that holds the facet's centroid
         groups[bad] = _groups_by_geometry(surface, nodes[faces[bad]].mean(axis=1))
+    if merge:
+        _check_group_areas(surface, nodes, faces, groups)
     return nodes, tets, (faces, groups), time.perf_counter() - start
+
+
+def _check_group_areas(surface: Surface, nodes, faces, groups, rtol=AREA_RTOL):
+    """Refuse a mesh whose boundary facets of some group do not cover that group's area of ``surface``."""
+    c = nodes[faces]
+    area = 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+    for g, name in enumerate(surface.names):
+        want = float(surface.triangle_areas[surface.groups == g].sum())
+        got = float(area[groups == g].sum())
+        if not abs(got - want) <= rtol * abs(want):
+            raise CaseError("surface", f"the tet mesh's facets of {name!r} cover {got:.9g}, the surface's {want:.9g}")
 
 
 def _locate(centres, points, score, threshold, what, name="points"):

@@ -46,6 +46,18 @@ def lattice(x: np.ndarray):
     return tuple(axes) if np.allclose(grid, x, atol=1e-9) else None
 
 
+def on_grid(x: np.ndarray, v: np.ndarray, decimals: int = 10):
+    """``v`` (one value per node of ``x``) on the lattice through every node: ``(axes, grid)``, ``axes`` the
+    sorted distinct coordinates per axis (rounded to ``decimals``), ``grid[i, j, k]`` the value at
+    ``(axes[0][i], axes[1][j], axes[2][k])``, NaN where no node is. For any tensor-product node set (cpsph's
+    box particles, the Q1 and Q2 dofs of an aligned mesh alike), in any order."""
+    x = np.asarray(x, dtype=float)
+    axes = [np.unique(np.round(x[:, a], decimals)) for a in range(3)]
+    grid = np.full([len(a) for a in axes], np.nan)
+    grid[tuple(np.searchsorted(axes[a], np.round(x[:, a], decimals)) for a in range(3))] = v
+    return axes, grid
+
+
 def on_line(x: np.ndarray, p0, p1, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """Particles within ``tol`` of the segment p0-p1: their indices and arc lengths from p0, sorted."""
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
