@@ -166,7 +166,24 @@ class Case:
         return None
 
     def replace(self, **changes) -> Case:
-        return validate(dataclasses.replace(self, **changes))
+        """A copy with ``changes`` (Case fields), checked; a count ``n`` or a ``spacing`` replaces the other
+        (:func:`one_count`)."""
+        return validate(dataclasses.replace(self, **one_count(changes)))
+
+
+def one_count(changes: dict) -> dict:
+    """``changes`` with the particle count decided once: ``n`` (along the longest edge) and ``spacing``
+    (d0) are two ways to say the one lattice spacing, so giving both (neither None) is refused, one line
+    on ``particles``, and giving one drops the other. Case files, :func:`load_case`'s overrides (the CLI's
+    ``--n`` and ``--spacing`` among them) and :meth:`Case.replace` all pass through here."""
+    n, spacing = changes.get("n"), changes.get("spacing")
+    if n is not None and spacing is not None:
+        raise CaseError("particles", "give either n or spacing, not both")
+    if n is not None:
+        return {**changes, "spacing": None}
+    if spacing is not None:
+        return {**changes, "n": None}
+    return changes
 
 
 # every default once: a key a case file leaves out takes the dataclass field's default
@@ -195,11 +212,7 @@ def load_case(name_or_path, **overrides) -> Case:
     if _depth(doc) > MAX_NESTING:
         raise CaseError(where, f"malformed TOML: {_TOO_DEEP}")
     case = from_dict(doc, source=source)
-    overrides = {k: v for k, v in overrides.items() if v is not None}
-    if "n" in overrides:
-        overrides.setdefault("spacing", None)
-    elif "spacing" in overrides:
-        overrides["n"] = None
+    overrides = one_count({k: v for k, v in overrides.items() if v is not None})
     unknown = set(overrides) - {f.name for f in dataclasses.fields(Case)}
     if unknown:
         raise CaseError(
@@ -300,8 +313,7 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
     shape = domain.shape
 
     part = doc.get("particles", {})
-    if "n" in part and "spacing" in part:
-        raise CaseError("particles", "give either n or spacing, not both")
+    one_count({"n": part.get("n"), "spacing": part.get("spacing")})  # not both
     mat, src, ini, ex, run = (doc.get(t, {}) for t in ("material", "source", "initial", "exact", "run"))
 
     boundary = parse_regions(doc.get("boundary", {}), domain.faces, shape)
