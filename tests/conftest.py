@@ -58,3 +58,15 @@ def layout(request):
 @pytest.fixture(scope="session")
 def layout_factory():
     return Layout
+
+
+@pytest.fixture
+def memory_available(monkeypatch):
+    """``memory_available(bytes)``: the memory the guards read for the rest of the test (None: none can be
+    read), set by replacing the one function that measures it, ``cpsph.runner.guards.available_memory``."""
+    from cpsph.runner import guards
+
+    def set_to(value):
+        monkeypatch.setattr(guards, "available_memory", lambda ranks_here=1: value)
+
+    return set_to

@@ -34,7 +34,7 @@ def cli(capsys, monkeypatch):
     """``cpsph`` in this process (no start-up cost): a CompletedProcess-like result."""
     from cpsph.tools.cli import main
 
-    def call(*args, env=None, mpi=0, signal_at=None, signal_rank=0, memory=None):
+    def call(*args, env=None, mpi=0, signal_at=None, signal_rank=0):
         if mpi:
             return run_cli(*args, env=env, mpi=mpi, signal_at=signal_at, signal_rank=signal_rank)
         observers = [SignalAt(signal_at, signal_rank)] if signal_at is not None else []
@@ -42,7 +42,7 @@ def cli(capsys, monkeypatch):
             for k, v in (env or {}).items():
                 m.setenv(k, v)
             capsys.readouterr()
-            code = main([str(a) for a in args], observers=observers, memory_available=memory)
+            code = main([str(a) for a in args], observers=observers)
             out, err = capsys.readouterr()
         return subprocess.CompletedProcess(args, code, out, err)
 
@@ -245,27 +245,18 @@ def test_checkpoints_need_out(cli):
     assert proc.returncode == 2 and proc.stderr.startswith("cpsph: error: --restart:"), proc.stderr
 
 
-def test_memory_guard_refuses_with_a_smaller_n(cli):
-    proc = cli(
-        "run",
-        "dirichlet-constant",
-        "--n",
-        31,
-        "--path",
-        "general",
-        "--t-end",
-        0.01,
-        memory=400 * 2**20,
-    )
-    assert proc.returncode == 2, proc.stderr
-    (line,) = proc.stderr.strip().splitlines()
-    assert line.startswith("cpsph: error: particles.n:") and "n <=" in line and "MPI ranks" in line
+def test_memory_guard_refuses_with_a_smaller_n(cli, memory_available):
     from cpsph.errors import CaseError
     from cpsph.runner.guards import guard_memory
 
     with pytest.raises(CaseError, match="particles.n"):  # 8e12 particles: more than any machine here
         guard_memory(cpsph.load_case("dirichlet-constant", n=20001))
     guard_memory(cpsph.load_case("dirichlet-constant", n=21))  # fits
+    memory_available(400 * 2**20)
+    proc = cli("run", "dirichlet-constant", "--n", 31, "--path", "general", "--t-end", 0.01)
+    assert proc.returncode == 2, proc.stderr
+    (line,) = proc.stderr.strip().splitlines()
+    assert line.startswith("cpsph: error: particles.n:") and "n <=" in line and "MPI ranks" in line
 
 
 def test_progress_bar_goes_to_stderr_only(cli):

@@ -315,6 +315,60 @@ def test_cgroup_limits_are_read_less_their_usage(tmp_path, monkeypatch):
     assert guards.cgroup_available() is None
 
 
+def test_the_memory_guard_reads_the_machine_once_per_run(tmp_path, monkeypatch, capsys):
+    """`cpsph run` guards before it makes the output directory and the set-up does not guard again; a
+    library run guards in its set-up; a restart and `cpsph particles` guard once too."""
+    import cpsph
+    from cpsph.runner import guards
+    from cpsph.tools.cli import main
+
+    calls = []
+    monkeypatch.setattr(guards, "available_memory", lambda ranks_here=1: calls.append(ranks_here) or 2**40)
+    out = tmp_path / "out"
+    run = ["run", "dirichlet-constant", "--n", "5", "--t-end", "0.01", "--dt", "1e-3", "--quiet", "--json"]
+    assert main([*run, "--out", str(out), "--checkpoint-every", "5"]) == 0
+    assert calls == [1]
+    assert main(["run", "--restart", str(out), "--quiet", "--json"]) == 0
+    assert calls == [1, 1]
+    assert main(["particles", "dirichlet-constant", "--n", "5", "--json"]) == 0
+    assert calls == [1, 1, 1]
+    cpsph.run(load_case("dirichlet-constant", n=5, t_end=0.01, dt=1e-3))
+    assert calls == [1, 1, 1, 1]
+    capsys.readouterr()
+
+
+def test_n_and_spacing_together_are_refused_in_one_place(tmp_path, capsys):
+    """The case layer decides "n or spacing": case files, load_case's overrides (the CLI's --n and
+    --spacing), Case.replace; one line naming particles."""
+    from cpsph.problem.case import one_count
+    from cpsph.tools.cli import main
+
+    why = "particles: give either n or spacing, not both"
+    for call in (
+        lambda: load_case("dirichlet-constant", n=9, spacing=0.1),
+        lambda: load_case("dirichlet-constant").replace(n=9, spacing=0.1),
+        lambda: one_count({"n": 9, "spacing": 0.1}),
+    ):
+        with pytest.raises(CaseError) as err:
+            call()
+        assert str(err.value) == why
+    from cpsph.problem.case import builtin_text
+
+    path = tmp_path / "both.toml"
+    path.write_text(builtin_text("dirichlet-constant").replace("[particles]\n", "[particles]\nspacing = 0.1\n"))
+    with pytest.raises(CaseError, match="^particles: give either n or spacing, not both$"):
+        load_case(path)
+    for command in ("run", "particles"):
+        capsys.readouterr()
+        assert main([command, "dirichlet-constant", "--n", "9", "--spacing", "0.1"]) == 2
+        assert capsys.readouterr().err.strip().splitlines() == [f"cpsph: error: {why}"]
+    # one replaces the other
+    by_spacing = load_case("dirichlet-constant", spacing=0.25)
+    assert (by_spacing.n, by_spacing.spacing) == (None, 0.25)
+    assert (by_spacing.replace(n=9).n, by_spacing.replace(n=9).spacing) == (9, None)
+    assert load_case("dirichlet-constant", n=9).replace(spacing=0.25).n is None
+
+
 def test_ulimit_v_refuses_a_run_that_does_not_fit_in_one_line():
     def limit():
         resource.setrlimit(resource.RLIMIT_AS, (3_000_000 * 1024, resource.RLIM_INFINITY))

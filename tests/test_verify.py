@@ -141,8 +141,9 @@ def test_tolerance_is_met_against_the_exact_solution_near_the_cheapest_cost(cach
     assert ratio <= 2.0, (ratio, out["n"], [lv["n"] for lv in out["levels"]])
 
 
-def test_tolerance_refuses_what_does_not_fit(cache):
-    out = run_to_tolerance(from_dict(MANUFACTURED), tol=1e-9, quantity="T(a)", directory=cache, memory_available=2e9)
+def test_tolerance_refuses_what_does_not_fit(cache, memory_available):
+    memory_available(2e9)
+    out = run_to_tolerance(from_dict(MANUFACTURED), tol=1e-9, quantity="T(a)", directory=cache)
     assert out["status"] == "refused" and "does not fit" in out["reason"]
 
 

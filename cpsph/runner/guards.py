@@ -17,6 +17,7 @@ from ..problem.case import MAX_STEPS, fingerprint
 from ..system import BASE_BYTES, memory_bytes
 from ..version import __version__
 from .files import write_text_atomic
+from .plan import Plan, plan
 
 MARKER = "cpsph-run.json"  # in an output directory: which case's results it holds
 CHECKPOINT = "checkpoint.npz"
@@ -140,13 +141,35 @@ def guard_memory(case, ranks: int = 1, *, available: int | None = None):
 
     The estimate is :func:`cpsph.system.memory_bytes`, on the storage path the run will take (MPI runs take
     the general path). The memory available is :func:`available_memory` (MemAvailable, the cgroup's limit,
-    ``ulimit -v``); ``available`` (bytes) replaces the machine's reading.
+    ``ulimit -v``), the one place the machine is read; ``available`` (bytes) replaces that reading.
     """
     here = ranks_on_this_machine(ranks)
     avail = available_memory(here) if available is None else available
     if avail is None:
         return
     N, need, choice = memory_bytes(case, ranks, here)
+    _refuse_beyond(case, N, need, choice, avail, here)
+
+
+def checked_plan(case, ranks: int = 1, *, memory: bool = True) -> Plan:
+    """The plan of ``case`` on ``ranks`` ranks (:func:`cpsph.runner.plan.plan`, with this machine's share
+    of the ranks) after its refusals and, with ``memory``, the memory guard on its estimate: every verdict
+    that needs no particle, in one call.
+
+    A run makes it once: :func:`cpsph.runner.setup.prepare` does, unless its caller made it first and
+    passes it on (``cpsph run``, which must refuse before it creates the output directory).
+    """
+    here = ranks_on_this_machine(ranks)
+    planned = plan(case, ranks, here)
+    avail = available_memory(here) if memory else None
+    if avail is not None:
+        _refuse_beyond(case, planned.particles, planned.bytes_here, planned.path, avail, here)
+    return planned
+
+
+def _refuse_beyond(case, N: float, need: float, choice, avail: float, here: int):
+    """CaseError on the count field when ``need`` bytes exceed ``avail``, with the count that fits: the
+    estimate less the fixed ``BASE_BYTES`` per rank scales as the particle count, so as ``(n - 1)^3``."""
     if need <= avail:
         return
     base = BASE_BYTES * here

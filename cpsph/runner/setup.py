@@ -1,9 +1,9 @@
 """The set-up of a run: from a case to the assembled system, the initial field and the time step.
 
-:func:`prepare` refuses what cannot run (the memory guard, bad data on the particles) before any
-allocation or communication, then asks the parallel context for this process's share, builds the system
-through the one dispatcher (:func:`cpsph.system.make_system`), sets the initial field, estimates the
-spectral radius where needed and picks ``dt`` and the integrator.
+:func:`prepare` refuses what cannot run (the plan's refusals and the memory guard, once, and bad data on the
+particles) before any allocation or communication, then asks the parallel context for this process's share,
+builds the system through the one dispatcher (:func:`cpsph.system.make_system`), sets the initial field,
+estimates the spectral radius where needed and picks ``dt`` and the integrator.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from ..problem.reference import reference_fn
 from ..system import make_system
 from ..system.boundary import coefficient
 from ..timesteppers import stepper
-from .guards import guard_memory, guard_steps
-from .plan import plan
+from .guards import checked_plan, guard_steps
+from .plan import Plan
 
 BLOWUP_FACTOR = 10.0  # times the maximum-principle bound
 
@@ -116,13 +116,19 @@ def _flux_scale(system, t: float, t_end: float) -> float:
     return scale
 
 
-def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None, memory_available=None) -> Setup:
-    """The set-up of ``case`` in the parallel context ``ctx`` (see the module)."""
-    plan(case, ctx.size)  # every refusal that needs no particle: the path, the integrator, steady under MPI
+def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None, planned: Plan | None = None) -> Setup:
+    """The set-up of ``case`` in the parallel context ``ctx`` (see the module).
+
+    ``planned`` is the plan its caller made with :func:`cpsph.runner.guards.checked_plan` (on ``ctx.size``
+    ranks): then it is not made again. Else it is made here, with the memory guard unless ``particles``
+    are given (they exist already), so one run plans and guards its memory once.
+    """
+    if planned is None:  # every refusal that needs no particle: the path, the integrator, steady under MPI, memory
+        planned = checked_plan(case, ctx.size, memory=particles is None)
+    elif planned.ranks != ctx.size:
+        raise ValueError(f"the plan is for {planned.ranks} ranks, the run has {ctx.size}")
     if not case.steady and case.dt != "auto":  # a fixed step: its count is known before any allocation
         guard_steps(case.t_end, case.dt)
-    if particles is None:  # refuse before allocating what the machine does not have
-        guard_memory(case, ranks=ctx.size, available=memory_available)
     # every check that can reject the input runs on the whole particle set in every process, before any
     # communication; the ranks then agree on the verdict, so bad input ends all of them the same way
     failure = None

@@ -37,20 +37,21 @@ def segments(outputs, dt):
 
 
 def run(case: Case, *, quiet: bool = True, particles=None, comm=None, observers=(), resume=None,
-        memory_available=None) -> Result:  # fmt: skip
+        planned=None) -> Result:  # fmt: skip
     """Run ``case``; returns a :class:`Result` (status ``"unstable"`` instead of an exception on blow-up).
 
     With an MPI communicator of more than one rank, every rank runs its share; the result's errors are
     global on every rank, its fields are gathered on rank 0 (None elsewhere). ``observers``
     (:class:`cpsph.runner.control.Observer`) see every step and output; ``resume`` is a checkpoint
-    (:func:`cpsph.runner.checkpoint.load`) to continue from. ``quiet=False`` logs progress lines to stderr
-    when the caller has not configured the ``cpsph`` logger.
+    (:func:`cpsph.runner.checkpoint.load`) to continue from; ``planned`` the plan a caller made and checked
+    first (:func:`cpsph.runner.guards.checked_plan`; else the set-up makes it, and guards the memory, once).
+    ``quiet=False`` logs progress lines to stderr when the caller has not configured the ``cpsph`` logger.
     """
     t_start = time.perf_counter()
     ctx = context(comm)
     if not quiet and not logging.getLogger("cpsph").handlers:
         configure_logging(rank=ctx.rank, ranks=ctx.size)
-    s = prepare(case, ctx, particles=particles, resume=resume, memory_available=memory_available)
+    s = prepare(case, ctx, particles=particles, resume=resume, planned=planned)
     T, N = s.T, s.particles.N
     result = Result(case, s.particles.x, s.particles.d0, s.particles.n, s.neighbours_mean, s.dt,
                     spectral_radius=s.rho, ranks=ctx.size, path=s.system.path)  # fmt: skip

@@ -135,7 +135,7 @@ def candidates(case) -> list[str]:
 
 
 def run_to_tolerance(case, *, tol=None, rtol=None, quantity=None, method=None, n_start: int = 15,
-                     ratio: float = 1.4, max_runs: int = 8, memory_available=None, directory=None) -> dict:  # fmt: skip
+                     ratio: float = 1.4, max_runs: int = 8, directory=None) -> dict:  # fmt: skip
     """Refine ``case`` until the named quantities' (``quantity``: a name or a list; default every scalar one)
     error bands meet ``tol + rtol |phi|``. Returns a JSON-able dict: ``status`` ("met" | "refused"),
     ``reason``, ``method``, ``n``, ``quantities`` (the finest triple's studies), ``levels``, ``particle_steps``
@@ -150,7 +150,7 @@ def run_to_tolerance(case, *, tol=None, rtol=None, quantity=None, method=None, n
     for name in names or ():
         if name not in known:  # before any run
             raise CaseError("--quantity", f"{name!r} is not a quantity of this case; it has {', '.join(known)}")
-    n_start = guard_finest(case, n_start, memory_available=memory_available)  # before any loop over the counts
+    n_start = guard_finest(case, n_start)  # before any loop over the counts
     check_cache(directory)
     ns = level_counts(n_start, ratio, accept=accepts(case))
     methods = candidates(case) if method == "auto" else [method or case.method]
@@ -211,7 +211,7 @@ def run_to_tolerance(case, *, tol=None, rtol=None, quantity=None, method=None, n
             status, reason = "refused", f"no count from n = {n_next} to {n_next + FINEST_WINDOW} is one this case takes"
             break
         try:
-            guard_memory(trial.case.replace(n=taken, spacing=None), available=memory_available)
+            guard_memory(trial.case.replace(n=taken, spacing=None))
         except CaseError as exc:
             status, reason = "refused", f"the predicted level n = {taken} does not fit: {exc}"
             break

@@ -247,7 +247,7 @@ def field_study(results, spacings, formal_order, t=None) -> dict:
     return entry
 
 
-def guard_finest(case, n: int, *, memory_available=None) -> int:
+def guard_finest(case, n: int) -> int:
     """The finest count (``n``, or the nearest one the case takes, :func:`finest_count`), after refusing
     (CaseError) one the case cannot take or the machine cannot hold: before any loop over the counts below
     it (:func:`level_counts`) and before any run."""
@@ -255,12 +255,12 @@ def guard_finest(case, n: int, *, memory_available=None) -> int:
 
     case.replace(n=n, spacing=None)  # the count's own range (particles.n), before any search near it
     first = finest_count(n, accepts(case))
-    guard_memory(case.replace(n=first, spacing=None), available=memory_available)
+    guard_memory(case.replace(n=first, spacing=None))
     return first
 
 
 def verify(case, *, n: int | None = None, ratio: float = 1.5, time_levels: int = 3, time_ratio: float = 2.0,
-           directory=None, memory_available=None) -> dict:  # fmt: skip
+           directory=None) -> dict:  # fmt: skip
     """The refinement study of ``case`` (finest level at ``n``, default the case's): a JSON-able dict with
     ``levels`` (cost per level), ``quantities`` (one study each), ``time`` (the time-step study at the
     finest spacing, or None for a steady case or ``time_levels = 0``), and ``status``: ``"ok"``, or
@@ -275,7 +275,7 @@ def verify(case, *, n: int | None = None, ratio: float = 1.5, time_levels: int =
         raise CaseError(
             "--ratio", f"must be a number from {MIN_RATIO} (the refinement ratio of the spacings), got {ratio}"
         )
-    n = guard_finest(case, n, memory_available=memory_available)
+    n = guard_finest(case, n)
     check_cache(directory)
     ns = level_counts(n, ratio, accept=accepts(case))
     log.info(f"{case.name} ({case.method}): spatial levels n = {', '.join(map(str, ns))}")
