@@ -337,6 +337,23 @@ def test_the_memory_guard_reads_the_machine_once_per_run(tmp_path, monkeypatch, 
     capsys.readouterr()
 
 
+def test_a_plan_made_for_other_ranks_is_not_taken(memory_available):
+    """The set-up takes its caller's plan only for the rank count it runs on."""
+    from cpsph.runner.guards import checked_plan
+    from cpsph.runner.parallel import context
+    from cpsph.runner.setup import prepare
+
+    memory_available(2**40)
+    case = load_case("dirichlet-constant", n=5, t_end=0.01, dt=1e-3)
+    assert checked_plan(case, 2).ranks == 2
+    with pytest.raises(ValueError, match="the plan is for 2 ranks, the run has 1"):
+        prepare(case, context(None), planned=checked_plan(case, 2))
+    memory_available(1)  # one byte: the plan's memory guard refuses, before any particle
+    with pytest.raises(CaseError, match="^particles.n: "):
+        checked_plan(case)
+    assert checked_plan(case, memory=False).particles == 125
+
+
 def test_n_and_spacing_together_are_refused_in_one_place(tmp_path, capsys):
     """The case layer decides "n or spacing": case files, load_case's overrides (the CLI's --n and
     --spacing), Case.replace; one line naming particles."""
