@@ -38,15 +38,12 @@
 # **Size**: `CPSPH_SIZE` = `tiny` | `quick` | `paper` sets the range of n (paper: 11 to 61).
 
 # %%
-import dataclasses
-import json
-
 import matplotlib.pyplot as plt
 import numpy as np
 
 import cpsph
-from cpsph.runner.cache import cache_dir, cached_run
-from cpsph.runner.cache import key as cache_key
+from cpsph.fem.cached import cached_box
+from cpsph.runner.cache import cached_run
 from cpsph.viz import gallery
 from cpsph.viz.curves import pareto_front
 
@@ -103,21 +100,16 @@ runs, fem_runs = {}, {}
 
 
 def cached_fem(name, n, order, solver="cg-jacobi", t=T, own_dt=False):
-    """cpsph.fem.box.solve, cached as JSON beside the run cache (keyed by the case and the code version).
+    """cpsph.fem.box.solve, cached as JSON beside the run cache (cpsph.fem.cached.cached_box: keyed by the case,
+    the code version, the order, the solver and the step).
 
     Q1 takes cpsph.fem.box's default step (its Crank-Nicolson error a tenth of its spatial error). Q2 takes the
     Q1 step at the same n, or with ``own_dt`` its own rule, a tenth of its far smaller spatial error, which
     needs 20-100x more steps (on dirichlet-variable, where both are exact in space, that buys time accuracy).
     """
     case = cpsph.load_case(name, n=n, t_end=t, outputs=(t,))
-    path = cache_dir() / f"fem-{cache_key(case)}-q{order}-{solver}{'-own' if own_dt else ''}.json"
-    if path.exists():
-        return fem.FemResult(**json.loads(path.read_text()))
     dt = None if order == 1 or own_dt else cached_fem(name, n, 1, solver, t).dt
-    out = fem.solve(case, order=order, solver=solver, dt=dt)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(dataclasses.asdict(out)))
-    return out
+    return cached_box(case, order=order, solver=solver, dt=dt, tag="-own" if own_dt else "")
 
 
 def run_case(name):

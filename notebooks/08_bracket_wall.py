@@ -45,7 +45,6 @@
 # 0.01 m, paper down to 0.005 m); runs are cached on disk, the FEM solutions beside them as JSON.
 
 # %%
-import dataclasses
 import json
 import tomllib
 
@@ -53,10 +52,11 @@ import numpy as np
 from matplotlib.figure import Figure
 
 import cpsph
+from cpsph.fem.cached import cached_case
 from cpsph.problem.case import from_dict
-from cpsph.runner.cache import cache_dir, cached_run
-from cpsph.runner.cache import key as cache_key
-from cpsph.viz import curves, gallery
+from cpsph.runner.cache import cached_run
+from cpsph.viz import curves, flows, gallery
+from cpsph.viz.sample import on_grid
 
 CASE_TOML = """
 name = "bracket-wall"
@@ -177,8 +177,6 @@ OUT = gallery.gallery_dir()
 OUT.mkdir(parents=True, exist_ok=True)
 try:
     from cpsph.fem import box as fem
-    from cpsph.fem import case as fem_case
-    from cpsph.fem import transient as fem_transient
 
     fem.require("skfem", "compare")
     fem.require("pyamg", "compare")
@@ -219,40 +217,19 @@ for run_keys in ({}, {"steady": False, "integrator": "rkc", "dt": "auto", "t_end
 
 
 # %%
-def regions_of(report):
-    return {g["region"]: g for g in report["regions"]}
+regions_of, defect_watts = flows.regions_of, flows.defect_watts
 
 
 def surface_flux(report):
-    """Per convective region, sum_p A_p [q + h (T_inf - T_p)] from the report's area and area-weighted mean
-    (h, T_inf and q are constants here): the flux the boundary condition gives at cpsph's temperatures."""
-    g = regions_of(report)
-    return {
-        name: g[name]["area"] * (float(b.get("q", 0)) + float(b["h"]) * (float(b["T_inf"]) - g[name]["T_mean"]))
-        for name, b in CONVECTIVE.items()
-    }
-
-
-def defect_watts(report):
-    """The report's defect in W (it is given relative to the largest of the flows, the rate and the sources)."""
-    b = report["balance"]
-    scale = max([abs(b["stored_rate"]), abs(b["sources"])] + [abs(g["flow"]) for g in report["regions"]])
-    return b["defect"] * scale
-
-
-def planes(x, T):
-    """T on the lattice through every node of ``x``: (axes, grid[i, j, k]), for cpsph's particles and the FEM
-    dofs alike (Q2's dofs are the lattice with every interval halved)."""
-    axes = [np.unique(np.round(x[:, a], 10)) for a in range(3)]
-    grid = np.full([len(a) for a in axes], np.nan)
-    grid[tuple(np.searchsorted(axes[a], np.round(x[:, a], 10)) for a in range(3))] = T
-    return axes, grid
+    """Per convective region, A [q + h (T_inf - T_mean)] at the report's area-weighted mean (cpsph.viz.flows;
+    h, T_inf and q are constants here): the flux the boundary condition gives at cpsph's temperatures."""
+    return flows.surface_flux(report, CONVECTIVE)
 
 
 def views(x, T):
     """The section z = 0.10, the inside face x = 0, the outer face x = 0.30 and the lines through the
     bracket's inner footprint."""
-    (xs, ys, zs), grid = planes(x, T)
+    (xs, ys, zs), grid = on_grid(x, T)
     kz, jy = int(np.argmin(abs(zs - 0.1))), int(np.argmin(abs(ys - 0.1)))
     return {
         "x": xs.tolist(), "y": ys.tolist(), "z": zs.tolist(),
@@ -267,30 +244,12 @@ def fem_solver(order, spacing):
 
 
 def cached_fem(case, order, kind="steady"):
-    """cpsph.fem.case's steady or transient solution, its reports kept as JSON beside the run cache
-    (keyed by the case and the code version)."""
-    solver = fem_solver(order, case.spacing)
-    path = cache_dir() / f"fem-case-{cache_key(case)}-q{order}-{solver}-{kind}.json"
-    if path.exists():
-        out = json.loads(path.read_text())
-        out["from_cache"] = True
-        return out
+    """cpsph.fem.case's steady solution (with T on the sections of ``views``) or the transient's, kept as JSON
+    beside the run cache (cpsph.fem.cached.cached_case, keyed by the case and the code version)."""
     if kind == "steady":
-        f = fem_case.solve_case_steady(case, order=order, solver=solver)
-        out = {"regions": {n: dataclasses.asdict(r) for n, r in f.regions.items()},
-               "materials": {n: dataclasses.asdict(m) for n, m in f.materials.items()},
-               "balance": f.balance, "imbalance": f.state.imbalance, "views": views(f.x, f.T)}  # fmt: skip
-    else:
-        f = fem_transient.solve_case_transient(case, order=order, dt=DT_FEM, times=OUTPUTS, solver=solver)
-        out = {"times": f.times, "steps": f.steps, "dt": f.dt,
-               "regions": [{n: dataclasses.asdict(r) for n, r in s.regions.items()} for s in f.snapshots],
-               "rate": [s.rate for s in f.snapshots], "stored": [s.stored for s in f.snapshots],
-               "imbalance": [s.imbalance for s in f.snapshots]}  # fmt: skip
-    out.update(order=order, solver=solver, timings=f.timings, total_s=f.total_s, dofs=f.dofs)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out))
-    out["from_cache"] = False
-    return out
+        return cached_case(case, order=order, solver=fem_solver(order, case.spacing),
+                           extra=lambda f: {"views": views(f.x, f.T)}, tag="-views")  # fmt: skip
+    return cached_case(case, order=order, solver=fem_solver(order, case.spacing), times=OUTPUTS, dt=DT_FEM)
 
 
 steady, fems = {}, {}
@@ -347,22 +306,10 @@ for what, pick in (("inside T min (C)", lambda t: t("inside")[0]), ("inside T ma
 rows.append(("wall s (set-up + solve)", walls))
 rows.append(("particles / dofs", counts))
 names = ["cpsph surface flux", "cpsph reported"] + [f"FEM Q{o}" for o in (1, 2) if HAVE_FEM]
-
-
-def cell(row, c):
-    v = row.get(c, row.get("cpsph") if c.startswith("cpsph") else None)
-    if v is None:
-        return "-"
-    return f"{v:d}" if isinstance(v, (int, np.integer)) else f"{v:.4g}" if abs(v) >= 100 else f"{v:.3f}"
-
-
-table = [[what] + [cell(row, c) for c in names] for what, row in rows]
+table = flows.table(rows, names)
 print(f"spacing {SPACING:g} m; the clear wall (1-D, no bracket, no sun): {U_CLEAR * 25 * 0.04:.4f} W inside, "
       f"inside surface {T_SI_CLEAR:.3f} C\n")  # fmt: skip
-print("| | " + " | ".join(names) + " |")
-print("|---|" + "---|" * len(names))
-for line in table:
-    print("| " + " | ".join(line) + " |")
+print(flows.markdown(table, names))
 
 # %% [markdown]
 # ## Fig 15: the steady temperature through the bracket and on the inside face
@@ -504,14 +451,10 @@ ax_d.set_title(f"(d) spacing {SPACING:g} m; the clear wall: {U_CLEAR * 25 * 0.04
 fig.suptitle(FIGURES["fig16"]["title"])
 fig.savefig(OUT / "fig16.png", dpi=curves.DPI)
 
-
-def slug(label):
-    return label.replace(" ", "_").replace("FEM_Q", "fem_q")
-
-
-flows = {slug(label): v for label, v in columns.items()}
+slug = flows.slug
+flows_by_column = {slug(label): v for label, v in columns.items()}
 defect = defect_watts(report)
-balance_rel = abs(sum(gg["flow"] for gg in report["regions"])) / max(abs(gg["flow"]) for gg in report["regions"])
+balance_rel = flows.balance_rel(report)
 q2 = fems[SPACING, 2] if HAVE_FEM else None
 gallery.record(
     "fig16",
@@ -529,7 +472,7 @@ gallery.record(
     ),
     numbers={
         "spacing": SPACING,
-        "flows": flows,
+        "flows": flows_by_column,
         "defect_W": defect,
         "balance_rel": balance_rel,
         "T_min_inside": {slug(label): t("inside")[0] for label, t in temps.items()} | {"clear_wall": T_SI_CLEAR},
@@ -578,10 +521,10 @@ print("  t (h) | inside T min: cpsph" + ("  Q1     Q2" if HAVE_FEM else "") + " 
 for k in marks:
     line = f"  {hours[k]:5.0f} | {series['T_min'][k]:8.3f}"
     if HAVE_FEM:
-        line += "".join(f" {fem_t[o]['regions'][k]['inside']['T_min']:7.3f}" for o in (1, 2))
+        line += "".join(f" {fem_t[o]['snapshots'][k]['regions']['inside']['T_min']:7.3f}" for o in (1, 2))
     line += f" | {series['surface']['inside'][k]:8.4f} {series['reported']['inside'][k]:8.4f}"
     if HAVE_FEM:
-        line += "".join(f" {fem_t[o]['regions'][k]['inside']['flow']:7.4f}" for o in (1, 2))
+        line += "".join(f" {fem_t[o]['snapshots'][k]['regions']['inside']['flow']:7.4f}" for o in (1, 2))
     print(line)
 
 # %% [markdown]
@@ -603,12 +546,13 @@ for order, style in ((1, ":"), (2, "-")):
     if HAVE_FEM:
         f = fem_t[order]
         fh = np.asarray(f["times"]) / H
-        ax_a.plot(fh, [s["inside"]["T_min"] for s in f["regions"]], style, color="k", label=f"FEM Q{order}")
-        ax_b.plot(fh, [s["inside"]["flow"] for s in f["regions"]], style, color="k", label=f"FEM Q{order}")
+        snaps = [s["regions"] for s in f["snapshots"]]
+        ax_a.plot(fh, [s["inside"]["T_min"] for s in snaps], style, color="k", label=f"FEM Q{order}")
+        ax_b.plot(fh, [s["inside"]["flow"] for s in snaps], style, color="k", label=f"FEM Q{order}")
         for n in region_colour:
-            ax_c.plot(fh, [s[n]["flow"] for s in f["regions"]], style, color="k", lw=1,
+            ax_c.plot(fh, [s[n]["flow"] for s in snaps], style, color="k", lw=1,
                       label="FEM Q1, Q2" if n == "sun" and order == 2 else None)  # fmt: skip
-        ax_c.plot(fh, f["rate"], style, color="tab:green", lw=0.8)
+        ax_c.plot(fh, [s["rate"] for s in f["snapshots"]], style, color="tab:green", lw=0.8)
 ax_a.plot([24.5], [regions_of(rep_s)["inside"]["T_min"]], "<", color="tab:blue", label="cpsph steady")
 ax_b.plot([24.5], [surface_flux(rep_s)["inside"]], "<", color="tab:blue", label="cpsph steady")
 if HAVE_FEM:
@@ -627,8 +571,8 @@ at_marks = {"cpsph": {"T_min": [series["T_min"][k] for k in marks],
                       "reported": [series["reported"]["inside"][k] for k in marks]}}  # fmt: skip
 for order, f in fem_t.items():
     at_marks[f"fem_q{order}"] = {
-        "T_min": [f["regions"][k]["inside"]["T_min"] for k in marks],
-        "flow": [f["regions"][k]["inside"]["flow"] for k in marks],
+        "T_min": [f["snapshots"][k]["regions"]["inside"]["T_min"] for k in marks],
+        "flow": [f["snapshots"][k]["regions"]["inside"]["flow"] for k in marks],
     }
 fem_text = f" C, FEM Q2 {', '.join(f'{v:.2f}' for v in at_marks['fem_q2']['T_min'])}" if HAVE_FEM else ""
 gallery.record(

@@ -30,8 +30,8 @@
 #
 # **Methods**: cpsph `taylor2` (the scheme recommended for parts), steady (`run.steady`) and a warm-up
 # from 20 °C (`rkc`, dt auto, safety 0.35); scikit-fem P1 and P2 tetrahedra (`cpsph.fem.tet.solve`,
-# the same `case.boundary` regions) on tetgen meshes of the same STL surface (`tet_mesh` below:
-# `fem_tet.mesh_surface` with the coplanar facets merged), steady and Crank-Nicolson (dt = 10 s). P1 meshes
+# the same `case.boundary` regions) on tetgen meshes of the same STL surface (`cpsph.fem.tet.mesh_surface`
+# with the coplanar facets merged, `merge=True`), steady and Crank-Nicolson (dt = 10 s). P1 meshes
 # take cpsph's spacing, P2 meshes twice it (about as many unknowns as P1). The wall times include the
 # particles and the meshing.
 #
@@ -55,8 +55,6 @@
 # 30 minutes) | `paper` (the same spacings; an hour at 2 mm); runs are cached, the FEM solutions as JSON.
 
 # %%
-import dataclasses
-import json
 import time
 import tomllib
 
@@ -64,12 +62,13 @@ import numpy as np
 from matplotlib.figure import Figure
 
 import cpsph
+from cpsph.discretise.interpolate import linear_at_points
+from cpsph.fem.cached import cached_surface, time_parts
 from cpsph.problem.case import from_dict
 from cpsph.problem.domain import surface_of
 from cpsph.problem.surface_files import write_surface
 from cpsph.runner.cache import cache_dir, cached_run, entry
-from cpsph.runner.cache import key as cache_key
-from cpsph.viz import curves, gallery
+from cpsph.viz import cloud, curves, flows, gallery
 
 PART_TOML = """
 [domain]                      # the heat sink as constructive parts; each part's name is a face
@@ -230,7 +229,6 @@ BUILD = cache_dir() / "09_heat_sink"  # the STL and the case file that reads it
 BUILD.mkdir(parents=True, exist_ok=True)
 try:
     from cpsph.fem import box as fem
-    from cpsph.fem import tet as fem_tet
 
     for module, extra in (("skfem", "compare"), ("pyamg", "compare"), ("tetgen", "tetgen")):
         fem.require(module, extra)
@@ -305,29 +303,19 @@ if not all(entry(c).exists() for c in [variant(sp) for sp in SPACINGS] + [warmup
 
 
 # %%
-def regions_of(report):
-    return {g["region"]: g for g in report["regions"]}
+regions_of, defect_watts = flows.regions_of, flows.defect_watts
+CONVECTIVE_AREA = {n: AREA[n] for n in CONVECTIVE}
 
 
 def surface_flux(report):
-    """Per region, sum_p A_p q_in(T_p) from the report's area and area-weighted mean (the data are constants):
-    the flux the boundary condition gives at cpsph's temperatures."""
-    g = regions_of(report)
-    out = {n: g[n]["area"] * H_CONV * (T_INF - g[n]["T_mean"]) for n in CONVECTIVE}
-    return {"module": g["module"]["flow"], **out, "bolts": 0.0}
-
-
-def defect_watts(report):
-    """The report's defect in W (it is given relative to the largest of the flows, the rate and the sources)."""
-    b = report["balance"]
-    scale = max([abs(b["stored_rate"]), abs(b["sources"])] + [abs(g["flow"]) for g in report["regions"]])
-    return b["defect"] * scale
+    """Per region, the flux its condition gives at cpsph's surface temperatures (cpsph.viz.flows.surface_flux:
+    A (q + h (T_inf - T_mean)), the data being constants); the module's is its reported flow, exact."""
+    return {"module": regions_of(report)["module"]["flow"], **flows.surface_flux(report, CONVECTIVE), "bolts": 0.0}
 
 
 def convective_mean(regions):
-    """The area-weighted mean temperature over the convective regions (``regions``: name -> a report with
-    T_mean, cpsph's or FEM's; their areas are the surface's, exactly)."""
-    return sum(regions[n]["T_mean"] * AREA[n] for n in CONVECTIVE) / A_CONV
+    """The area-weighted mean temperature over the convective regions (cpsph's report or a FEM record's)."""
+    return flows.area_mean(regions, CONVECTIVE_AREA)
 
 
 # the lines sampled in both solutions: up through the pedestal, the plate and fin 2; across the plate
@@ -343,91 +331,24 @@ def line_points(name):
     return a + np.linspace(0.0, 1.0, SAMPLES)[:, None] * (b - a)
 
 
-def at_points(x, T, points, d0):
-    """cpsph's field at ``points``: per point the weighted linear least-squares fit T ~ a + b . (x_j - p) over
-    the particles within 2 d0 (weights (1 - r / 2 d0)^4), its value a: exact for a linear field. (scipy's
-    LinearNDInterpolator, cpsph.viz.sample.interpolate off the lattice, took up to half a minute per line here,
-    locating the points among the slivers of these lattice-aligned particles' Delaunay tetrahedra.)"""
-    from scipy.spatial import cKDTree
-
-    tree, radius, out = cKDTree(x), 2.0 * d0, np.empty(len(points))
-    for i, (p, near) in enumerate(zip(points, tree.query_ball_point(points, radius))):
-        rel = x[near] - p
-        w = (1.0 - np.linalg.norm(rel, axis=1) / radius) ** 4
-        A = np.column_stack([np.ones(len(near)), rel / d0]) * np.sqrt(w)[:, None]
-        out[i] = np.linalg.lstsq(A, T[near] * np.sqrt(w), rcond=None)[0][0]
-    return out
-
-
-def tet_mesh(surface, spacing):
-    """fem_tet.mesh_surface's tetgen call (-pq with its dihedral and radius-edge bounds, -a s^3 / (6 sqrt 2)),
-    except that adjacent coplanar input facets of one group are merged (tetgen's default; mesh_surface passes
-    -M). manifold3d triangulates a holed face as a fan of slivers; kept as separate facets, tetgen refines
-    around them to some 60,000 nodes at any spacing, and that mesh's P1 system defeats the AMG-CG solve.
-    Merged, tetgen re-triangulates each face in its plane: the same boundary, checked (volume, group areas)."""
-    import tetgen
-
-    start = time.perf_counter()
-    tg = tetgen.TetGen(np.ascontiguousarray(surface.vertices), surface.triangles.astype(np.int32),
-                       (surface.groups + 1).astype(np.int32))  # fmt: skip
-    nodes, tets, _, markers = tg.tetrahedralize(
-        order=1, quality=True, mindihedral=fem_tet.MIN_DIHEDRAL, minratio=fem_tet.MIN_RATIO, fixedvolume=True,
-        maxvolume=spacing**3 / (6 * np.sqrt(2)),
-    )  # fmt: skip
-    nodes, tets = np.asarray(nodes, dtype=float), np.asarray(tets, dtype=np.int64)
-    faces, groups = np.asarray(tg.trifaces, dtype=np.int64), np.asarray(markers, dtype=np.int64) - 1
-    seconds = time.perf_counter() - start
-    p = nodes[tets]
-    volume = np.abs(np.einsum("ij,ij->i", p[:, 1] - p[:, 0], np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]))).sum() / 6
-    c = nodes[faces]
-    area = 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
-    assert abs(volume / surface.volume - 1) < 1e-9, (volume, surface.volume)
-    for g, name in enumerate(surface.names):
-        assert abs(area[groups == g].sum() / group_area[name] - 1) < 1e-9, name
-    return nodes, tets, (faces, groups), seconds
-
-
-MESHES = {}
+MESHES = {}  # tetgen meshes by spacing, shared by the steady and warm-up solves
 
 
 def fem_spacing(order, spacing):
     return spacing * order  # P2 on a mesh twice as coarse: about as many unknowns as P1
 
 
-def snapshot_json(s):
-    return {"regions": {n: dataclasses.asdict(r) for n, r in s.regions.items()}, "rate": s.rate,
-            "stored": s.stored, "balance": s.balance}  # fmt: skip
-
-
 def cached_fem(case, order, kind="steady", points=None):
-    """cpsph.fem.tet's steady or warm-up solution on the STL surface with the case's regions, its reports
-    (and T on the profile lines, and at ``points``) kept as JSON beside the run cache."""
-    spacing = fem_spacing(order, case.spacing)
-    solver = "auto" if order == 1 and kind == "steady" else "direct"  # AMG-CG fails on P2 here (rtol 1e-12)
-    tag = f"fem-tet-{cache_key(case)}-p{order}-{spacing:g}-{solver}-{kind}"
-    tag += f"-dt{DT_FEM:g}" if kind == "warmup" else ("-at-particles" if points is not None else "")
-    path = cache_dir() / f"{tag}.json"
-    if path.exists():
-        out = json.loads(path.read_text())
-        out["from_cache"] = True
-        return out
-    if spacing not in MESHES:
-        MESHES[spacing] = tet_mesh(SURFACE, spacing)
-    mesh = MESHES[spacing]
-    common = dict(k=K, rho_c=RHO_C, T0=T_INF, order=order, mesh=mesh, solver=solver)
-    if kind == "steady":
-        f = fem_tet.solve(SURFACE, case.boundary, **common)
-        out = snapshot_json(f.state) | {"lines": {n: fem_tet.sample(f, line_points(n)).tolist() for n in LINES}}
-        if points is not None:
-            out["at_particles"] = fem_tet.sample(f, points).tolist()
-    else:
-        f = fem_tet.solve(SURFACE, case.boundary, steady=False, times=OUTPUTS, dt=DT_FEM, scheme="cn", **common)
-        out = {"times": f.times, "steps": f.steps, "dt": f.dt, "snapshots": [snapshot_json(s) for s in f.snapshots]}
-    out.update(order=order, spacing=spacing, solver=f.solver, timings=f.timings, total_s=f.total_s, dofs=f.dofs,
-               nodes=len(mesh[0]), elements=f.elements)  # fmt: skip
-    path.write_text(json.dumps(out))
-    out["from_cache"] = False
-    return out
+    """FEM P``order`` on the STL surface with the case's regions (cpsph.fem.cached.cached_surface): steady, with
+    T on the profile lines (and at ``points``), or the warm-up to the outputs; kept as JSON beside the run cache."""
+    steady = kind == "steady"
+    samples = {n: line_points(n) for n in LINES} | ({"particles": points} if points is not None else {})
+    return cached_surface(
+        case, SURFACE, order=order, spacing=fem_spacing(order, case.spacing), k=K, rho_c=RHO_C, T0=T_INF,
+        solver="auto" if order == 1 and steady else "direct",  # AMG-CG fails on P2 here (rtol 1e-12)
+        times=None if steady else OUTPUTS, dt=None if steady else DT_FEM, samples=samples if steady else None,
+        meshes=MESHES,
+    )  # fmt: skip
 
 
 steady, fems = {}, {}
@@ -481,52 +402,22 @@ rows.append(("wall s (everything)", walls))
 rows.append(("particles / dofs", counts))
 names = ["cpsph surface flux", "cpsph reported"] + [f"FEM P{o}" for o in (1, 2) if HAVE_FEM]
 
-
-def cell(row, c):
-    v = row.get(c, row.get("cpsph") if c.startswith("cpsph") else None)
-    if v is None:
-        return "-"
-    return f"{v:d}" if isinstance(v, (int, np.integer)) else f"{v:.4g}" if abs(v) >= 100 else f"{v:.3f}"
-
-
-table = [[what] + [cell(row, c) for c in names] for what, row in rows]
+table = flows.table(rows, names)
 print(f"spacing {SPACING:g} m (FEM P2 {fem_spacing(2, SPACING):g} m)\n")
-print("| | " + " | ".join(names) + " |")
-print("|---|" + "---|" * len(names))
-for line in table:
-    print("| " + " | ".join(line) + " |")
+print(flows.markdown(table, names))
 
 # %% [markdown]
 # ## Fig 18: the particle set and the steady surface temperature
 
 # %%
-from cpsph.viz import offscreen, render_particles
+from cpsph.viz import render_particles
 
 CENTRE = np.array([0.03, 0.03, 0.0135])
 VIEWS = {"above": (1.0, 1.0, 1.0), "below": (1.0, 1.0, -0.8)}  # above: render_particles' isometric view
 
 
-def camera(direction, distance=0.16):
-    d = np.asarray(direction, float)
-    return [tuple(CENTRE + distance * d / np.linalg.norm(d)), tuple(CENTRE), (0.0, 0.0, 1.0)]
-
-
-def render_values(x, values, clim, title, cmap, view, label="T (C)"):
-    """The particles as spheres coloured by ``values`` from ``view``: an image array."""
-    pv = offscreen.pyvista()
-    p = pv.Plotter(off_screen=pv.OFF_SCREEN, window_size=[620, 520])
-    p.set_background("white")
-    cloud = pv.PolyData(np.asarray(x, float))
-    cloud.point_data[label] = np.asarray(values, float)
-    p.add_mesh(cloud, scalars=label, clim=clim, cmap=cmap, point_size=7, render_points_as_spheres=True,
-               scalar_bar_args={"title": label, "vertical": True, "color": "black", "fmt": "%.2f",
-                                "label_font_size": 12, "position_x": 0.8, "position_y": 0.12, "height": 0.7,
-                                "width": 0.07})  # fmt: skip
-    p.add_text(title, position="upper_edge", font_size=11, color="black")
-    p.camera_position = camera(VIEWS[view])
-    img = p.screenshot(None, return_img=True)
-    p.close()
-    return img
+def camera(view):
+    return cloud.camera(CENTRE, VIEWS[view], 0.16)
 
 
 T_cp = result.fields[-1]
@@ -534,12 +425,12 @@ panels = {("above", 0): render_particles(found, clip=None, normals=False, title=
           ("below", 0): render_particles(found, clip="y", normals=True, title="cut at y = 0.03, normals")}  # fmt: skip
 fields = [("cpsph taylor2", T_cp, "T (C)")]
 if HAVE_FEM:
-    T_fem = np.asarray(fems[SPACING, 2]["at_particles"])
+    T_fem = np.asarray(fems[SPACING, 2]["samples"]["particles"])
     fields += [("FEM P2", T_fem, "T (C)"), ("cpsph - FEM P2", T_cp - T_fem, "dT (K)")]
 for col, (label, v, unit) in enumerate(fields, start=1):
     for view in VIEWS:  # each panel its own range (the difference's too: it has one sign here)
-        panels[view, col] = render_values(result.x, v, (float(v.min()), float(v.max())), f"{label}, from {view}",
-                                          "turbo" if unit == "T (C)" else "viridis", view, label=unit)  # fmt: skip
+        panels[view, col] = cloud.render_values(result.x, v, (float(v.min()), float(v.max())), f"{label}, from {view}",
+                                                "turbo" if unit == "T (C)" else "viridis", camera(view), label=unit)  # fmt: skip
 ncol = 1 + len(fields)
 fig = Figure(figsize=(4.2 * ncol, 7.2), dpi=curves.DPI, layout="constrained")
 axes = fig.subplots(2, ncol, squeeze=False)
@@ -600,10 +491,10 @@ ax["a"].set(ylabel="steady heat flow (W, inward positive)", title=f"(a) flow per
 ax["a"].legend(fontsize=8)
 
 
-profiles = {"cpsph": {n: at_points(result.x, T_cp, line_points(n), result.d0) for n in LINES}}
+profiles = {"cpsph": {n: linear_at_points(result.x, T_cp, line_points(n), result.d0) for n in LINES}}
 for order in (1, 2):
     if HAVE_FEM:
-        profiles[f"FEM P{order}"] = {n: np.asarray(fems[SPACING, order]["lines"][n]) for n in LINES}
+        profiles[f"FEM P{order}"] = {n: np.asarray(fems[SPACING, order]["samples"][n]) for n in LINES}
 for key, axis, panel, what in (("fin", 2, "b", "(b) up through the pedestal, the plate and fin 2"),
                                ("plate", 0, "c", "(c) across the plate, mid-thickness")):  # fmt: skip
     s_axis = line_points(key)[:, axis] * 1e3
@@ -668,13 +559,9 @@ ax["e"].set_title(f"(e) spacing {SPACING:g} m (FEM P2 {fem_spacing(2, SPACING):g
 fig.suptitle(FIGURES["fig19"]["title"])
 fig.savefig(OUT / "fig19.png", dpi=curves.DPI)
 
-
-def slug(label):
-    return label.replace(" ", "_").replace("FEM_P", "fem_p")
-
-
+slug = flows.slug
 defect = defect_watts(report)
-balance_rel = abs(sum(gg["flow"] for gg in report["regions"])) / max(abs(gg["flow"]) for gg in report["regions"])
+balance_rel = flows.balance_rel(report)
 q2 = fems[SPACING, 2] if HAVE_FEM else None
 gallery.record(
     "fig19",
@@ -793,12 +680,6 @@ for a in (ax_a, ax_b):
 best = fems[SPACINGS[-1], 2]["regions"]["module"]["T_max"] if HAVE_FEM else None
 
 
-def fem_parts(f):
-    """A FEM run's wall time by part: meshing, assembly, and the rest (factorisations, solves, reports)."""
-    t = f["timings"]
-    return {"meshing": t["mesh"], "assembly": t["assemble"], "solve": t["setup"] + t["solve"] + t["report"]}
-
-
 bars = []  # (label, {part: seconds}, unknowns, T max)
 for spacing in SPACINGS:
     r = steady[spacing]
@@ -807,12 +688,12 @@ for spacing in SPACINGS:
     for order in (1, 2):
         if HAVE_FEM:
             f = fems[spacing, order]
-            bars.append((f"FEM P{order} {f['spacing'] * 1e3:g} mm", fem_parts(f), f["dofs"],
+            bars.append((f"FEM P{order} {f['spacing'] * 1e3:g} mm", time_parts(f), f["dofs"],
                          f["regions"]["module"]["T_max"]))  # fmt: skip
 bars.append((f"cpsph warm-up {T_END / MINUTE:g} min", {"set-up": run_t.setup_s, "solve": run_t.wall_s}, len(run_t.x),
              series["T_max"][-1]))  # fmt: skip
 for order, f in fem_t.items():
-    bars.append((f"FEM P{order} warm-up", fem_parts(f), f["dofs"], f["snapshots"][-1]["regions"]["module"]["T_max"]))
+    bars.append((f"FEM P{order} warm-up", time_parts(f), f["dofs"], f["snapshots"][-1]["regions"]["module"]["T_max"]))
 part_colour = {"cpsph set-up (particles, fits)": "tab:cyan", "cpsph solve": "tab:blue", "FEM meshing": "tab:olive",
                "FEM assembly": "0.7", "FEM solve (factorise, solve, report)": "k"}  # fmt: skip
 for i, (label, parts, unknowns, tmax) in enumerate(bars):
@@ -899,7 +780,7 @@ fig
 #   (15 s for P1, 28 s for P2, most of it the 15 reports' mass solves). The warm-up curves (fig20) follow the
 #   lumped estimate; cpsph's lag grows to FEM's steady offset.
 # - **Where cpsph is easier.** From the STL it places its particles in a second or two and needs no mesh;
-#   tetgen had to be allowed to merge the coplanar facets (`tet_mesh` above) to give a usable mesh of
+#   tetgen had to be allowed to merge the coplanar facets (`mesh_surface(..., merge=True)`) to give a usable mesh of
 #   manifold3d's triangulation.
 # - **Found on the way.** (1) taylor2 fails (numba's `LinAlgError` inside the moment fit, not a CaseError) on a
 #   part where two named faces meet in one plane, e.g. a fin flush with the plate's edge: the rows on the
