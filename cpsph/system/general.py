@@ -33,9 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import prange
 
-from ..config import njit
 from ..discretise import operators as op
 from ..discretise import taylor
 from ..discretise.interfaces import extend, interfaces_of, normal_axes, octants, one_sided, symmetric
@@ -44,9 +42,10 @@ from ..discretise.particles import Particles
 from ..errors import CaseError
 from ..problem.case import Case
 from ..schemes import scheme
-from .boundary import add_source, boundaries, conductivity, material, source, tensor_matrices, zero_dirichlet
-from .flux import add_flux, affine_matrix, surface_matrix
+from .boundary import boundaries, conductivity, material, source
+from .flux import affine_matrix, surface_matrix
 from .semidiscrete import Semidiscrete
+from .terms import FluxMap, NormalGradient, PairSum, Source, TwoPass, assembled
 
 
 @dataclass
@@ -88,78 +87,58 @@ class System(Semidiscrete):
     K: np.ndarray | None = None  # a tensor k: (n_rows, 6) xx, yy, zz, xy, xz, yz per row (flux form); None: scalar
     path: str = "general"  # the storage path (cpsph.system.choose_path)
     path_reason: str = ""
+    terms: tuple = ()  # the operator (cpsph.system.terms), set once the system is assembled
     _q: np.ndarray | None = None
     _s: np.ndarray | None = None
-    _lc: np.ndarray | None = None
 
     def __post_init__(self):
         if self.n_rows is None:
             self.n_rows = self.N
 
-    def evaluate(self, T, t, out, closure, source_fn):
-        """out <- F(T, t) on the rows with the flux patches' normal gradients ``closure(T, t)`` and the source
-        ``source_fn`` (:class:`cpsph.system.semidiscrete.Semidiscrete`); 0 on the Dirichlet rows."""
-        n = self.n_rows
-        ip, ix = _unsigned(self.indptr), _unsigned(self.indices)
-        if self.exchange is not None:
-            self.exchange(T)
-        if self.e is not None:  # sph, taylor2, taylor4: one scalar weight per pair
-            op.scalar(ip, ix, self.e, T, out)
-            if closure is not None:
-                out[:n] += self.flux_matrix @ closure(T, t)
-        else:
-            if self.c is None:
-                op.gradient(ip, ix, self.w, T, self._q)
-            else:
-                op.gradient_and_scalar(ip, ix, self.w, self.c, T, self._q, self._s)
-            if self.K is not None:  # a tensor k: q <- F = K q, on which the boundary conditions act
-                _conduct(self.K, self._q)
-            if len(self.neumann_idx):
-                op.project(self.neumann_idx, self.neumann_P, self._q)
-            if closure is not None:
-                g = closure(T, t)
-                if self.K is not None:  # n . F = q_in (g = q_in / k, with k the flux terms' tr K / 3)
-                    g = g * self.flux.k
-                add_flux(self.flux.rows, self.flux.normal, g, self._q.T)
-            if self.exchange is not None:
-                self.exchange(self._q)
-            op.divergence(ip, ix, self.w if self.w_div is None else self.w_div, self._q, out)
-            rows = out[:n]
-            if self.div_b is not None:
-                rows += np.einsum("ia,ia->i", self.div_b, self._q[:n])
-            if self.K is not None:
-                rows /= self.rho_c
-            elif self.compact is not None:
-                cp, ci, cw = self.compact
-                op.scalar(_unsigned(cp), _unsigned(ci), cw, T, self._lc)
-                if closure is not None and self.compact_flux is not None:
-                    self._lc += self.compact_flux @ closure(T, t)
-                rows *= 1.0 - self.sigma
-                rows += self.sigma * self._lc
-            if self.K is None:
-                rows *= self.kc
-            if self.c is not None:
-                rows += self._s
-        if source_fn is not None:
-            add_source(source_fn, out[:n], t)
-        zero_dirichlet(self, out)
-        return out
 
+def _terms(system: System) -> tuple:
+    """The operator of an assembled system as terms (:mod:`cpsph.system.terms`), in the order ``rhs`` adds
+    them: the interior pass or passes (their boundary closures inside, for two-pass schemes), the flux
+    faces' map (one-pass schemes), the blend's compact Laplacian and its flux map, the source."""
+    n = system.n_rows
+    closure = None if system.flux is None else NormalGradient(system.flux)
+    if system.e is not None:
+        terms = [PairSum(system.indptr, system.indices, system.e, n)]
+        if closure is not None:
+            terms.append(FluxMap(system.flux_matrix, closure, n))
+    else:
+        terms = [
+            TwoPass(
+                system.indptr,
+                system.indices,
+                system.w,
+                n,
+                system.kc,
+                system._q,
+                w_div=system.w_div,
+                div_b=system.div_b,
+                c=system.c,
+                s=system._s,
+                K=system.K,
+                rho_c=system.rho_c,
+                neumann_idx=system.neumann_idx,
+                neumann_P=system.neumann_P,
+                closure=closure,
+                blend=system.sigma,
+                exchange=system.exchange,
+            )  # fmt: skip
+        ]
+    if system.compact is not None:
+        cp, ci, cw = system.compact
+        scale = system.sigma * system.kc
+        terms.append(PairSum(cp, ci, cw, n, scale))
+        if closure is not None and system.compact_flux is not None:
+            from scipy import sparse
 
-@njit(parallel=True)
-def _conduct(K, q):
-    """q_i <- K_i q_i on the rows (``K`` as (n_rows, 6): xx, yy, zz, xy, xz, yz): the flux ``F = K grad T``."""
-    for i in prange(K.shape[0]):
-        a, b, c = q[i, 0], q[i, 1], q[i, 2]
-        q[i, 0] = K[i, 0] * a + K[i, 3] * b + K[i, 4] * c
-        q[i, 1] = K[i, 3] * a + K[i, 1] * b + K[i, 5] * c
-        q[i, 2] = K[i, 4] * a + K[i, 5] * b + K[i, 2] * c
-
-
-def _unsigned(a: np.ndarray) -> np.ndarray:
-    """The same non-negative indices viewed as unsigned (no copy): numba then emits no negative-index
-    wraparound in the passes' loops, which kept LLVM from vectorising the gathers (docs/performance.md)."""
-    return a.view(np.uint64 if a.itemsize == 8 else np.uint32)
+            terms.append(FluxMap(sparse.diags(scale) @ system.compact_flux, closure, n))
+    if system.source_fn is not None:
+        terms.append(Source(system.source_fn, n))
+    return tuple(terms)
 
 
 def build_system(case: Case, particles: Particles, layout=None, exchange=None) -> System:
@@ -241,6 +220,7 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
     if len(x) < 2**31:  # the passes then stream half the index bytes
         system.indices = system.indices.astype(np.int32)
         system.neighbours = op.Neighbours(system.indptr, system.indices)
+    system.terms = _terms(system)
     return system
 
 
@@ -357,80 +337,16 @@ def compact_of(system, x, d0):
 
 def _blend(system: System, case: Case, particles: Particles, x, local):
     """The compact Laplacian of the stabilising blend, with mirror ghosts on the zero-flux and flux faces."""
-    n = system.n_rows
     system.compact = compact_of(system, x, particles.d0)
     system.sigma = case.sigma
-    system._lc = np.zeros(n)
-
-
-def _difference(indptr, indices, weights, n: int, N: int):
-    """The sparse matrix of ``v -> sum_j w_ij (v_j - v_i)`` (n rows, N columns)."""
-    from scipy import sparse
-
-    W = sparse.csr_matrix((weights, indices, indptr), shape=(n, N))
-    return (W - sparse.diags(np.asarray(W.sum(axis=1)).ravel(), 0, shape=(n, N))).tocsr()
 
 
 def operator_matrix(system: System, about=None):
     """The homogeneous operator ``M`` of :meth:`System.homogeneous` (flux faces linearised at ``about``, the
     field on the flux patches' rows; None: the surroundings) as a sparse matrix (one process; every row, the
-    Dirichlet rows included as computed, before they are zeroed): for direct steady solves.
-
-    Built from the stored weights, term by term as :meth:`System.rhs` applies them: one-pass schemes
-    ``E + Z diag(dq/dT / k) S``; two-pass schemes ``kc (D (P G + N Lambda S)) + C`` with the gradient blocks
-    ``G_a``, the divergence blocks ``D_a``, the per-row projections ``P`` and the flux patches' normals;
-    the blend adds ``sigma kc (L_c - D...)`` as its rows do. A tensor k: ``diag(1 / rho c) D (P K G + N Lambda S)``
-    with ``(K G)_a = sum_b diag(K_ab) G_b`` (the flux ``F = K q`` the projections and flux patches act on) and
-    ``Lambda = dq/dT`` (the flux patches add ``n q_in``, not ``n q_in / k``).
-    """
-    from scipy import sparse
-
+    Dirichlet rows included as computed, before they are zeroed): for direct steady solves. The sum of the
+    terms' matrices (:func:`cpsph.system.terms.assembled`), each built from the stored weights as the term
+    applies them."""
     if system.exchange is not None:
         raise ValueError("the operator matrix is assembled in one process")
-    n = N = system.N
-    ip, ix = system.indptr, system.indices
-    flux = system.flux
-    lam = None
-    if flux is not None:  # the linearised flux: g = (dq/dT / k) T at the patch's particle (tensor: q_in = dq/dT T)
-        lam = flux.slope(about)
-        if system.K is None:
-            lam = lam / flux.k
-        S = sparse.csr_matrix((lam, (np.arange(len(flux.rows)), flux.rows)), shape=(len(flux.rows), N))
-    if system.e is not None:
-        M = _difference(ip, ix, system.e, n, N)
-        if flux is not None:
-            M = M + system.flux_matrix @ S
-        return M.tocsr()
-    G = [_difference(ip, ix, np.ascontiguousarray(system.w[:, a]), n, N) for a in range(3)]
-    P = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
-    P[system.neumann_idx] = system.neumann_P
-    F = G
-    if system.K is not None:  # the flux F = K q per row: (K G)_a = sum_b diag(K_ab) G_b
-        K = tensor_matrices(system.K)
-        F = [sum(sparse.diags(K[:, a, b]) @ G[b] for b in range(3)) for a in range(3)]
-    Q = [sum(sparse.diags(P[:, a, b]) @ F[b] for b in range(3)) for a in range(3)]
-    if flux is not None:
-        for a in range(3):
-            Na = sparse.csr_matrix(
-                (flux.normal[:, a], (flux.rows, np.arange(len(flux.rows)))), shape=(n, len(flux.rows))
-            )
-            Q[a] = Q[a] + Na @ S
-    if system.w_div is None:
-        D = sum(G[a] @ Q[a] for a in range(3))  # the divergence blocks are the gradient blocks (same weights)
-    else:  # material interfaces: the divergence pass's own weights and diagonal term
-        Dv = [
-            _difference(ip, ix, np.ascontiguousarray(system.w_div[:, a]), n, N)
-            + sparse.diags(system.div_b[:, a], 0, shape=(n, N))
-            for a in range(3)
-        ]
-        D = sum(Dv[a] @ Q[a] for a in range(3))
-    if system.compact is not None:
-        cp, ci, cw = system.compact
-        Lc = _difference(cp, ci, cw, n, N)
-        if flux is not None and system.compact_flux is not None:
-            Lc = Lc + system.compact_flux @ S
-        D = (1.0 - system.sigma) * D + system.sigma * Lc
-    M = sparse.diags(1.0 / system.rho_c if system.K is not None else system.kc) @ D
-    if system.c is not None:
-        M = M + _difference(ip, ix, system.c, n, N)
-    return M.tocsr()
+    return assembled(system.terms, about, system.N)

@@ -12,9 +12,10 @@ from ...discretise.particles import Particles
 from ...errors import CaseError
 from ...problem.case import Case
 from ...schemes import ONE_PASS, scheme
-from ..boundary import NO_SOURCE, SeparableSource, add_source, boundaries, material, source, zero_dirichlet
+from ..boundary import NO_SOURCE, SeparableSource, boundaries, material, source, zero_dirichlet
 from ..flux import add_flux, affine_matrix, surface_matrix
 from ..semidiscrete import Semidiscrete
+from ..terms import FluxMap, NormalGradient, Source, Term
 from .copies import _gather, _gather3, _gather_x, _project, _scatter, _scatter_ends, _transpose_ends
 from .layout import BLOCK_ROWS, _blocks, _frames, _mark_dirichlet, _scratch, geometry
 from .sweeps import (
@@ -79,76 +80,11 @@ class StencilSystem(Semidiscrete):
     exchange: object = None  # no MPI halo on this path
     path: str = "stencil"  # the storage path (cpsph.system.choose_path)
     path_reason: str = ""
+    terms: tuple = ()  # the operator (cpsph.system.terms), set once the system is assembled
 
     def __post_init__(self):
         if self.n_rows is None:
             self.n_rows = self.N
-
-    def evaluate(self, T, t, out, closure, source_fn):
-        """out <- F(T, t) for all particles with the flux patches' normal gradients ``closure(T, t)`` and the
-        source ``source_fn`` (:class:`cpsph.system.semidiscrete.Semidiscrete`); 0 on the Dirichlet rows, whose
-        sums are skipped where a block holds only Dirichlet particles. A separable source is added in the
-        passes' own sweeps."""
-        g, tb, w = self.geo, self.tables, self.work
-        fused = source_fn is None or isinstance(source_fn, SeparableSource)
-        src = NO_SOURCE if source_fn is None or not fused else source_fn.parts(t)
-        Tp, fr, ft = w["Tp"], g["frame"], g["frame_t"]
-        _scatter(T, Tp, *g["scatter"])
-        if ft is not None:
-            _scatter_ends(T, w["Tt"], *g["ends"])
-        if self.method in ONE_PASS:
-            kc, cf, bs = self.kc, self.coef, w.get("bscratch")
-            if ft is None:
-                _sph_pass(Tp, kc, cf, src, out, fr, tb["tab"], w["scratch"])
-            else:
-                _sph_blocks(Tp, kc, cf, src, out, g["blocks"], g["bgeo"], tb["tab"], bs)
-                _sph_blocks(w["Tt"], kc, cf, src, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
-                if g["frame_z"] is None:
-                    _sph_pass(w["Tt"], kc, cf, src, out, ft, tb["tab_t"], w["scratch"])
-                else:
-                    _gather(T, w["Tz"], *g["gather_z"])
-                    _sph_blocks(w["Tz"], kc, cf, src, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
-                    _corner_sph(T, kc, cf, src, out, g["corners"], tb["corner_w"])
-            if closure is not None:
-                out += self.flux_matrix @ closure(T, t)
-        else:
-            q, s, cf, cm, bs = w["q"], w["s"], self.coef, self.conv_mode, w.get("bscratch")
-            has_s = cm > 0
-            grad, grad_t, grad_z = (tb[k].gradient if k in tb else None for k in ("tab", "tab_t", "tab_z"))
-            if ft is None:
-                _gradient_pass(Tp, q, s, cf, cm, fr, grad, w["scratch"])
-            else:  # x frame in blocks; t frame: its y-ends row by row, the rest in blocks
-                _gradient_blocks(Tp, q, s, cf, cm, g["blocks"], g["bgeo"], grad, bs)
-                _gradient_blocks(w["Tt"], q, s, cf, cm, g["blocks_t"], g["bgeo_t"], grad_t, bs)
-                if g["frame_z"] is None:
-                    _gradient_pass(w["Tt"], q, s, cf, cm, ft, grad_t, w["scratch"])
-                else:
-                    _gather(T, w["Tz"], *g["gather_z"])
-                    _gradient_blocks(w["Tz"], q, s, cf, cm, g["blocks_z"], g["bgeo_z"], grad_z, bs)
-                    _corner_gradient(T, q, s, cf, cm, g["corners"], g["corner_conv"], tb["corner_w"], tb["corner_wc"])
-            if len(self.neumann_idx):
-                _project(w["neumann_pidx"], self.neumann_P, q)
-            if closure is not None:
-                add_flux(w["flux_pidx"], self.flux.normal, closure(T, t), q)
-            kc = self.kc
-            div, div_t, div_z = (tb[k].divergence if k in tb else None for k in ("tab", "tab_t", "tab_z"))
-            if ft is None:
-                _divergence_pass(q, kc, s, has_s, src, out, fr, div, w["scratch"])
-            else:
-                _gather_x(q, w["qc"], *g["gather_x"])
-                _divergence_blocks(w["qc"], kc, s, has_s, src, out, g["blocks"], g["bgeo"], div, bs)
-                _transpose_ends(q, w["qt"], *g["ends"])
-                _divergence_blocks(w["qt"], kc, s, has_s, src, out, g["blocks_t"], g["bgeo_t"], div_t, bs)
-                if g["frame_z"] is None:
-                    _divergence_pass(w["qt"], kc, s, has_s, src, out, ft, div_t, w["scratch"])
-                else:
-                    _gather3(q, w["qz"], *g["gather_qz"])
-                    _divergence_blocks(w["qz"], kc, s, has_s, src, out, g["blocks_z"], g["bgeo_z"], div_z, bs)
-                    _corner_divergence(q, kc, s, has_s, src, out, g["corners"], tb["corner_w"])
-        if not fused:
-            add_source(source_fn, out, t)
-        zero_dirichlet(self, out)
-        return out
 
     @property
     def table_bytes(self) -> int:
@@ -185,6 +121,97 @@ def _arrays(d):
 
     for v in d.values():
         yield from walk(v)
+
+
+@dataclass(frozen=True, eq=False)
+class StencilPasses(Term):
+    """The class-stencil path's interior term (:mod:`cpsph.system.terms`): the one-pass sweep, or the two
+    passes with the zero-flux projections and the flux patches' ``n g`` (``closure``) on the gradient between
+    them; a separable source (``source``) is added in the passes' own sweeps. The one-pass schemes' flux map
+    is a :class:`cpsph.system.terms.FluxMap` of its own."""
+
+    system: object
+    n: int
+    closure: NormalGradient | None = None
+    source: SeparableSource | None = None
+
+    def assign(self, T, t, out):
+        """out <- the passes at (T, t) for all particles; the sums of blocks that hold only Dirichlet particles
+        are skipped (``rhs`` zeroes those rows)."""
+        system, closure = self.system, self.closure
+        g, tb, w = system.geo, system.tables, system.work
+        src = NO_SOURCE if self.source is None else self.source.parts(t)
+        Tp, fr, ft = w["Tp"], g["frame"], g["frame_t"]
+        _scatter(T, Tp, *g["scatter"])
+        if ft is not None:
+            _scatter_ends(T, w["Tt"], *g["ends"])
+        if system.method in ONE_PASS:
+            kc, cf, bs = system.kc, system.coef, w.get("bscratch")
+            if ft is None:
+                _sph_pass(Tp, kc, cf, src, out, fr, tb["tab"], w["scratch"])
+            else:
+                _sph_blocks(Tp, kc, cf, src, out, g["blocks"], g["bgeo"], tb["tab"], bs)
+                _sph_blocks(w["Tt"], kc, cf, src, out, g["blocks_t"], g["bgeo_t"], tb["tab_t"], bs)
+                if g["frame_z"] is None:
+                    _sph_pass(w["Tt"], kc, cf, src, out, ft, tb["tab_t"], w["scratch"])
+                else:
+                    _gather(T, w["Tz"], *g["gather_z"])
+                    _sph_blocks(w["Tz"], kc, cf, src, out, g["blocks_z"], g["bgeo_z"], tb["tab_z"], bs)
+                    _corner_sph(T, kc, cf, src, out, g["corners"], tb["corner_w"])
+        else:
+            q, s, cf, cm, bs = w["q"], w["s"], system.coef, system.conv_mode, w.get("bscratch")
+            has_s = cm > 0
+            grad, grad_t, grad_z = (tb[k].gradient if k in tb else None for k in ("tab", "tab_t", "tab_z"))
+            if ft is None:
+                _gradient_pass(Tp, q, s, cf, cm, fr, grad, w["scratch"])
+            else:  # x frame in blocks; t frame: its y-ends row by row, the rest in blocks
+                _gradient_blocks(Tp, q, s, cf, cm, g["blocks"], g["bgeo"], grad, bs)
+                _gradient_blocks(w["Tt"], q, s, cf, cm, g["blocks_t"], g["bgeo_t"], grad_t, bs)
+                if g["frame_z"] is None:
+                    _gradient_pass(w["Tt"], q, s, cf, cm, ft, grad_t, w["scratch"])
+                else:
+                    _gather(T, w["Tz"], *g["gather_z"])
+                    _gradient_blocks(w["Tz"], q, s, cf, cm, g["blocks_z"], g["bgeo_z"], grad_z, bs)
+                    _corner_gradient(T, q, s, cf, cm, g["corners"], g["corner_conv"], tb["corner_w"], tb["corner_wc"])
+            if len(system.neumann_idx):
+                _project(w["neumann_pidx"], system.neumann_P, q)
+            if closure is not None:
+                add_flux(w["flux_pidx"], system.flux.normal, closure(T, t), q)
+            kc = system.kc
+            div, div_t, div_z = (tb[k].divergence if k in tb else None for k in ("tab", "tab_t", "tab_z"))
+            if ft is None:
+                _divergence_pass(q, kc, s, has_s, src, out, fr, div, w["scratch"])
+            else:
+                _gather_x(q, w["qc"], *g["gather_x"])
+                _divergence_blocks(w["qc"], kc, s, has_s, src, out, g["blocks"], g["bgeo"], div, bs)
+                _transpose_ends(q, w["qt"], *g["ends"])
+                _divergence_blocks(w["qt"], kc, s, has_s, src, out, g["blocks_t"], g["bgeo_t"], div_t, bs)
+                if g["frame_z"] is None:
+                    _divergence_pass(w["qt"], kc, s, has_s, src, out, ft, div_t, w["scratch"])
+                else:
+                    _gather3(q, w["qz"], *g["gather_qz"])
+                    _divergence_blocks(w["qz"], kc, s, has_s, src, out, g["blocks_z"], g["bgeo_z"], div_z, bs)
+                    _corner_divergence(q, kc, s, has_s, src, out, g["corners"], tb["corner_w"])
+        return out
+
+    def linearise(self, about=None):
+        closure = None if self.closure is None else self.closure.linearise(about)
+        return StencilPasses(self.system, self.n, closure, None)
+
+
+def _terms(system: StencilSystem) -> tuple:
+    """The system's operator as terms: the passes (a separable source fused), the one-pass flux map, a
+    source that is not separable."""
+    closure = None if system.flux is None else NormalGradient(system.flux)
+    src = system.source_fn
+    fused = src if isinstance(src, SeparableSource) else None
+    two_pass = system.method not in ONE_PASS
+    terms = [StencilPasses(system, system.N, closure if two_pass else None, fused)]
+    if closure is not None and not two_pass:
+        terms.append(FluxMap(system.flux_matrix, closure, system.N))
+    if src is not None and fused is None:
+        terms.append(Source(src, system.N))
+    return tuple(terms)
 
 
 def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
@@ -263,6 +290,7 @@ def build_stencil_system(case: Case, particles: Particles) -> StencilSystem:
     system.work = work
     if system.flux is not None and not two_pass:
         _one_pass_flux(system, case, x, a, rho_c, h, d0)
+    system.terms = _terms(system)
     return system
 
 
@@ -279,8 +307,10 @@ def _one_pass_flux(system: StencilSystem, case: Case, x, a, rho_c, h, d0):
         return
     S = np.zeros((system.N, 3))
     out = np.zeros(system.N)
-    for axis in range(3):  # the homogeneous closures only: no flux patches, no source
-        system.evaluate(np.ascontiguousarray(x[:, axis]), 0.0, out, None, None)
+    passes = StencilPasses(system, system.N)  # the homogeneous closures only: no flux patches, no source
+    for axis in range(3):
+        passes.assign(np.ascontiguousarray(x[:, axis]), 0.0, out)
+        zero_dirichlet(system, out)
         S[:, axis] = out
     exact = np.zeros((system.N, 3)) if a is None else a
     system.flux_matrix = affine_matrix(flux, S, exact, system.N, system.free, x, SUPPORT * h)
