@@ -254,9 +254,63 @@ def test_weights_that_miss_the_moment_conditions_are_refused(monkeypatch):
     from cpsph.system import conservative as module
 
     real = module.conservative_weights
-    monkeypatch.setattr(module, "conservative_weights", lambda *a, **k: dataclasses.replace(real(*a, **k), residual=0.5))
+    monkeypatch.setattr(
+        module, "conservative_weights", lambda *a, **k: dataclasses.replace(real(*a, **k), residual=0.5)
+    )
     case = from_dict({"domain": BOX, "particles": {"n": 7}, "run": {"method": "conservative"},
                       "boundary": {"default": {"type": "dirichlet", "T": "x"}}})  # fmt: skip
     with pytest.raises(CaseError) as info:
         make_system(case, make_particles(case))
     assert info.value.field == "run.method" and "moment conditions" in info.value.reason
+
+
+# ------------------------------------------------------------------------------------------ the solve
+
+
+@pytest.mark.parametrize("order", ["first", "trace", "second"])
+def test_the_pair_operators_are_the_stored_condition_matrix(order):
+    """Conditions (B g, B^T y and the diagonal blocks of B D B^T through the pairs, never stored) against
+    the stored CSR B of conditions(), on a box with a held face (n = 7, random g, y, D): to round-off."""
+    from cpsph.discretise import conservative as C
+
+    boundary = {"xmin": {"faces": ["xmin"], "type": "dirichlet", "T": "0"}, "default": {"type": "neumann"}}
+    case, p, s = build({"domain": BOX, "particles": {"n": 7}, "boundary": boundary, "run": {"method": "conservative"}})
+    I, J, pair = C.pairs_of(s.indptr, s.indices)
+    free = s.free
+    stored, _ = C.conditions(I, J, p.x, free, p.d0, order)
+    op = C.Conditions(s.indptr, s.indices, pair, I, J, p.x, free, p.d0, order)
+    rng = np.random.default_rng(1)
+    g, y, D = rng.standard_normal(len(I)), rng.standard_normal(stored.shape[0]), rng.random(len(I))
+    assert op.shape == stored.shape
+    assert np.abs(op.times(g) - stored @ g).max() <= 1e-13 * np.abs(stored @ g).max()
+    assert np.abs(op.transpose_times(y) - stored.T @ y).max() <= 1e-13 * np.abs(stored.T @ y).max()
+    M = stored @ (D[:, None] * stored.T.toarray())
+    m = C.ROWS[order]
+    blocks = np.array([M[m * f : m * f + m, m * f : m * f + m] for f in range(int(free.sum()))])
+    assert np.abs(op.blocks(D) - blocks).max() <= 1e-13 * np.abs(blocks).max()
+    assert op.column_norm() == pytest.approx(abs(stored).sum(axis=0).max(), rel=1e-14)
+
+
+def test_the_weights_are_the_least_norm_solution():
+    """The weights meet the conditions (B a = r to 1e-12 of r) and the correction a - a0 lies in the range of
+    D B^T (the least-norm solution: unique), checked against a dense least-squares solve for y on n = 7."""
+    from cpsph.discretise import conservative as C
+
+    case, p, s = build({"domain": BOX, "particles": {"n": 7}, "run": {"method": "conservative"},
+                        "boundary": {"default": {"type": "dirichlet", "T": "0"}}})  # fmt: skip
+    w = s.conservative
+    I, J, pair = C.pairs_of(s.indptr, s.indices)
+    a = np.zeros(len(I))
+    a[pair] = w.a
+    free = s.free
+    V = quadrature_volumes(case, p)
+    a0 = np.where(free[I] | free[J], C.kernel_couplings(I, J, p.x, V, np.ones(p.N), s.h), 0.0)
+    B, _ = C.conditions(I, J, p.x, free, p.d0, w.order)
+    B = B.toarray()
+    r = np.zeros((int(free.sum()), 9))
+    r[:, 3:6] = V[free, None] / p.d0**2
+    r = r.ravel()
+    assert np.abs(B @ a - r).max() <= 1e-12 * np.abs(r).max()
+    y = np.linalg.lstsq((B * a0) @ B.T, r - B @ a0, rcond=None)[0]
+    exact = a0 + a0 * (B.T @ y)
+    assert np.abs(a - exact).max() <= 1e-11 * np.abs(exact).max()

@@ -28,7 +28,10 @@ moment ``sum_j a_ij |x_ji|^2 / 2 = 3 k_i V_i`` (``Lap |x - x_i|^2 / 2 = 3``) too
 
 .. math:: B \\delta = r - B a^0, \\qquad \\delta = D B^T (B D B^T)^{-1} (r - B a^0), \\quad D = \\mathrm{diag}(a^0),
 
-with B the (3 or 4 per free particle) x (pairs) matrix of the conditions. Dirichlet particles hold their
+with B the (3, 4 or 9 per free particle) x (pairs) matrix of the conditions, solved by CG on ``B D B^T``
+applied through the pairs (:class:`Conditions`: ``B D B^T`` is never formed; each of its off-diagonal
+blocks is the rank-one ``D_ij c(x_ji) c(x_ij)^T``, so the stored matrix is about nine times the work of
+the two passes), preconditioned by its per-particle diagonal blocks. Dirichlet particles hold their
 values; their pairs with free particles carry the flux into the held region, and the region's flow is the
 sum of those pair fluxes (the reaction). Pairs of two Dirichlet particles carry nothing.
 
@@ -93,7 +96,8 @@ ROWS = {"first": 3, "trace": 4, "second": 9}  # conditions per free particle of 
 def conditions(I, J, x, free, d0, order: str):
     """The condition matrix B (scaled by d0: rows x_ji / d0; trace row |x_ji|^2 / (2 d0^2); second-moment
     rows x_ji,a x_ji,b / (2 d0^2)) over the pairs (I, J), ``ROWS[order]`` rows per free particle, and the
-    row block of each particle (-1: held)."""
+    row block of each particle (-1: held). Stored (scipy CSR): the reference that :class:`Conditions`, which
+    the solve uses, is tested against."""
     from scipy import sparse
 
     m = ROWS[order]
@@ -124,11 +128,129 @@ def conditions(I, J, x, free, d0, order: str):
     return B, row_of
 
 
+@njit(inline="always")
+def _row_dot(d0, d1, d2, y, b, m):
+    """The condition row of displacement (d0, d1, d2) (already / d0) dotted with y[b : b + m]."""
+    s = d0 * y[b] + d1 * y[b + 1] + d2 * y[b + 2]
+    if m == 4:
+        s += 0.5 * (d0 * d0 + d1 * d1 + d2 * d2) * y[b + 3]
+    elif m == 9:
+        s += 0.5 * (d0 * d0 * y[b + 3] + d1 * d1 * y[b + 4] + d2 * d2 * y[b + 5])
+        s += 0.5 * (d0 * d1 * y[b + 6] + d0 * d2 * y[b + 7] + d1 * d2 * y[b + 8])
+    return s
+
+
+@njit(inline="always")
+def _row(d0, d1, d2, m, c):
+    """c[:m] = the condition row of displacement (d0, d1, d2) (already / d0): the rows of :func:`conditions`."""
+    c[0], c[1], c[2] = d0, d1, d2
+    if m == 4:
+        c[3] = 0.5 * (d0 * d0 + d1 * d1 + d2 * d2)
+    elif m == 9:
+        c[3], c[4], c[5] = 0.5 * d0 * d0, 0.5 * d1 * d1, 0.5 * d2 * d2
+        c[6], c[7], c[8] = 0.5 * d0 * d1, 0.5 * d0 * d2, 0.5 * d1 * d2
+
+
+@njit(parallel=True)
+def pair_values(I, J, x, row_of, d0, m, y):
+    """``B^T y`` without B: per pair (i, j), the rows of both free ends (those of x_ji at i, of x_ij at j)
+    dotted with their particles' blocks of y."""
+    out = np.zeros(len(I))
+    for p in prange(len(I)):
+        i, j = I[p], J[p]
+        e0, e1, e2 = (x[j, 0] - x[i, 0]) / d0, (x[j, 1] - x[i, 1]) / d0, (x[j, 2] - x[i, 2]) / d0
+        s = 0.0
+        if row_of[i] >= 0:
+            s += _row_dot(e0, e1, e2, y, m * row_of[i], m)
+        if row_of[j] >= 0:
+            s += _row_dot(-e0, -e1, -e2, y, m * row_of[j], m)
+        out[p] = s
+    return out
+
+
+@njit(parallel=True)
+def row_sums(indptr, indices, pair, x, rows, d0, m, g):
+    """``B g`` without B: per free particle i (``rows``), ``sum_j g_(ij) c(x_ji)`` over its CSR entries, c
+    the condition row (:func:`_row`), g one value per unordered pair."""
+    out = np.zeros(m * len(rows))
+    for f in prange(len(rows)):
+        i = rows[f]
+        c = np.empty(9)
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            _row((x[j, 0] - x[i, 0]) / d0, (x[j, 1] - x[i, 1]) / d0, (x[j, 2] - x[i, 2]) / d0, m, c)
+            w = g[pair[e]]
+            for a in range(m):
+                out[m * f + a] += w * c[a]
+    return out
+
+
+@njit(parallel=True)
+def diagonal_blocks(indptr, indices, pair, x, rows, d0, m, D):
+    """The m x m diagonal blocks of ``B diag(D) B^T``: per free particle, ``sum_j D_(ij) c c^T``."""
+    out = np.zeros((len(rows), m, m))
+    for f in prange(len(rows)):
+        i = rows[f]
+        c = np.empty(9)
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            _row((x[j, 0] - x[i, 0]) / d0, (x[j, 1] - x[i, 1]) / d0, (x[j, 2] - x[i, 2]) / d0, m, c)
+            w = D[pair[e]]
+            for a in range(m):
+                for b in range(m):
+                    out[f, a, b] += w * c[a] * c[b]
+    return out
+
+
+class Conditions:
+    """The condition matrix B of :func:`conditions` as operators on the CSR lists, never stored: ``B g``
+    (:func:`row_sums`), ``B^T y`` (:func:`pair_values`) and ``B diag(D) B^T`` through both, each one pass
+    over the pairs (B's rank-one blocks make the stored ``B D B^T`` about nine times the work per product)."""
+
+    def __init__(self, indptr, indices, pair, I, J, x, free, d0, order):
+        self.m = ROWS[order]
+        self.row_of = np.full(len(free), -1, dtype=np.int64)
+        self.rows = np.flatnonzero(free).astype(np.int64)
+        self.row_of[self.rows] = np.arange(len(self.rows))
+        self.args = (indptr, np.asarray(indices, dtype=np.int64), pair, np.ascontiguousarray(x, dtype=float))
+        self.I, self.J, self.d0 = I, J, float(d0)
+        self.shape = (self.m * len(self.rows), len(I))
+
+    def times(self, g):
+        """B g: (m n_free,)."""
+        indptr, indices, pair, x = self.args
+        return row_sums(indptr, indices, pair, x, self.rows, self.d0, self.m, np.ascontiguousarray(g, dtype=float))
+
+    def transpose_times(self, y):
+        """B^T y: (pairs,)."""
+        x = self.args[3]
+        return pair_values(self.I, self.J, x, self.row_of, self.d0, self.m, np.ascontiguousarray(y, dtype=float))
+
+    def blocks(self, D):
+        """The m x m diagonal blocks of B diag(D) B^T, (n_free, m, m)."""
+        indptr, indices, pair, x = self.args
+        return diagonal_blocks(
+            indptr, indices, pair, x, self.rows, self.d0, self.m, np.ascontiguousarray(D, dtype=float)
+        )
+
+    def column_norm(self):
+        """max over pairs of sum |B_(:, p)| (the scale of B^T)."""
+        x = self.args[3]
+        dx = np.abs(x[self.J] - x[self.I]) / self.d0
+        first = dx.sum(axis=1)
+        if self.m == 4:
+            first = first + 0.5 * (dx * dx).sum(axis=1)
+        elif self.m == 9:
+            first = first + 0.5 * sum(dx[:, a] * dx[:, b] for a, b in SECOND)
+        ends = (self.row_of[self.I] >= 0).astype(float) + (self.row_of[self.J] >= 0)
+        return float((first * ends).max()) if len(ends) else 0.0
+
+
 def _null_space(B, x_free, d0, order):
     """The motions that B^T maps to 0 on this particle set, orthonormal (columns); empty where none is (a held
     particle breaks them all). With no held particle: the translations and rotations of the moment rows;
     with the trace row also the dilation; with the second-moment rows every ``y_i = G x_i`` (sym(G) on the
-    second-moment rows)."""
+    second-moment rows). ``B``: :class:`Conditions`."""
     nf = len(x_free)
     m = ROWS[order]
     c = (x_free - x_free.mean(axis=0)) / d0
@@ -159,8 +281,11 @@ def _null_space(B, x_free, d0, order):
             y[:, 3] = 1.0
             cands.append(y)
     Y = np.column_stack([y.ravel() for y in cands])
-    norm_bt = abs(B).sum(axis=0).max()
-    keep = [q for q in range(Y.shape[1]) if np.abs(B.T @ Y[:, q]).max() <= 1e-9 * norm_bt * np.abs(Y[:, q]).max()]
+    norm_bt = B.column_norm()
+    keep = [
+        q for q in range(Y.shape[1])
+        if np.abs(B.transpose_times(Y[:, q])).max() <= 1e-9 * norm_bt * np.abs(Y[:, q]).max()
+    ]  # fmt: skip
     if not keep:
         return np.zeros((B.shape[0], 0))
     Q, _ = np.linalg.qr(Y[:, keep])
@@ -170,81 +295,115 @@ def _null_space(B, x_free, d0, order):
 ITERATIONS = [0]
 MAXITER = 1500  # CG iterations per refinement; the second moments beside flux faces can need far more (then: "first")
 FALLBACK = 1e-10  # a fit whose residual stays above this falls back to the first moments (Weights.order says)
+REFINED = 1e-12  # no refinement once max |M y - r| is below this times max |r| (one CG to 1e-13 gets ~5e-14)
 
 
-def _count(_):
-    ITERATIONS[0] += 1
+@njit
+def _inner(u, v):
+    """u . v (a loop, not BLAS: threaded BLAS dot products spin on a shared machine)."""
+    s = 0.0
+    for q in range(len(u)):
+        s += u[q] * v[q]
+    return s
 
 
-def _solve(M, r, Y, m):
-    """y with M y = r, y orthogonal to the columns of Y (the null space of M; r is orthogonal to them): CG
-    preconditioned by M's m x m diagonal blocks (one per free particle; 43 iterations to 1e-13 at 21^3),
-    then refinement to round-off."""
-    from scipy.sparse.linalg import LinearOperator, cg
+@njit(parallel=True)
+def _block_solve(inv, v, m):
+    """The block-Jacobi step: per free particle, its m x m inverse diagonal block times its part of v."""
+    out = np.empty(len(v))
+    for f in prange(len(inv)):
+        for a in range(m):
+            s = 0.0
+            for b in range(m):
+                s += inv[f, a, b] * v[m * f + b]
+            out[m * f + a] = s
+    return out
 
-    n = M.shape[0]
-    M = M.tocsr()
-    blocks = np.zeros((n // m, m, m))
-    coo = M.tocoo()
-    on = coo.row // m == coo.col // m
-    blocks[coo.row[on] // m, coo.row[on] % m, coo.col[on] % m] = coo.data[on]
-    inv = np.linalg.inv(blocks)
 
-    def precondition(v):
-        out = np.einsum("iab,ib->ia", inv, v.reshape(-1, m)).ravel()
-        return out - Y @ (Y.T @ out) if Y.shape[1] else out
+def _project(Y, v):
+    """v less its part in the (orthonormal) columns of Y."""
+    if not Y.shape[1]:
+        return v
+    return v - Y @ np.array([_inner(Y[:, q], v) for q in range(Y.shape[1])])
 
-    P = LinearOperator(M.shape, precondition)
-    if Y.shape[1]:  # M + alpha Y Y^T: nonsingular, the same solution for r orthogonal to Y
-        alpha = float(np.abs(blocks).max())
-        A = M
-        M = LinearOperator(A.shape, lambda v: A @ v + alpha * (Y @ (Y.T @ v)))
-    y = np.zeros(n)
-    scale = max(float(np.abs(r).max()), 1e-300)
-    for _ in range(4):  # CG, then refinement: the attainable accuracy of one run is about eps cond(M)
-        res = r - M @ y
-        if Y.shape[1]:
-            res -= Y @ (Y.T @ res)
-        if np.abs(res).max() <= 1e-15 * scale:
+
+def _cg(product, precondition, b, rtol, maxiter):
+    """Preconditioned conjugate gradients from 0 until ``||r|| <= rtol ||b||`` (2-norms) or ``maxiter``."""
+    y = np.zeros(len(b))
+    r = b.copy()
+    z = precondition(r)
+    p = z.copy()
+    rz = _inner(r, z)
+    stop = rtol * np.sqrt(_inner(b, b))
+    for _ in range(maxiter):
+        if np.sqrt(_inner(r, r)) <= stop:
             break
-        dy, _ = cg(M, res, rtol=1e-13, atol=0.0, maxiter=MAXITER, M=P, callback=_count)
-        y += dy
-    if Y.shape[1]:
-        y -= Y @ (Y.T @ y)
+        q = product(p)
+        alpha = rz / _inner(p, q)
+        y += alpha * p
+        r -= alpha * q
+        z = precondition(r)
+        rz, previous = _inner(r, z), rz
+        p = z + (rz / previous) * p
+        ITERATIONS[0] += 1
     return y
 
 
-def correct(I, J, a0, x, free, target, d0, second=None, order="first", weighted=True):
-    """a = a0 + delta on the pairs (I, J): the least-norm (weighted by a0 where ``weighted``) symmetric
-    correction meeting ``target`` ((n_free, 3): the first moments) and, for ``order`` "trace" or "second",
-    the second moments ``sum_j a_ij x_ji x_ji^T / 2 = second_i I`` ((n_free,); "trace": their trace only).
-    Returns (a, residual, inconsistency) (relative to max |r|)."""
-    from scipy import sparse
+def _solve(B, D, r, Y):
+    """y with (B D B^T) y = r, y orthogonal to the columns of Y (the null space; r is orthogonal to them): CG
+    on the product through the pairs (``B``: :class:`Conditions`, never the stored matrix), preconditioned by
+    its m x m diagonal blocks (one per free particle), then refinement while the true residual is above
+    ``REFINED`` of r (each refinement a CG on the residual)."""
+    m = B.m
+    blocks = B.blocks(D)
+    inv = np.linalg.inv(blocks)
+    alpha = float(np.abs(blocks).max())
 
-    m = ROWS[order]
-    active = free[I] | free[J]  # pairs between two held particles carry nothing
+    def precondition(v):
+        return _project(Y, _block_solve(inv, v, m))
+
+    def product(v):  # M + alpha Y Y^T with a null space: nonsingular, the same solution for r orthogonal to Y
+        out = B.times(D * B.transpose_times(v))
+        return out + alpha * (v - _project(Y, v)) if Y.shape[1] else out
+
+    y = np.zeros(len(r))
+    scale = max(float(np.abs(r).max()), 1e-300)
+    for _ in range(4):  # CG, then refinement: the attainable accuracy of one run is about eps cond(M)
+        res = _project(Y, r - product(y))
+        if np.abs(res).max() <= REFINED * scale:
+            break
+        y += _cg(product, precondition, res, 1e-13, MAXITER)
+    return _project(Y, y)
+
+
+def correct(B, a0, x, free, target, d0, second=None, weighted=True):
+    """a = a0 + delta on the pairs of ``B`` (:class:`Conditions`, its order): the least-norm (weighted by a0
+    where ``weighted``) symmetric correction meeting ``target`` ((n_free, 3): the first moments) and, for
+    the orders "trace" or "second", the second moments ``sum_j a_ij x_ji x_ji^T / 2 = second_i I``
+    ((n_free,); "trace": their trace only). Returns (a, residual, inconsistency) (relative to max |r|)."""
+    m = B.m
+    active = free[B.I] | free[B.J]  # pairs between two held particles carry nothing
     a0 = np.where(active, a0, 0.0)
-    B, _ = conditions(I, J, x, free, d0, order)
     r = np.zeros((int(free.sum()), m))
     r[:, :3] = target / d0
-    if order == "trace":
+    if m == 4:
         r[:, 3] = 3.0 * second / d0**2
-    elif order == "second":
+    elif m == 9:
         r[:, 3:6] = second[:, None] / d0**2
     r = r.ravel()
-    scale = max(float(np.abs(r).max()), float(np.abs(B @ a0).max()), 1e-300)
-    Y = _null_space(B, x[free], d0, order)
+    Ba0 = B.times(a0)
+    scale = max(float(np.abs(r).max()), float(np.abs(Ba0).max()), 1e-300)
+    Y = _null_space(B, x[free], d0, {3: "first", 4: "trace", 9: "second"}[m])
     inconsistency = 0.0
     if Y.shape[1]:
         removed = Y @ (Y.T @ r)
         inconsistency = float(np.abs(removed).max()) / scale
         r = r - removed
-    rhs = r - B @ a0
+    rhs = r - Ba0
     D = a0 if weighted else active.astype(float)
-    M = (B @ sparse.diags(D) @ B.T).tocsr()
-    y = _solve(M, rhs, Y, m)
-    a = a0 + D * (B.T @ y)
-    residual = float(np.abs(B @ a - r).max()) / scale
+    y = _solve(B, D, rhs, Y)
+    a = a0 + D * B.transpose_times(y)
+    residual = float(np.abs(B.times(a) - r).max()) / scale
     return a, residual, inconsistency
 
 
@@ -259,10 +418,12 @@ def conservative_weights(indptr, indices, x, V, k, h, d0, free, S, grad_k=None, 
     target = -k[free, None] * S[free]
     if grad_k is not None:
         target = target + V[free, None] * grad_k[free]
-    a, residual, inconsistency = correct(I, J, a0, x, free, target, d0, k[free] * V[free], order, weighted)
+    B = Conditions(indptr, indices, pair, I, J, x, free, d0, order)
+    a, residual, inconsistency = correct(B, a0, x, free, target, d0, k[free] * V[free], weighted)
     if residual > FALLBACK and order != "first":  # the CG did not converge in MAXITER: first moments only
         order = "first"
-        a, residual, inconsistency = correct(I, J, a0, x, free, target, d0, None, order, weighted)
+        B = Conditions(indptr, indices, pair, I, J, x, free, d0, order)
+        a, residual, inconsistency = correct(B, a0, x, free, target, d0, None, weighted)
     active = free[I] | free[J]
     neg = active & (a < 0)
     bad_rows = np.zeros(len(free), dtype=bool)
