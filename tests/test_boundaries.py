@@ -474,7 +474,7 @@ def test_manufactured_steady_solution_on_the_cylinder(method, sigma, order):
 def test_krylov_steady_solves_equal_the_direct_one(monkeypatch, jitter):
     """GMRES with the lattice (separable) or the AMG preconditioner on the compact Laplacian (jittered
     particles, a face split between Dirichlet and convection) against splu of the same operator."""
-    import cpsph.steady as steady
+    import cpsph.solve.steady as steady
 
     text = """
 [boundary.held]

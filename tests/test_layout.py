@@ -12,11 +12,11 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "cpsph"
 # lowest first; a module may import its own layer and the layers below, never one above
 LAYERS = [
-    {"cpsph.config", "cpsph.errors", "cpsph.schemes", "cpsph.timesteppers", "cpsph.sums", "cpsph.paper", "cpsph.version"},
+    {"cpsph.config", "cpsph.errors", "cpsph.schemes", "cpsph.solve.registry", "cpsph.sums", "cpsph.paper", "cpsph.version"},
     {"cpsph.problem"},
     {"cpsph.discretise"},
     {"cpsph.system"},
-    {"cpsph.integrate", "cpsph.steady"},
+    {"cpsph.solve"},  # the solvers; their registry (pure data) sits in the base layer above
     {"cpsph.runner"},
     {"cpsph.fem"},  # the finite-element yardsticks: above the runner (its error norms), below the commands
     {"cpsph.tools", "cpsph.viz", "cpsph.__main__"},

@@ -6,7 +6,7 @@ import cpsph
 from cpsph.errors import CaseError
 from cpsph.runner.plan import plan
 from cpsph.system import memory_bytes
-from cpsph.timesteppers import NAMES, STEPPERS
+from cpsph.solve.registry import NAMES, STEPPERS
 
 
 def test_plan_of_a_lattice_case():

@@ -163,7 +163,7 @@ def test_a_final_residual_above_the_tolerance_is_not_a_steady_state():
     """steady-block at n = 13 goes through GMRES (rtol 1e-9): asked for 1e-12, the solve says it missed."""
     from cpsph.runner.parallel import context
     from cpsph.runner.setup import prepare
-    from cpsph.steady import RESIDUAL_TOL, SteadyError, solve
+    from cpsph.solve.steady import RESIDUAL_TOL, SteadyError, solve
 
     case = load_case("steady-block", n=13)
     s = prepare(case, context(None))

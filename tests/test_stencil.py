@@ -11,7 +11,7 @@ import pytest
 import cpsph
 from cpsph.discretise.particles import make_particles
 from cpsph.errors import CaseError
-from cpsph.integrate import INTEGRATORS
+from cpsph.solve.explicit import INTEGRATORS
 from cpsph.problem.case import from_dict
 from cpsph.problem.expr import parse
 from cpsph.system import make_system

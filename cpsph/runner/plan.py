@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from ..errors import CaseError
 from ..system import Choice, memory_bytes
-from ..timesteppers import ON_RANKS, Stepper, stepper
+from ..solve.registry import ON_RANKS, Stepper, stepper
 
 
 @dataclass(frozen=True)

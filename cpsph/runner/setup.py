@@ -18,12 +18,12 @@ from ..discretise.interfaces import check_materials
 from ..discretise.kernels import SUPPORT
 from ..discretise.particles import Particles, make_particles
 from ..errors import CaseError
-from ..integrate import choose_dt, make_integrator, spectral_radius
+from ..solve.explicit import choose_dt, make_integrator, spectral_radius
 from ..problem.case import Case
 from ..problem.reference import reference_fn
 from ..system import make_system
 from ..system.boundary import coefficient
-from ..timesteppers import stepper
+from ..solve.registry import stepper
 from .guards import checked_plan, guard_steps
 from .plan import Plan
 

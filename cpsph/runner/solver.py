@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from ..integrate import StepError
+from ..solve.explicit import StepError
 from ..problem.case import Case
 from .control import LoopState, configure_logging
 from .parallel import context
@@ -153,7 +153,7 @@ def march(case, s, ctx, observers, state, plan, start, t_loop) -> float:
 
 def steady_state(case, s, ctx, state, observers) -> float:
     """Solve for the steady state (:mod:`cpsph.steady`) and report it as the one output, at ``t_end``."""
-    from ..steady import SteadyError, solve
+    from ..solve.steady import SteadyError, solve
 
     result, T, n, N = state.result, s.T, s.system.n_rows, s.particles.N
     try:

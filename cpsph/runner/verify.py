@@ -24,7 +24,7 @@ from ..discretise.interpolate import at_points
 from ..discretise.particles import box_axes
 from ..errors import CaseError
 from ..schemes import scheme
-from ..timesteppers import stepper
+from ..solve.registry import stepper
 from . import richardson
 from .cache import cached_run, check_cache
 from .quantities import evaluate

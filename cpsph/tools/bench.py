@@ -130,7 +130,7 @@ def _child(spec):
         return
 
     from ..discretise.particles import make_particles
-    from ..integrate import INTEGRATORS
+    from ..solve.explicit import INTEGRATORS
     from ..problem.case import load_case
     from ..system import make_system
 

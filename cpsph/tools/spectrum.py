@@ -18,7 +18,7 @@ import numpy as np
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
 from ..discretise.particles import make_particles
-from ..integrate import amplification
+from ..solve.explicit import amplification
 from ..problem.case import Case
 from ..system import make_system
 

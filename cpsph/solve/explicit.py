@@ -26,8 +26,8 @@ import math
 import numpy as np
 from numba import prange
 
-from .config import njit
-from .timesteppers import STEPPERS, stepper
+from ..config import njit
+from .registry import STEPPERS, stepper
 
 
 class StepError(RuntimeError):

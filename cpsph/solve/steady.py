@@ -121,7 +121,7 @@ def solve(case, system, particles, T, rtol: float = 1e-9, max_newton: int = 30,
 def _direct(system, free, b, about):
     from scipy.sparse.linalg import splu
 
-    from .system.general import operator_matrix
+    from ..system.general import operator_matrix
 
     M = operator_matrix(system, about)[free][:, free].tocsc()
     try:
@@ -186,7 +186,7 @@ def _separable(case, system, particles, free, about):
     are tridiagonal (mirror rows on closed faces, with the face's mean Robin term ``2 lambda / d0``,
     ``lambda = dq/dT / k``), symmetric under the trapezoidal weights, diagonalised once (m x m ``eigh``);
     applying the inverse is three small matrix products per axis. None where it does not apply."""
-    from .discretise.patches import closures
+    from ..discretise.patches import closures
 
     kinds, _ = closures(case, particles)
     if any(kind == "mixed" for kind in kinds.values()):
@@ -284,11 +284,12 @@ def _compact(case, system, particles, about):
     mirrors on the zero-flux and flux patches."""
     from scipy import sparse
 
-    from .system.general import _difference, compact_of
+    from ..system.general import compact_of
+    from ..system.terms import difference
 
     n = system.n_rows
     cp, ci, cw = system.compact if system.compact is not None else compact_of(system, particles.x, particles.d0)
-    L = _difference(cp, ci, cw, n, system.N)
+    L = difference(cp, ci, cw, n, system.N)
     if system.flux is not None:
         flux = system.flux
         lam = flux.slope(about) / flux.k
