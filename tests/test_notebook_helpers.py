@@ -205,6 +205,13 @@ def test_cached_surface_is_exact_and_computed_once(fem_tet, tmp_path):
     assert second == json.loads(json.dumps(stored)) | {"from_cache": True}
     other = cached_surface(case, s, **(kw | {"samples": {"line": points["line"][:2]}}))
     assert not other["from_cache"]  # other points: another record
+    # the transient from the steady field stays there: every output's flows are the steady ones, dE/dt ~ 0
+    steady_T = lambda x, y, z: T_inf + q / h + q * (x + 0.5) / k  # noqa: E731
+    tr = cached_surface(case, s, **(kw | {"T0": steady_T, "times": [0.5, 1.0], "dt": 0.25}))
+    assert tr["times"] == [0.5, 1.0] and tr["steps"] == 4 and len(tr["snapshots"]) == 2
+    np.testing.assert_allclose(tr["samples"]["line"], exact, rtol=1e-9)  # T at the last output
+    for snap in tr["snapshots"]:
+        assert snap["regions"]["heater"]["flow"] == pytest.approx(q, rel=1e-10) and abs(snap["rate"]) < 1e-8
 
 
 # --- particle clouds off-screen (notebook 09's fig18) -----------------------------------------------------------
