@@ -182,7 +182,7 @@ def test_sizes_are_bounded(tmp_path, edit, field):
 def test_tall_thin_cylinder_is_counted_along_z():
     case = load_case("cylinder-mixed")
     with pytest.raises(CaseError, match="particles.n: gives .* particles along z"):
-        case.replace(domain=case.domain.__class__("cylinder", radius=1e-6, z=(0.0, 1e6)))
+        case.replace(domain=case.domain.__class__(radius=1e-6, z=(0.0, 1e6)))
 
 
 def test_many_steps_are_allowed():

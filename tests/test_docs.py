@@ -12,6 +12,7 @@ import pytest
 
 from cpsph.config import ENVIRONMENT
 from cpsph.problem import case as case_module
+from cpsph.problem.domain import SHAPES
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -102,10 +103,11 @@ def _toml_value(cell: str):
 
 @pytest.mark.parametrize(
     "table, record",
-    [("particles", case_module.Case), ("run", case_module.Case), ("domain", case_module.Domain)],
+    [("particles", (case_module.Case,)), ("run", (case_module.Case,)), ("domain", tuple(SHAPES.values()))],
 )
 def test_documented_defaults_are_the_dataclass_defaults(table, record):
-    defaults = {f.name: f.default for f in dataclasses.fields(record) if f.default is not dataclasses.MISSING}
+    fields = [f for r in record for f in dataclasses.fields(r)]  # the domain: every shape's fields
+    defaults = {f.name: f.default for f in fields if f.default is not dataclasses.MISSING}
     checked = 0
     for key, (_type, default, _meaning) in documented_keys()[table].items():
         value = _toml_value(default)

@@ -96,7 +96,7 @@ def test_three_layer_wall_is_exact(method, sigma, n):
     the layers' faces become lattice planes)."""
     case = load_case("three-layer-wall", n=n, method=method, sigma=sigma)
     d0 = 0.3 / (n - 1)
-    case = case.replace(domain=type(case.domain)("box", (0, 0, 0), (0.3, 2 * d0, 2 * d0)))
+    case = case.replace(domain=type(case.domain)((0, 0, 0), (0.3, 2 * d0, 2 * d0)))
     exact = wall_steady([1.0, 0.04, 0.7], [0.10, 0.05, 0.15], h_left=20, T_left=0, h_right=5, T_right=20)
     result = run(case)
     area = (2 * d0) ** 2

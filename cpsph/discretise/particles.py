@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import CaseError
 from ..problem.case import Case
+from ..problem.domain import register_layout
 
 _TOL = 1e-9  # relative tolerance (in spacings) for "on a face"
 
@@ -61,12 +62,8 @@ class Particles:
 
 
 def make_particles(case: Case) -> Particles:
-    d = case.domain
-    if d.shape == "box":
-        return box_lattice(case)
-    if d.curved:
-        return surface_layout(case)
-    return cylinder(case)
+    """The particles of ``case``: its domain's layout (:meth:`cpsph.problem.domain.Domain.particles`)."""
+    return case.domain.particles(case)
 
 
 def surface_spacing(case: Case) -> float:
@@ -156,21 +153,31 @@ def uniform(axes) -> bool:
 
 
 def layout_size(case: Case) -> tuple[float, float, tuple | None]:
-    """(particle count, spacing, lattice shape or None) of ``case``'s layout, without generating it.
+    """(particle count, spacing, lattice shape or None) of ``case``'s layout, without generating it
+    (:meth:`cpsph.problem.domain.Domain.count`: the count of the layout its domain names).
 
     Exact for boxes; for a surface the volume over d0^3 plus the area over d0^2; for the cylinder the count of a disc of radius R + d0/2 times the layers (within a few
     percent). The shape is that of an unperturbed box lattice (what the stencil path needs), else None.
     """
-    d = case.domain
-    if d.shape == "box":
-        axes, d0 = box_axes(case)
-        counts = tuple(len(a) for a in axes)
-        return float(np.prod(counts)), d0, (counts if case.jitter == 0 and uniform(axes) else None)
-    if d.curved:  # the volume's lattice points and the surface's
-        from ..problem.domain import surface_of
+    return case.domain.count(case)
 
-        surface, d0 = surface_of(d), surface_spacing(case)
-        return surface.volume / d0**3 + surface.area / d0**2, d0, None
+
+def _box_count(case: Case) -> tuple[float, float, tuple | None]:
+    """The box lattice's count, ``nx ny nz`` (:func:`box_axes`), and its shape where it is uniform and unjittered."""
+    axes, d0 = box_axes(case)
+    counts = tuple(len(a) for a in axes)
+    return float(np.prod(counts)), d0, (counts if case.jitter == 0 and uniform(axes) else None)
+
+
+def _surface_count(case: Case) -> tuple[float, float, None]:
+    """A surface layout's count, ``V / d0^3 + A / d0^2``: the volume's lattice points and the surface's."""
+    surface, d0 = case.domain.surface(), surface_spacing(case)
+    return surface.volume / d0**3 + surface.area / d0**2, d0, None
+
+
+def _cylinder_count(case: Case) -> tuple[float, float, None]:
+    """The cylinder's count, ``(pi (R / d0 + 1/2)^2 + 1) layers``: a disc of radius R + d0/2 per layer."""
+    d = case.domain
     R, (z0, z1) = d.radius, d.z
     d0 = case.d0
     layers = max(2, round((z1 - z0) / d0) + 1)
@@ -253,3 +260,8 @@ def _jitter(x, faces, d0, case, fixed_axes):
         else:
             dx[mask, axis] = 0.0
     return x + dx
+
+
+register_layout("box", box_lattice, _box_count)
+register_layout("cylinder", cylinder, _cylinder_count)
+register_layout("surface", surface_layout, _surface_count)

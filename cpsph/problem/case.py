@@ -16,17 +16,11 @@ from pathlib import Path
 
 from ..errors import CaseError
 from ..schemes import METHODS, SCHEMES
-from ..solve.registry import NAMES
+from ..timesteppers import NAMES
 from . import expr as _expr
 from .builtins import builtin_names, builtin_text
-from .domain import (
-    DOMAIN_KEYS,
-    Domain,
-    check_domain,
-    dump_domain,
-    edges,
-    parse_domain,
-)
+from .domain import DOMAIN_KEYS, Domain
+from .domains import parse_domain
 from .fields import choice as _choice
 from .fields import expression as _expression
 from .fields import key as _key
@@ -42,7 +36,7 @@ from .regions import BOUNDARY_KEYS, dump_region, parse_regions
 UPWIND = ("consistent", "literal")
 REFERENCES = ("cylinder-series", "fgm-1d", "layered-1d")
 VOLUMES = ("density", "lattice")
-INTEGRATORS = NAMES  # the time integrators (cpsph.solve.registry): pc (the paper's), rkc, cn
+INTEGRATORS = NAMES  # the time integrators (cpsph.timesteppers): pc (the paper's), rkc, cn
 PATHS = ("auto", "stencil", "general")  # operator storage: one stencil per lattice class, or weights per pair
 
 # Bounds on what a case file may ask for (a case file is untrusted input: it is refused early, in one line).
@@ -442,7 +436,7 @@ def validate(case: Case) -> Case:
     changes["outputs"] = tuple(outputs)
     check_time(case.report, changes["outputs"])
     d = case.domain
-    check_domain(d, _check_lengths)
+    d.check(_check_lengths)
     _check_counts(case, changes.get("spacing"))
     _check_material_boxes(case)
     check_capacities(case)
@@ -527,7 +521,7 @@ def _check_lengths(field: str, coordinates, lengths):
 def _check_counts(case: Case, spacing):
     """At most :data:`MAX_PER_AXIS` particles along each axis, before anything counts or allocates them."""
     d = case.domain
-    lengths = edges(d)
+    lengths = d.edges()
     if spacing is None:  # n along the longest edge (box, surface) or across the diameter (cylinder)
         field = "particles.n"
         d0 = d.spacing(case.n)
@@ -565,7 +559,7 @@ def dump_summary(case: Case) -> dict:
         elif isinstance(value, _expr.Expr):
             value = str(value)
         elif isinstance(value, Domain):
-            value = dump_domain(value)
+            value = value.dump()
         out[f.name] = value
     return out
 
