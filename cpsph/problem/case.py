@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..errors import CaseError
 from ..schemes import METHODS, SCHEMES
-from ..timesteppers import NAMES
+from ..solve.registry import NAMES
 from . import expr as _expr
 from .builtins import builtin_names, builtin_text
 from .domain import DOMAIN_KEYS, Domain
@@ -36,7 +36,7 @@ from .regions import BOUNDARY_KEYS, dump_region, parse_regions
 UPWIND = ("consistent", "literal")
 REFERENCES = ("cylinder-series", "fgm-1d", "layered-1d")
 VOLUMES = ("density", "lattice")
-INTEGRATORS = NAMES  # the time integrators (cpsph.timesteppers): pc (the paper's), rkc, cn
+INTEGRATORS = NAMES  # the time integrators (cpsph.solve.registry): pc (the paper's), rkc, cn
 PATHS = ("auto", "stencil", "general")  # operator storage: one stencil per lattice class, or weights per pair
 
 # Bounds on what a case file may ask for (a case file is untrusted input: it is refused early, in one line).
