@@ -78,20 +78,24 @@ class Patches:
 
 
 def face_areas(case: Case, particles: Particles) -> dict:
-    """Per face, the area of each of its particles (aligned with ``np.flatnonzero(particles.faces[face])``)."""
-    d = case.domain
+    """Per face, the area of each of its particles (aligned with ``np.flatnonzero(particles.faces[face])``):
+    those of the layout the domain names (:attr:`cpsph.problem.domain.Domain.generator`; a surface layout
+    brings its patches instead)."""
+    return _FACE_AREAS[case.domain.generator](case, particles)
+
+
+def _box_areas(case: Case, particles: Particles) -> dict:
+    """The product of the trapezoidal weights along each face's two tangent axes."""
     out = {}
-    if d.shape == "box":
-        for face in d.faces:
-            idx = np.flatnonzero(particles.faces[face])
-            axis = "xyz".index(face[0])
-            area = np.ones(len(idx))
-            for t in range(3):
-                if t != axis:
-                    area *= _trapezoid_weights(case, t, particles.x[idx, t])
-            out[face] = area
-        return out
-    return _cylinder_areas(case, particles)
+    for face in case.domain.faces:
+        idx = np.flatnonzero(particles.faces[face])
+        axis = "xyz".index(face[0])
+        area = np.ones(len(idx))
+        for t in range(3):
+            if t != axis:
+                area *= _trapezoid_weights(case, t, particles.x[idx, t])
+        out[face] = area
+    return out
 
 
 def _trapezoid_weights(case: Case, axis: int, values) -> np.ndarray:
@@ -219,14 +223,22 @@ def quadrature_volumes(case: Case, particles: Particles) -> np.ndarray:
     axes' weights, ``d0`` halved on the faces; the cylinder: the cap area of its column times its axial
     weight, halved at the caps; a surface layout: the volumes of :mod:`cpsph.discretise.fill`). The
     solver's own volumes (``particles.volume``) are the operator's."""
-    d = case.domain
     if particles.volumes is not None:
         return particles.volumes
-    if d.shape == "box":
-        out = np.ones(particles.N)
-        for t in range(3):
-            out *= _trapezoid_weights(case, t, particles.x[:, t])
-        return out
+    return _QUADRATURE[case.domain.generator](case, particles)
+
+
+def _box_quadrature(case: Case, particles: Particles) -> np.ndarray:
+    """The product of the three axes' trapezoidal weights."""
+    out = np.ones(particles.N)
+    for t in range(3):
+        out *= _trapezoid_weights(case, t, particles.x[:, t])
+    return out
+
+
+def _cylinder_quadrature(case: Case, particles: Particles) -> np.ndarray:
+    """The cap area of each particle's column times its axial weight, halved at the caps."""
+    d = case.domain
     key = ("quadrature", d, case.n, case.spacing, case.jitter, case.seed)
     if key not in particles.cache:
         areas = _cylinder_areas(case, particles)  # the caps' areas are the columns' cross-sections
@@ -240,6 +252,10 @@ def quadrature_volumes(case: Case, particles: Particles) -> np.ndarray:
         layer = np.arange(particles.N) // per_layer
         particles.cache[key] = column * np.where((layer == 0) | (layer == zs - 1), 0.5 * dz, dz)
     return particles.cache[key]
+
+
+_FACE_AREAS = {"box": _box_areas, "cylinder": _cylinder_areas}  # per layout (cpsph.discretise.particles)
+_QUADRATURE = {"box": _box_quadrature, "cylinder": _cylinder_quadrature}
 
 
 def closures(case: Case, particles: Particles, from_case: bool = False):

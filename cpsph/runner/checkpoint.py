@@ -68,7 +68,7 @@ def save(directory, *, T, t, step, segment, k, dt, rho, result, meta_extra: dict
         "case_hash": fingerprint(result.case),
         "version": __version__,
         "case_name": result.case.name,
-        **({"surface": {"file": domain.file, "digest": domain.digest}} if domain.shape == "surface" else {}),
+        **({"surface": domain.source_file} if domain.source_file is not None else {}),
         **meta_extra,
     }
     path = Path(directory) / CHECKPOINT
@@ -335,7 +335,8 @@ def check_matches(state: dict, case, *, force: bool, directory):
     if state["case_hash"] != fingerprint(case):
         surface = state.get("surface")
         domain = case.domain
-        if isinstance(surface, dict) and domain.shape == "surface" and surface.get("digest") != domain.digest:
+        read = domain.source_file
+        if isinstance(surface, dict) and read is not None and surface.get("digest") != read["digest"]:
             problems.append(
                 f"another surface file: {domain.path or domain.file} changed since the checkpoint "
                 f"(SHA-256 {str(surface.get('digest'))[:12]}... then, {domain.digest[:12]}... now)"

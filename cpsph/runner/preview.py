@@ -77,10 +77,8 @@ class Preview:
             "face_names": list(self.face_names),
             "material_names": list(self.material_names),
         }
-        if self.case.domain.curved:
-            from ..problem.domain import surface_of
-
-            surface = surface_of(self.case.domain)
+        surface = self.case.domain.surface()  # the closed surface the particles came from, if any
+        if surface is not None:
             out["surface_volume"] = surface.volume
             out["surface_area"] = surface.area
             out["triangles"] = int(len(surface.triangles))

@@ -21,7 +21,6 @@ import math
 import numpy as np
 
 from ..discretise.interpolate import at_points
-from ..discretise.particles import box_axes
 from ..errors import CaseError
 from ..schemes import scheme
 from ..solve.registry import stepper
@@ -96,13 +95,7 @@ def count_of(case) -> int:
     surface's bounding box (across the diameter for the cylinder), ``L / spacing + 1`` rounded."""
     if case.n is not None:
         return int(case.n)
-    d = case.domain
-    if d.shape == "cylinder":
-        length = 2 * d.radius
-    else:
-        lo, hi = d.bounds
-        length = max(b - a for a, b in zip(lo, hi))
-    return int(round(length / case.spacing)) + 1
+    return int(round(case.domain.extent / case.spacing)) + 1
 
 
 def accepts(case):
@@ -111,8 +104,7 @@ def accepts(case):
     def accept(n):
         try:
             level = case.replace(n=n, spacing=None)
-            if level.domain.shape == "box":
-                box_axes(level)  # every edge a whole number of spacings
+            level.domain.count(level)  # a layout that can be made (a box's edges whole numbers of spacings)
         except CaseError:
             return False
         return True
