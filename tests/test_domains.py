@@ -119,7 +119,9 @@ def test_description_is_the_one_before_shapes_were_classes(tmp_path):
                           "z": cyl.z}  # fmt: skip
     union = from_dict({"domain": BRACKET, **NEUMANN}).domain
     write_surface(union.surface(), tmp_path / "part.stl")
-    surface = from_dict({"domain": {"shape": "surface", "file": "part.stl"}, **NEUMANN}, source=str(tmp_path / "c.toml"))
+    surface = from_dict(
+        {"domain": {"shape": "surface", "file": "part.stl"}, **NEUMANN}, source=str(tmp_path / "c.toml")
+    )
     for d in (union, surface.domain):
         out = d.dump()
         assert list(out) == ["shape", *ANALYTIC_FIELDS, *SURFACE_FIELDS] and out["names"] == ("foot", "web", "hole")
