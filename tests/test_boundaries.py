@@ -12,7 +12,7 @@ from cpsph.discretise.particles import make_particles
 from cpsph.discretise.patches import patches_of
 from cpsph.errors import CaseError
 from cpsph.problem.case import from_dict
-from cpsph.problem.regions import STEFAN_BOLTZMANN
+from cpsph.problem.conditions import STEFAN_BOLTZMANN
 from cpsph.system import make_system
 
 SCHEMES = ["cpsph", "fo-ssph", "taylor2", "taylor4"]

@@ -12,9 +12,10 @@ pytest.importorskip("pyamg")
 
 from cpsph.discretise.particles import box_axes, uniform  # noqa: E402
 from cpsph.errors import CaseError
-from cpsph.fem.case import SIGMA, solve_case_steady  # noqa: E402
+from cpsph.fem.case import solve_case_steady  # noqa: E402
 from cpsph.fem.transient import solve_case_transient  # noqa: E402
 from cpsph.problem.case import from_dict  # noqa: E402
+from cpsph.problem.conditions import STEFAN_BOLTZMANN as SIGMA  # noqa: E402
 
 # --- the three-layer wall: piecewise linear, exact on the aligned mesh ------------------------------------------
 

@@ -13,8 +13,9 @@ manifold3d = pytest.importorskip("manifold3d")
 
 from cpsph.errors import CaseError  # noqa: E402
 from cpsph.fem import tet as fem_tet  # noqa: E402
+from cpsph.problem.conditions import STEFAN_BOLTZMANN  # noqa: E402
 from cpsph.problem.expr import parse, parse_condition  # noqa: E402
-from cpsph.problem.regions import STEFAN_BOLTZMANN, Boundary  # noqa: E402
+from cpsph.problem.regions import Boundary  # noqa: E402
 from cpsph.problem.surface import Surface  # noqa: E402
 
 CUBE_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")

@@ -69,13 +69,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import CaseError
+from ..problem import conditions
 from ..problem.case import Case, check_steady
 from ..problem.domain import BOX_FACES
 from ..problem.materials import all_materials, assign
 from ..problem.materials import values as material_values
 from ..problem.regions import check_flux_values
 from .box import INTORDER, ORDERS, require
-from .steady import NEWTON_MAX, NEWTON_RTOL, SIGMA, STEADY_SOLVERS, SteadyLinear
+from .steady import NEWTON_MAX, NEWTON_RTOL, STEADY_SOLVERS, SteadyLinear
 
 RTOL = 1e-12  # the "amg" CG's relative residual
 _NORMALS = {f: np.eye(3)[("xyz".index(f[0]))] * (-1.0 if f.endswith("min") else 1.0) for f in BOX_FACES}
@@ -361,7 +362,7 @@ class Problem:
         self.held = []  # (region index, its held dofs, its Dirichlet expression)
         for f in range(len(BOX_FACES)):
             for r, region in enumerate(self.regions):
-                if region.bc.type != "dirichlet":
+                if not region.bc.held:
                     continue
                 mine = facets[(owner == r) & (face_of == f)]
                 if not len(mine):
@@ -379,37 +380,25 @@ class Problem:
     # --- data at an instant ---------------------------------------------------------------------------------
 
     def flux_data(self, region: Region, t: float) -> dict:
-        """The region's flux coefficients at its quadrature points at time ``t`` (q, h, T_inf, es = eps
-        sigma, T_amb, each present when given), checked; kept while they do not depend on t."""
+        """The region's flux coefficients at its quadrature points at time ``t`` (q, h, T_inf, emissivity, T_amb,
+        each present when given), checked; kept while they do not depend on t."""
         key = region.cache.get("key")
         if key is not None and (key == t or not region.cache["timed"]):
             return region.cache["data"]
         b, x = region.bc, region.xq
         data, timed = {}, False
-        for name in ("q", "h", "T_inf", "emissivity", "T_amb"):
-            e = getattr(b, name)
-            if e is None:
-                continue
+        for name, e in b.coefficients().items():
             v = np.asarray(e.fn(x[0], x[1], x[2], t), dtype=float)
             check_flux_values(name, v, f"boundary.{region.name}.{name}", x.T)
             data[name] = v
             timed |= "t" in e.variables
-        if "emissivity" in data:
-            data["es"] = SIGMA * data.pop("emissivity")
         region.cache.update(key=t, timed=timed, data=data)
         return data
 
     def inward_flux(self, region: Region, Tq: np.ndarray, t: float) -> np.ndarray:
-        """q_in = q + h (T_inf - T) + eps sigma (T_amb^4 - T^4) at the region's quadrature points."""
-        d = self.flux_data(region, t)
-        out = np.zeros_like(Tq)
-        if "q" in d:
-            out += d["q"]
-        if "h" in d:
-            out += d["h"] * (d["T_inf"] - Tq)
-        if "es" in d:
-            out += d["es"] * (d["T_amb"] ** 4 - Tq**4)
-        return out
+        """q_in = q + h (T_inf - T) + eps sigma (T_amb^4 - T^4) at the region's quadrature points: the sum of the
+        region's flux parts (:mod:`cpsph.problem.conditions`), as the particle operator sums them."""
+        return conditions.inflow(self.flux_data(region, t), Tq)
 
     def source(self, t: float):
         """(F, f at the quadrature points): the load (f, phi_i) at time t; kept when f does not depend on t."""
@@ -453,12 +442,7 @@ class Problem:
         """dG/dT = K + sum_r (h + 4 eps sigma T^3) (phi_j, phi_i)_r."""
         J = self.K
         for r in self.fluxing:
-            d = self.flux_data(r, t)
-            s = np.zeros(len(r.w))
-            if "h" in d:
-                s += d["h"]
-            if "es" in d:
-                s += 4 * d["es"] * (r.I @ T) ** 3
+            s = -conditions.slope(self.flux_data(r, t), r.I @ T)  # -d q_in / dT
             if s.any():
                 J = J + r.I.T @ sp.diags(r.w * s) @ r.I
         return J.tocsr()
@@ -475,7 +459,7 @@ class Problem:
                 continue
             Tq = region.I @ T
             area = float(region.w.sum())
-            if region.bc.type == "dirichlet":
+            if region.bc.held:
                 flow = float(residual[self.holder == r].sum())
             elif region.bc.is_flux:
                 flow = float(np.dot(region.w, self.inward_flux(region, Tq, t)))

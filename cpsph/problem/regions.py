@@ -9,54 +9,69 @@ and outward normal (``where``, the expression language of :mod:`.expr` with ``x 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from ..errors import CaseError
+from . import conditions
 from . import expr as _expr
-from .fields import BARE_KEY, choice, expression, key, show
-
-BC_TYPES = ("dirichlet", "neumann", "flux", "convection", "radiation")
-FLUX_TYPES = ("flux", "convection", "radiation")  # the regions whose inward flux q + h (T_inf - T) + ... is given
-STEFAN_BOLTZMANN = 5.670374419e-8  # W m^-2 K^-4 (CODATA 2018, exact in the 2019 SI)
-FLUX_TERMS = ("q", "h", "R_s", "T_inf", "emissivity", "T_amb")  # the keys of a flux-type region
-
-BOUNDARY_KEYS = (
-    "type",  # dirichlet | neumann (zero flux) | flux | convection | radiation
-    "faces",  # the faces the region may select (default: every face)
-    "where",  # a condition in x, y, z, nx, ny, nz selecting the region's patches on those faces
-    "T",  # dirichlet: the prescribed temperature
-    "q",  # prescribed inward heat flux, W/m^2
-    "h",  # convection: heat-transfer coefficient, W/(m^2 K) (or R_s = 1/h)
-    "R_s",  # convection: surface resistance m^2 K/W (building physics), instead of h
-    "T_inf",  # convection: the fluid temperature
-    "emissivity",  # radiation: in [0, 1]
-    "T_amb",  # radiation: the surroundings' temperature (absolute: kelvin)
-)
+from .fields import BARE_KEY, choice, key, show
 
 
-@dataclass(frozen=True)
+def boundary_keys() -> tuple:
+    """The keys a ``[boundary.<name>]`` table may hold: its selection, T, and every registered flux part's
+    (q, h, R_s, T_inf, emissivity, T_amb for the built-in types)."""
+    return ("type", "faces", "where", "T", *conditions.part_keys())
+
+
+BOUNDARY_KEYS = boundary_keys()  # the built-in types' keys (the case file's table of known keys)
+
+
+@dataclass(frozen=True, init=False)
 class Boundary:
     """One boundary region: the condition on the boundary patches it selects (docs/boundaries.md).
 
     A flux-type region (``flux``, ``convection``, ``radiation``) prescribes the inward heat flux
     ``q + h (T_inf - T) + emissivity sigma (T_amb^4 - T^4)``; each term is present when its coefficients are.
+    The coefficients are kept by key (``data``, in the flux parts' order, :mod:`cpsph.problem.conditions`) and
+    read as attributes: ``b.h`` is the expression of h, or None.
     """
 
-    type: str  # one of BC_TYPES
+    type: str  # a registered condition type (cpsph.problem.conditions)
     T: _expr.Expr | None = None  # dirichlet: prescribed value, x, y, z, t
-    q: _expr.Expr | None = None  # prescribed inward flux (W/m^2)
-    h: _expr.Expr | None = None  # heat-transfer coefficient (given as h or as 1 / R_s)
-    T_inf: _expr.Expr | None = None
-    emissivity: _expr.Expr | None = None
-    T_amb: _expr.Expr | None = None
     faces: tuple = ()  # the faces it may select; () = every face
     where: _expr.Expr | None = None  # condition in x, y, z, nx, ny, nz; None = all of those faces
     name: str = ""
+    data: tuple = ()  # ((key, Expr), ...): the flux coefficients that are given (q, h, T_inf, emissivity, T_amb)
+
+    def __init__(self, type, T=None, faces=(), where=None, name="", data=(), **coefficients):
+        keys = conditions.coefficient_keys()
+        unknown = [k for k in coefficients if k not in keys]
+        if unknown:
+            raise TypeError(f"Boundary: unknown flux coefficient {unknown[0]!r}; registered: {', '.join(keys)}")
+        given = dict(data) | {k: e for k, e in coefficients.items() if e is not None}
+        for name_, value in (("type", type), ("T", T), ("faces", tuple(faces)), ("where", where), ("name", name)):
+            object.__setattr__(self, name_, value)
+        object.__setattr__(self, "data", tuple((k, given[k]) for k in keys if k in given))
+
+    def __getattr__(self, key):
+        """A flux coefficient by its key (None where the region does not give it)."""
+        if key in conditions.coefficient_keys():
+            return dict(object.__getattribute__(self, "data")).get(key)
+        raise AttributeError(key)
+
+    @property
+    def condition(self):
+        """The record of the region's type (:mod:`cpsph.problem.conditions`)."""
+        return conditions.condition(self.type)
 
     @property
     def is_flux(self) -> bool:
-        return self.type in FLUX_TYPES
+        return self.condition.prescribes_flux
+
+    @property
+    def held(self) -> bool:
+        """True for a region that holds the temperature (a Dirichlet region)."""
+        return self.condition.held
 
     @property
     def whole_faces(self) -> bool:
@@ -65,7 +80,7 @@ class Boundary:
 
     def coefficients(self) -> dict:
         """The flux terms' expressions that are given: a subset of q, h, T_inf, emissivity, T_amb."""
-        return {k: getattr(self, k) for k in ("q", "h", "T_inf", "emissivity", "T_amb") if getattr(self, k) is not None}
+        return dict(self.data)
 
 
 def parse_regions(boundary_doc, faces, shape) -> dict:
@@ -123,77 +138,16 @@ def parse_regions(boundary_doc, faces, shape) -> dict:
 
 
 def _condition(table, where, faces, condition, name) -> Boundary:
-    space_time = ("x", "y", "z", "t")
-    kind = choice(table.get("type", "dirichlet"), f"{where}.type", BC_TYPES)
-    given = [k for k in ("T", *FLUX_TERMS) if k in table]
-    if kind == "dirichlet":
-        if "T" not in table:
-            raise CaseError(f"{where}.T", "a dirichlet region needs T (an expression in x, y, z, t)")
-        extra = [k for k in given if k != "T"]
-        if extra:
-            raise CaseError(f"{where}.{extra[0]}", "a dirichlet region takes only T")
-        return Boundary(
-            "dirichlet", T=expression(table["T"], f"{where}.T", space_time), faces=faces, where=condition, name=name
-        )
-    if kind == "neumann":
-        if given:
-            raise CaseError(f"{where}.{given[0]}", "a neumann region (zero normal flux) takes no T, q, h or emissivity")
-        return Boundary("neumann", faces=faces, where=condition, name=name)
-    if "T" in table:
-        raise CaseError(f"{where}.T", f'a {kind} region prescribes a flux, not T; use type = "dirichlet" for T')
-    terms = {k: expression(table[k], f"{where}.{k}", space_time) for k in FLUX_TERMS if k in table}
-    if "h" in terms and "R_s" in terms:
-        raise CaseError(f"{where}.R_s", "give h or R_s = 1/h, not both")
-    if "R_s" in terms:
-        r = terms.pop("R_s")
-        if r.is_constant and float(r.sym) <= 0:
-            raise CaseError(f"{where}.R_s", f"must be > 0 (a surface resistance, m^2 K/W), got {r.text}")
-        terms["h"] = _expr.Expr(f"1/({r.text})", 1 / r.sym)
-    needs = {"flux": ("q",), "convection": ("h", "T_inf"), "radiation": ("emissivity", "T_amb")}[kind]
-    for k in needs:
-        if k not in terms:
-            key = "h (or R_s)" if k == "h" else k
-            raise CaseError(f"{where}.{k}", f"a {kind} region needs {key}")
-    for a, b in (("h", "T_inf"), ("emissivity", "T_amb")):
-        if (a in terms) != (b in terms):
-            missing = b if a in terms else a
-            raise CaseError(f"{where}.{missing}", f"{a} and {b} go together")
-    for k, e in terms.items():  # constant coefficients are checked here; the others on the particles
-        if e.is_constant:
-            _check_flux_value(k, float(e.sym), f"{where}.{k}")
-    return Boundary(kind, faces=faces, where=condition, name=name, **terms)
+    """The region of ``table``: its type's record parses and checks the data (:mod:`cpsph.problem.conditions`)."""
+    kind = choice(table.get("type", "dirichlet"), f"{where}.type", conditions.types())
+    data = conditions.condition(kind).parse(table, where)
+    return Boundary(kind, faces=faces, where=condition, name=name, **data)
 
 
-def _check_flux_value(key: str, value: float, where: str):
-    """A flux coefficient's value: finite; h >= 0; emissivity in [0, 1]; T_amb >= 0 (kelvin)."""
-    if not math.isfinite(value):
-        raise CaseError(where, f"must be finite, got {value:g}")
-    if key == "h" and value < 0:
-        raise CaseError(where, f"must be >= 0 (a heat-transfer coefficient, W/(m^2 K)), got {value:g}")
-    if key == "emissivity" and not 0.0 <= value <= 1.0:
-        raise CaseError(where, f"must be in [0, 1], got {value:g}")
-    if key == "T_amb" and value < 0:
-        raise CaseError(where, f"must be >= 0: radiation needs absolute temperatures (kelvin), got {value:g}")
-
-
-def check_flux_values(key: str, values, where: str, x):
-    """:func:`_check_flux_value` on every patch of a region (coefficients that vary); names the first bad one."""
-    import numpy as np
-
-    values = np.asarray(values, dtype=float)
-    ok = np.isfinite(values)
-    if key == "h":
-        ok &= values >= 0
-    elif key == "emissivity":
-        ok &= (values >= 0) & (values <= 1)
-    elif key == "T_amb":
-        ok &= values >= 0
-    if not ok.all():
-        i = int(np.argmin(ok))
-        try:
-            _check_flux_value(key, float(values[i]), where)
-        except CaseError as exc:
-            raise CaseError(where, f"{exc.reason} at ({x[i, 0]:g}, {x[i, 1]:g}, {x[i, 2]:g})") from None
+def check_flux_values(key: str, values, where: str, x=None):
+    """A flux coefficient's values (one, or one per patch at the points ``x``): finite and within the bound its
+    flux part gives (h >= 0, emissivity in [0, 1], T_amb >= 0 in kelvin); names the first bad point."""
+    conditions.part_of(key).check(key, values, where, x)
 
 
 def dump_region(b: Boundary):
@@ -211,7 +165,6 @@ def _check_keys(table, where):
     if not isinstance(table, dict):
         raise CaseError(where, "must be a table")
     for k in table:
-        if k not in BOUNDARY_KEYS:
-            raise CaseError(
-                f"{where}.{key(k)}", f"unknown key; known keys of [boundary.<name>]: {', '.join(BOUNDARY_KEYS)}"
-            )
+        known = boundary_keys()
+        if k not in known:
+            raise CaseError(f"{where}.{key(k)}", f"unknown key; known keys of [boundary.<name>]: {', '.join(known)}")

@@ -39,8 +39,8 @@ from ..config import njit
 from ..discretise.interfaces import material_ids, shares
 from ..discretise.kernels import SUPPORT, quintic_w
 from ..discretise.patches import patches_of, quadrature_volumes
+from ..problem import conditions
 from ..problem.materials import all_materials
-from ..problem.regions import FLUX_TYPES
 from ..system.boundary import add_source, coefficient
 from ..system.flux import FluxTerms
 
@@ -66,7 +66,7 @@ class BoundaryReport:
         self.k_patch = np.zeros(len(self.lp))
         on = self.lp >= 0
         self.k_patch[on] = coefficient(case, "k", self.x_local[self.lp[on]])
-        sel = np.flatnonzero(self.rows_of_patch & pt.is_type(*FLUX_TYPES))
+        sel = np.flatnonzero(self.rows_of_patch & pt.is_type(*conditions.flux_types()))
         self.flux = FluxTerms(case, pt, sel, self.lp, particles.x, self.k_patch[sel]) if len(sel) else None
         self._materials_setup(case, particles, local[:n])
 
@@ -135,7 +135,9 @@ class BoundaryReport:
         pt, ctx, flux = self.pt, self.ctx, self.flux
         Q = np.zeros(len(pt.names))
         self.patch_flux = np.zeros(pt.P)  # W/m^2 per patch (the export's)
-        if any(kind in FLUX_TYPES for kind in pt.types):  # on every rank (a collective), flux patches or not
+        if any(
+            kind in conditions.flux_types() for kind in pt.types
+        ):  # on every rank (a collective), flux patches or not
             flow, region = np.zeros(0), np.zeros(0, dtype=pt.region.dtype)
             if flux is not None:  # every flux patch of the rows, those on Dirichlet particles (edges) included
                 q = flux.flux(T[flux.rows], t)

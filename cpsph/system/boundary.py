@@ -22,12 +22,12 @@ from ..discretise.interfaces import heat_capacity, interfaces_of
 from ..discretise.particles import Particles
 from ..discretise.patches import patches_of
 from ..errors import CaseError
+from ..problem import conditions
 from ..problem.case import Case
 from ..problem.expr import Expr
 from ..problem.fields import key
 from ..problem.materials import TENSOR_INDEX, all_materials, assign
 from ..problem.materials import values as material_values
-from ..problem.regions import FLUX_TYPES
 from .flux import FluxTerms
 
 TENSOR_CHUNK = 65_536  # rows per eigenvalue solve of the positive-definiteness check (bounded memory)
@@ -188,7 +188,7 @@ def boundaries(system, case: Case, particles: Particles, local=None):
     np.add.at(P, np.searchsorted(idx, rows), n[:, :, None] * n[:, None, :])
     system.neumann_idx = idx
     system.neumann_P = np.eye(3)[None] - P
-    flux = closed & pt.is_type(*FLUX_TYPES)
+    flux = closed & pt.is_type(*conditions.flux_types())
     if flux.any():
         sel = np.flatnonzero(flux)
         system.flux = FluxTerms(case, pt, sel, lp, particles.x, coefficient(case, "k", particles.x[pt.particle[sel]]))

@@ -27,9 +27,10 @@ from scipy import sparse
 from scipy.spatial import cKDTree
 
 from ..config import njit
+from ..problem import conditions
 from ..problem.case import Case
 from ..problem.expr import Expr
-from ..problem.regions import STEFAN_BOLTZMANN, check_flux_values
+from ..problem.regions import check_flux_values
 
 
 class FluxTerms:
@@ -67,41 +68,35 @@ class FluxTerms:
                 ev[key] = _coefficient_values(e, xyz, len(members))
                 check_flux_values(key, ev[key](0.0), f"boundary.{name}.{key}", xp[members])
             self.groups.append((members, ev))
-        self.radiates = any("emissivity" in ev for _, ev in self.groups)
+        self.radiates = any(part.radiates and part.present(ev) for _, ev in self.groups for part in conditions.PARTS)
+
+    def _values(self, ev, t):
+        return {key: value(t) for key, value in ev.items()}
 
     def flux(self, T_rows, t):
-        """q_in per patch (W/m^2, inward positive) of the field values ``T_rows`` at the patches' particles."""
+        """q_in per patch (W/m^2, inward positive) of the field values ``T_rows`` at the patches' particles: the
+        sum of the flux parts each region gives (:mod:`cpsph.problem.conditions`)."""
         out = np.zeros(len(self.rows))
         for members, ev in self.groups:
-            Tp = T_rows[members]
-            v = np.zeros(len(members))
-            if "q" in ev:
-                v += ev["q"](t)
-            if "h" in ev:
-                v += ev["h"](t) * (ev["T_inf"](t) - Tp)
-            if "emissivity" in ev:
-                v += ev["emissivity"](t) * STEFAN_BOLTZMANN * (ev["T_amb"](t) ** 4 - Tp**4)
-            out[members] = v
+            out[members] = conditions.inflow(self._values(ev, t), T_rows[members])
         return out
 
     def dflux(self, T_rows, t):
-        """d q_in / dT per patch: -h - 4 eps sigma T^3."""
+        """d q_in / dT per patch (-h - 4 eps sigma T^3): the sum of the parts' slopes."""
         out = np.zeros(len(self.rows))
         for members, ev in self.groups:
-            v = np.zeros(len(members))
-            if "h" in ev:
-                v -= ev["h"](t)
-            if "emissivity" in ev:
-                v -= 4.0 * ev["emissivity"](t) * STEFAN_BOLTZMANN * T_rows[members] ** 3
-            out[members] = v
+            out[members] = conditions.slope(self._values(ev, t), T_rows[members])
         return out
 
     def ambient(self, t=0.0):
-        """T_amb per patch (0 where the patch does not radiate): the default linearisation point."""
+        """The default linearisation point per patch: the parts' (T_amb where the patch radiates), else 0."""
         ref = np.zeros(len(self.rows))
         for members, ev in self.groups:
-            if "T_amb" in ev:
-                ref[members] = ev["T_amb"](t)
+            c = self._values(ev, t)
+            for part in conditions.PARTS:
+                point = part.ambient(c) if part.present(c) else None
+                if point is not None:
+                    ref[members] = point
         return ref
 
     def slope(self, about=None, t=0.0):
