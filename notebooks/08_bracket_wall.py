@@ -392,14 +392,7 @@ fig
 fig = Figure(figsize=(13.0, 9.5), dpi=curves.DPI, layout="constrained")
 (ax_a, ax_b), (ax_c, ax_d) = fig.subplots(2, 2)
 colours = {"cpsph surface flux": "tab:blue", "cpsph reported": "tab:cyan", "FEM Q1": "0.55", "FEM Q2": "k"}
-width = 0.8 / len(columns)
-for i, (label, v) in enumerate(columns.items()):
-    ax_a.bar(np.arange(len(REGIONS)) + (i - (len(columns) - 1) / 2) * width, [v[n] for n in REGIONS], width,
-             label=label, color=colours[label])  # fmt: skip
-ax_a.axhline(0.0, color="k", lw=0.6)
-ax_a.set_xticks(range(len(REGIONS)), REGIONS)
-ax_a.set(ylabel="steady heat flow (W, inward positive)", title=f"(a) flow per region, spacing {SPACING:g} m")
-ax_a.legend(fontsize=8)
+flows.flow_bars(ax_a, columns, REGIONS, colours, title=f"(a) flow per region, spacing {SPACING:g} m")
 
 for key, axis, style in (("line_y", "y", "o"), ("line_z", "z", "s")):
     ax_b.plot(cp_views[axis], cp_views[key], style, color="tab:blue", ms=4, label=f"cpsph, along {axis}")

@@ -481,14 +481,7 @@ fig
 fig = Figure(figsize=(16.0, 9.5), dpi=curves.DPI, layout="constrained")
 ax = fig.subplot_mosaic([["a", "b", "c"], ["d", "e", "e"]])
 colours = {"cpsph surface flux": "tab:blue", "cpsph reported": "tab:cyan", "FEM P1": "0.55", "FEM P2": "k"}
-width = 0.8 / len(columns)
-for i, (label, v) in enumerate(columns.items()):
-    ax["a"].bar(np.arange(len(REGIONS)) + (i - (len(columns) - 1) / 2) * width, [v[n] for n in REGIONS], width,
-                label=label, color=colours[label])  # fmt: skip
-ax["a"].axhline(0.0, color="k", lw=0.6)
-ax["a"].set_xticks(range(len(REGIONS)), REGIONS)
-ax["a"].set(ylabel="steady heat flow (W, inward positive)", title=f"(a) flow per region, spacing {SPACING:g} m")
-ax["a"].legend(fontsize=8)
+flows.flow_bars(ax["a"], columns, REGIONS, colours, title=f"(a) flow per region, spacing {SPACING:g} m")
 
 
 profiles = {"cpsph": {n: linear_at_points(result.x, T_cp, line_points(n), result.d0) for n in LINES}}

@@ -85,6 +85,19 @@ def test_comparison_table():
     ]
 
 
+def test_flow_bars_group_the_columns_by_region():
+    pytest.importorskip("matplotlib")
+    from matplotlib.figure import Figure
+
+    ax = Figure().subplots()
+    columns = {"cpsph": {"in": 2.0, "out": -1.5}, "FEM": {"in": 1.0, "out": -1.0}}
+    flows.flow_bars(ax, columns, ["in", "out"], {"cpsph": "tab:blue", "FEM": "k"}, title="flows")
+    bars = [(round(b.get_x() + b.get_width() / 2, 12), b.get_height()) for b in ax.patches]
+    assert bars == [(-0.2, 2.0), (0.8, -1.5), (0.2, 1.0), (1.2, -1.0)]  # 0.8 of a tick shared by two columns
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["in", "out"] and ax.get_title() == "flows"
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["cpsph", "FEM"]
+
+
 # --- JSON records beside the run cache ---------------------------------------------------------------------------
 
 

@@ -1,6 +1,6 @@
 """A run's heat flows as the notebooks set them beside finite elements': per region, the report's defect in
-watts, the flux the boundary conditions give at cpsph's surface temperatures, area-weighted means, and the
-comparison table.
+watts, the flux the boundary conditions give at cpsph's surface temperatures, area-weighted means, the
+comparison table and its bar chart (matplotlib, on the caller's axes).
 
 The boundary report (:mod:`cpsph.runner.report`) gives per region its area, its reported flow and its surface
 temperatures, and a balance whose ``defect`` is relative to the largest of the flows, the stored rate and
@@ -76,6 +76,21 @@ def markdown(text_rows, columns) -> str:
     """:func:`table`'s rows as a Markdown table under the header ``columns`` (first column unnamed)."""
     lines = ["| | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]
     return "\n".join(lines + ["| " + " | ".join(line) + " |" for line in text_rows])
+
+
+def flow_bars(ax, columns: dict, regions, colours: dict, *, title: str = "",
+              ylabel: str = "steady heat flow (W, inward positive)"):  # fmt: skip
+    """The flow per region of each column (label -> {region: W}) as grouped bars on ``ax``: one group per
+    region, the columns side by side within 0.8 of a tick (coloured by ``colours[label]``), a zero line,
+    the regions as tick labels, a legend."""
+    width = 0.8 / len(columns)
+    for i, (label, v) in enumerate(columns.items()):
+        ax.bar(np.arange(len(regions)) + (i - (len(columns) - 1) / 2) * width, [v[n] for n in regions], width,
+               label=label, color=colours[label])  # fmt: skip
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_xticks(range(len(regions)), regions)
+    ax.set(ylabel=ylabel, title=title)
+    ax.legend(fontsize=8)
 
 
 def slug(label: str) -> str:
