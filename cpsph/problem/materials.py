@@ -31,6 +31,7 @@ MATERIAL_KEYS = ("name", *COEFFICIENTS)  # the keys of [material] besides its re
 REGION_KEYS = ("box", "where", *COEFFICIENTS)  # the keys of [material.<name>]
 DEFAULT_NAME = "default"
 BOX_TOLERANCE = 1e-9  # a box is closed: points within this fraction of its size outside its faces are in it
+WHERE_TOLERANCE = 1e-9  # a where region holds the points this fraction of d0 (along an axis) from where it holds
 TENSOR_COMPONENTS = ("xx", "yy", "zz", "xy", "xz", "yz")  # the order of Material.k_tensor (and Case.k_tensor)
 TENSOR_INDEX = ((0, 3, 4), (3, 1, 5), (4, 5, 2))  # K[i][j] is component TENSOR_INDEX[i][j]
 _SAME_NODES = 200  # symmetry: expressions up to this size are also compared by expanding their difference
@@ -52,17 +53,35 @@ class Material:
     where: _expr.Expr | None = None  # condition in x, y, z; None: no condition
     k_tensor: tuple | None = None  # a tensor k: 6 Exprs (TENSOR_COMPONENTS), k its trace / 3; None: isotropic
 
-    def contains(self, x) -> np.ndarray:
+    def contains(self, x, tol=0.0) -> np.ndarray:
         """Whether the region holds each point of ``x`` (n, 3): inside the closed box and where the condition
-        holds (the default material, with neither, holds every point)."""
+        holds at the point or at one of the six points ``tol`` from it along the axes (the default
+        material, with neither, holds every point). With ``tol`` a small fraction of d0 a point on the
+        region's edge is held whichever way its coordinates were rounded: a particle 1e-16 off a plane
+        ``x < 0.1`` is held as one on it is (:func:`assign` passes :data:`WHERE_TOLERANCE` d0)."""
         inside = np.ones(len(x), dtype=bool)
         if self.box is not None:
             lo, hi = np.asarray(self.box[0]), np.asarray(self.box[1])
-            tol = BOX_TOLERANCE * max(float(np.max(hi - lo)), 1e-300)
-            inside &= np.all((x >= lo - tol) & (x <= hi + tol), axis=1)
+            box_tol = BOX_TOLERANCE * max(float(np.max(hi - lo)), 1e-300)
+            inside &= np.all((x >= lo - box_tol) & (x <= hi + box_tol), axis=1)
         if self.where is not None and inside.any():
-            inside[inside] = self.where.test({"x": x[inside, 0], "y": x[inside, 1], "z": x[inside, 2]})
+            sel = np.flatnonzero(inside)
+            held = self._test(x[sel])
+            shifts = [(a, sign * tol) for a in range(3) for sign in (-1.0, 1.0)] if tol > 0 else []
+            for a, shift in shifts:
+                rest = sel[~held]
+                if not len(rest):
+                    break
+                p = x[rest].copy()
+                p[:, a] += shift
+                held[~held] = self._test(p)
+            inside[sel] = held
         return inside
+
+    def _test(self, x) -> np.ndarray:
+        """The condition ``where`` at the points ``x`` (n, 3), as a writable (n,) bool array."""
+        held = self.where.test({"x": x[:, 0], "y": x[:, 1], "z": x[:, 2]})
+        return np.broadcast_to(np.asarray(held, dtype=bool), (len(x),)).copy()
 
 
 def parse_materials(doc, defaults: dict) -> tuple:
@@ -201,17 +220,24 @@ def all_materials(case) -> tuple:
     return (case.default_material, *case.materials)
 
 
+def tolerance(case) -> float:
+    """How far (along an axis) a where region reaches past its condition: :data:`WHERE_TOLERANCE` d0."""
+    return WHERE_TOLERANCE * float(case.d0)
+
+
 def assign(case, x) -> np.ndarray:
     """The index into :func:`all_materials` of the material holding each point of ``x`` (n, 3): the first
-    region that holds it, else 0 (the default material)."""
+    region that holds it (a where region within :data:`WHERE_TOLERANCE` d0 of its condition,
+    :meth:`Material.contains`), else 0 (the default material)."""
     x = np.asarray(x, dtype=float)
+    tol = tolerance(case) if case.materials else 0.0
     ids = np.zeros(len(x), dtype=np.int64)
     free = np.ones(len(x), dtype=bool)
     for m, region in enumerate(case.materials, start=1):
         if not free.any():
             break
         take = np.zeros(len(x), dtype=bool)
-        take[free] = region.contains(x[free])
+        take[free] = region.contains(x[free], tol)
         ids[take] = m
         free &= ~take
     return ids
