@@ -19,6 +19,7 @@ Curved primitives are polygonal with ``segments`` edges around a full circle; th
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -45,16 +46,60 @@ FRAMES = {
 
 @dataclass(frozen=True)
 class Part:
-    """A primitive and how it combines with the parts before it (``operation``: add, subtract, intersect)."""
+    """A primitive and how it combines with the parts before it (``operation``: add, subtract, intersect).
+
+    Each primitive is one subclass: its ``shape`` (the case-file name), its ``keys`` besides shape and
+    operation, :meth:`values` (its keys checked), :meth:`triangles` (about how many its mesh has at ``n``
+    segments: a bound on the work of a case) and :meth:`primitive` (its manifold, outward wound; only
+    rotations and translations are applied)."""
 
     name: str
     operation: str
+
+    shape: ClassVar[str]
+    keys: ClassVar[tuple]
+
+    @classmethod
+    def values(cls, doc: dict, where: str) -> dict:
+        raise NotImplementedError
+
+    def triangles(self, n: int) -> int:
+        raise NotImplementedError
+
+    def primitive(self, segments: int, manifold3d):
+        raise NotImplementedError
+
+
+def _radius(doc, k, where) -> float:
+    return float(number(doc[k], f"{where}.{k}", positive=True))
 
 
 @dataclass(frozen=True)
 class Box(Part):
     lower: tuple
     upper: tuple
+
+    shape = "box"
+    keys = ("lower", "upper")
+
+    @classmethod
+    def values(cls, doc, where):
+        lower, upper = vector(doc["lower"], f"{where}.lower", 3), vector(doc["upper"], f"{where}.upper", 3)
+        if not all(u > l for l, u in zip(lower, upper)):
+            raise CaseError(
+                f"{where}.upper", f"the box is empty: upper {upper} must exceed lower {lower} in x, y and z"
+            )
+        return {"lower": lower, "upper": upper}
+
+    def triangles(self, n):
+        return 12
+
+    def primitive(self, segments, manifold3d):
+        """The unit cube's triangles on the exact corners (lower + (upper - lower) may round)."""
+        Manifold = manifold3d.Manifold
+        unit = Manifold.cube().to_mesh64()
+        corners = np.where(np.asarray(unit.vert_properties) > 0.5, self.upper, self.lower)
+        return Manifold(manifold3d.Mesh64(np.ascontiguousarray(corners), np.asarray(unit.tri_verts, dtype=np.uint64)))
 
 
 @dataclass(frozen=True)
@@ -63,11 +108,48 @@ class Cylinder(Part):
     end: tuple  # the centre of the other
     radius: float
 
+    shape = "cylinder"
+    keys = ("start", "end", "radius")
+
+    @classmethod
+    def values(cls, doc, where):
+        start, end = vector(doc["start"], f"{where}.start", 3), vector(doc["end"], f"{where}.end", 3)
+        if start == end:
+            raise CaseError(f"{where}.end", f"must differ from start {start} (the cylinder's axis)")
+        return {"start": start, "end": end, "radius": _radius(doc, "radius", where)}
+
+    def triangles(self, n):
+        return 4 * n
+
+    def primitive(self, segments, manifold3d):
+        axis = np.subtract(self.end, self.start)
+        height = float(np.linalg.norm(axis))
+        c = axis / height
+        a = np.array([1.0, 0.0, 0.0]) if abs(c[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        u = a - np.dot(a, c) * c
+        u /= np.linalg.norm(u)
+        w = np.cross(c, u)  # (u, w, c) right-handed: a rotation taking z onto the axis
+        prism = manifold3d.Manifold.cylinder(height, self.radius, -1.0, segments)
+        return prism.transform(_rigid((u, w, c), self.start))
+
 
 @dataclass(frozen=True)
 class Sphere(Part):
     centre: tuple
     radius: float
+
+    shape = "sphere"
+    keys = ("centre", "radius")
+
+    @classmethod
+    def values(cls, doc, where):
+        return {"centre": vector(doc["centre"], f"{where}.centre", 3), "radius": _radius(doc, "radius", where)}
+
+    def triangles(self, n):
+        return n * n // 2
+
+    def primitive(self, segments, manifold3d):
+        return manifold3d.Manifold.sphere(self.radius, segments).translate(self.centre)
 
 
 @dataclass(frozen=True)
@@ -75,6 +157,27 @@ class Extrusion(Part):
     polygon: tuple  # ((a, b), ...) counter-clockwise, in the plane across the axis (x: (y, z); y: (z, x); z: (x, y))
     axis: str
     range: tuple  # (from, to) along the axis
+
+    shape = "extrusion"
+    keys = ("polygon", "axis", "range")
+
+    @classmethod
+    def values(cls, doc, where):
+        axis = choice(doc["axis"], f"{where}.axis", AXES)
+        extent = vector(doc["range"], f"{where}.range", 2)
+        if not extent[1] > extent[0]:
+            raise CaseError(f"{where}.range", f"must be [from, to] with to > from, got {list(extent)}")
+        return {"polygon": polygon(doc["polygon"], f"{where}.polygon"), "axis": axis, "range": extent}
+
+    def triangles(self, n):
+        return 4 * len(self.polygon)
+
+    def primitive(self, segments, manifold3d):
+        prism = manifold3d.Manifold.extrude(
+            manifold3d.CrossSection([list(self.polygon)]), self.range[1] - self.range[0]
+        )
+        frame = FRAMES[self.axis]
+        return prism.transform(_rigid(frame, np.multiply(frame[2], self.range[0])))
 
 
 @dataclass(frozen=True)
@@ -84,15 +187,26 @@ class Torus(Part):
     major: float  # the distance of the tube's centre line from the axis
     minor: float  # the tube's radius
 
+    shape = "torus"
+    keys = ("centre", "axis", "major", "minor")
 
-# shape -> (its class, its keys besides shape and operation)
-SHAPES = {
-    "box": (Box, ("lower", "upper")),
-    "cylinder": (Cylinder, ("start", "end", "radius")),
-    "sphere": (Sphere, ("centre", "radius")),
-    "extrusion": (Extrusion, ("polygon", "axis", "range")),
-    "torus": (Torus, ("centre", "axis", "major", "minor")),
-}
+    @classmethod
+    def values(cls, doc, where):
+        axis = choice(doc["axis"], f"{where}.axis", AXES)
+        major, minor = _radius(doc, "major", where), _radius(doc, "minor", where)
+        if minor >= major:
+            raise CaseError(f"{where}.minor", f"must be < major = {major} (else the tube meets itself), got {minor}")
+        return {"centre": vector(doc["centre"], f"{where}.centre", 3), "axis": axis, "major": major, "minor": minor}
+
+    def triangles(self, n):
+        return 2 * n * n
+
+    def primitive(self, segments, manifold3d):
+        circle = manifold3d.CrossSection.circle(self.minor, segments).translate((self.major, 0.0))
+        return manifold3d.Manifold.revolve(circle, segments).transform(_rigid(FRAMES[self.axis], self.centre))
+
+
+SHAPES = {cls.shape: cls for cls in (Box, Cylinder, Sphere, Extrusion, Torus)}  # a part's shape -> its class
 
 
 def parse_segments(value, field: str = "domain.segments") -> int:
@@ -122,7 +236,8 @@ def parse_parts(parts_doc, segments: int = SEGMENTS) -> tuple:
         if "shape" not in doc:
             raise CaseError(f"{where}.shape", f"missing: one of {', '.join(map(repr, SHAPES))}")
         shape = choice(doc["shape"], f"{where}.shape", tuple(SHAPES))
-        cls, keys = SHAPES[shape]
+        cls = SHAPES[shape]
+        keys = cls.keys
         known = ("shape", "operation", *keys)
         for k in doc:
             if k not in known:
@@ -135,7 +250,7 @@ def parse_parts(parts_doc, segments: int = SEGMENTS) -> tuple:
             raise CaseError(
                 f"{where}.operation", f"the first part must be 'add' (there is nothing to {operation} from)"
             )
-        values = _values(shape, doc, where)
+        values = cls.values(doc, where)
         for k, value in values.items():
             numbers = np.ravel(value) if k != "axis" else ()
             if len(numbers) and np.abs(np.asarray(numbers, dtype=np.float64)).max() > MAX_COORDINATE:
@@ -143,7 +258,7 @@ def parse_parts(parts_doc, segments: int = SEGMENTS) -> tuple:
                     f"{where}.{k}", f"coordinates and lengths must be within +-{MAX_COORDINATE:g}, got {show(doc[k])}"
                 )
         parts.append(cls(name, operation, **values))
-    triangles = sum(_triangles(p, segments) for p in parts)
+    triangles = sum(p.triangles(segments) for p in parts)
     if triangles > MAX_TRIANGLES:
         raise CaseError(
             "domain.segments",
@@ -151,51 +266,6 @@ def parse_parts(parts_doc, segments: int = SEGMENTS) -> tuple:
             "use fewer segments or parts",
         )
     return tuple(parts)
-
-
-def _triangles(part, n):
-    """About how many triangles a part's primitive has at n segments (a bound on the work of a case)."""
-    if isinstance(part, Sphere):
-        return n * n // 2
-    if isinstance(part, Torus):
-        return 2 * n * n
-    if isinstance(part, Cylinder):
-        return 4 * n
-    if isinstance(part, Extrusion):
-        return 4 * len(part.polygon)
-    return 12
-
-
-def _values(shape, doc, where):
-    """The checked values of one part's keys."""
-
-    def radius(k):
-        return float(number(doc[k], f"{where}.{k}", positive=True))
-
-    if shape == "box":
-        lower, upper = vector(doc["lower"], f"{where}.lower", 3), vector(doc["upper"], f"{where}.upper", 3)
-        if not all(u > l for l, u in zip(lower, upper)):
-            raise CaseError(
-                f"{where}.upper", f"the box is empty: upper {upper} must exceed lower {lower} in x, y and z"
-            )
-        return {"lower": lower, "upper": upper}
-    if shape == "cylinder":
-        start, end = vector(doc["start"], f"{where}.start", 3), vector(doc["end"], f"{where}.end", 3)
-        if start == end:
-            raise CaseError(f"{where}.end", f"must differ from start {start} (the cylinder's axis)")
-        return {"start": start, "end": end, "radius": radius("radius")}
-    if shape == "sphere":
-        return {"centre": vector(doc["centre"], f"{where}.centre", 3), "radius": radius("radius")}
-    axis = choice(doc["axis"], f"{where}.axis", AXES)
-    if shape == "torus":
-        major, minor = radius("major"), radius("minor")
-        if minor >= major:
-            raise CaseError(f"{where}.minor", f"must be < major = {major} (else the tube meets itself), got {minor}")
-        return {"centre": vector(doc["centre"], f"{where}.centre", 3), "axis": axis, "major": major, "minor": minor}
-    extent = vector(doc["range"], f"{where}.range", 2)
-    if not extent[1] > extent[0]:
-        raise CaseError(f"{where}.range", f"must be [from, to] with to > from, got {list(extent)}")
-    return {"polygon": polygon(doc["polygon"], f"{where}.polygon"), "axis": axis, "range": extent}
 
 
 def polygon(value, where) -> tuple:
@@ -272,7 +342,7 @@ def build(parts, segments: int = SEGMENTS) -> Surface:
     solid, owner = None, {}
     try:
         for part in parts:
-            piece = _primitive(part, segments, manifold3d).as_original()
+            piece = part.primitive(segments, manifold3d).as_original()
             owner[piece.original_id()] = part.name
             if solid is None:
                 solid = piece
@@ -324,31 +394,3 @@ def _rigid(frame, origin):
     """The 3 x 4 affine matrix ``x -> F x + origin`` of manifold's ``transform``, F's columns ``frame``."""
     f = np.array(frame, dtype=np.float64).T
     return np.hstack([f, np.asarray(origin, dtype=np.float64)[:, None]]).tolist()
-
-
-def _primitive(part, segments, manifold3d):
-    """The manifold of one part, outward wound (only rotations and translations are applied)."""
-    Manifold, CrossSection = manifold3d.Manifold, manifold3d.CrossSection
-    if isinstance(part, Box):  # the unit cube's triangles on the exact corners (lower + (upper - lower) may round)
-        unit = Manifold.cube().to_mesh64()
-        corners = np.where(np.asarray(unit.vert_properties) > 0.5, part.upper, part.lower)
-        return Manifold(manifold3d.Mesh64(np.ascontiguousarray(corners), np.asarray(unit.tri_verts, dtype=np.uint64)))
-    if isinstance(part, Sphere):
-        return Manifold.sphere(part.radius, segments).translate(part.centre)
-    if isinstance(part, Cylinder):
-        axis = np.subtract(part.end, part.start)
-        height = float(np.linalg.norm(axis))
-        c = axis / height
-        a = np.array([1.0, 0.0, 0.0]) if abs(c[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        u = a - np.dot(a, c) * c
-        u /= np.linalg.norm(u)
-        w = np.cross(c, u)  # (u, w, c) right-handed: a rotation taking z onto the axis
-        return Manifold.cylinder(height, part.radius, -1.0, segments).transform(_rigid((u, w, c), part.start))
-    if isinstance(part, Torus):
-        ring = Manifold.revolve(CrossSection.circle(part.minor, segments).translate((part.major, 0.0)), segments)
-        return ring.transform(_rigid(FRAMES[part.axis], part.centre))
-    if isinstance(part, Extrusion):
-        prism = Manifold.extrude(CrossSection([list(part.polygon)]), part.range[1] - part.range[0])
-        frame = FRAMES[part.axis]
-        return prism.transform(_rigid(frame, np.multiply(frame[2], part.range[0])))
-    raise TypeError(f"not a part: {part!r}")
