@@ -314,3 +314,30 @@ def test_the_weights_are_the_least_norm_solution():
     y = np.linalg.lstsq((B * a0) @ B.T, r - B @ a0, rcond=None)[0]
     exact = a0 + a0 * (B.T @ y)
     assert np.abs(a - exact).max() <= 1e-11 * np.abs(exact).max()
+
+
+# ------------------------------------------------------------------------------------------ monotonicity
+
+
+def test_the_negative_couplings_are_counted_and_reported():
+    """system.monotonicity against the assembled operator (the free rows' off-diagonal entries of V rho c L
+    and their diagonal, held faces only so the diagonal is the pairs' alone), and the run's summary carries
+    it in every output's report (dirichlet-constant n = 9: 236 of 343 free rows have a negative coupling,
+    measured)."""
+    case = cpsph.load_case("dirichlet-constant", n=9, method="conservative")
+    p = make_particles(case)
+    s = make_system(case, p)
+    mono = s.monotonicity
+    A = (quadrature_volumes(case, p) * s.rho_c)[:, None] * operator_matrix(s).toarray()
+    free = s.free
+    A = A[free]
+    diag = -A[np.arange(len(A)), np.flatnonzero(free)]
+    A[np.arange(len(A)), np.flatnonzero(free)] = 0.0
+    assert mono["rows"] == free.sum() == 343
+    assert mono["negative_rows"] == int((A < 0).any(axis=1).sum()) == 236
+    assert mono["negative_couplings"] == int((A < 0).sum())
+    assert mono["couplings"] == int((A != 0).sum())
+    assert mono["most_negative"] == pytest.approx((A / diag[:, None]).min(), rel=1e-12)
+    assert -1 < mono["most_negative"] < 0 and mono["no_diagonal"] == 0
+    r = cpsph.run(case.replace(t_end=0.01, outputs=(0.005, 0.01)))
+    assert [b["monotonicity"] for b in r.summary()["boundary"]] == [mono, mono]

@@ -232,7 +232,7 @@ class BoundaryReport:
         Q, defect = self.flows(T, t, rate, sources)
         total = float(Q.sum())
         scale = max(abs(rate), abs(sources), float(np.abs(Q).max()) if len(Q) else 0.0, 1e-300)
-        return {
+        out = {
             "t": t,
             "regions": self.regions(T, Q),
             "materials": self.materials(T),
@@ -245,6 +245,9 @@ class BoundaryReport:
                 "defect": defect / scale,
             },
         }
+        if getattr(self.system, "monotonicity", None) is not None:  # the conservative scheme's negative couplings
+            out["monotonicity"] = self.system.monotonicity
+        return out
 
 
 MAX_CONDITION = 1e12  # above it, a fit's normal matrix is singular to working precision

@@ -5,7 +5,9 @@ regions' flows as reactions: the sum of the pair fluxes into each Dirichlet part
 source and flux patches bring, plus the heat its prescribed change stores.
 
 What it does not take is refused here in one line naming the field (:func:`refuse`): the stencil path, MPI,
-the blend (validation refuses it first), a tensor k and material regions.
+the blend (validation refuses it first), a tensor k and material regions. The negative couplings (where
+the operator is not an M-matrix) are counted in ``system.monotonicity`` (:func:`monotonicity`), which every
+output's report carries.
 """
 
 from __future__ import annotations
@@ -70,6 +72,12 @@ def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=T
     capacity = V * rho_c
     system.e = w.a / capacity[rows]
     system.conservative = w
+    system.monotonicity = monotonicity(w.a, rows, free, n)
+    mono = system.monotonicity
+    log.info(
+        f"conservative: {mono['negative_rows']} of {mono['rows']} free particles have a negative coupling "
+        f"(the most negative {mono['most_negative']:.3g} of its row's diagonal)"
+    )
     wanted = (ORDER if (~free).any() else UNHELD_ORDER) if order is None else order
     if not w.residual <= EXACT:  # also NaN: a run on these weights would not be exact for linear fields
         raise CaseError(
@@ -86,6 +94,30 @@ def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=T
         system.flux_matrix = surface_matrix(system.flux, system.kc, V, n)
     system.reactions = _reactions(system, w.a, rows, capacity, pt, lp)
     return system
+
+
+def monotonicity(a, rows, free, n) -> dict:
+    """How far the pair couplings are from an M-matrix, on the free rows (JSON-ready): ``negative_rows`` of
+    ``rows`` free particles have a coupling ``a_ij < 0`` (there the discrete maximum principle can fail),
+    ``negative_couplings`` of their ``couplings`` (CSR entries: a pair of two free particles counts at both
+    ends), and ``most_negative = min a_ij / a_ii`` over the free rows whose diagonal ``a_ii = sum_j a_ij``
+    (the conduction part of ``-V rho c L_ii``) is positive: 0 where every coupling is non-negative, -0.1
+    where a neighbour takes a tenth of the row's weight with the wrong sign; ``no_diagonal`` counts the free
+    rows whose couplings sum to <= 0. ``a``: per CSR entry, ``rows`` its row."""
+    on = free[rows] & (rows < n)
+    diag = np.bincount(rows[on], a[on], minlength=len(free))
+    neg = on & (a < 0)
+    bad = np.zeros(len(free), dtype=bool)
+    bad[rows[neg]] = True
+    seen = neg & (diag[rows] > 0)
+    return {
+        "rows": int(free[:n].sum()),
+        "negative_rows": int(bad.sum()),
+        "couplings": int(on.sum()),
+        "negative_couplings": int(neg.sum()),
+        "most_negative": float(min((a[seen] / diag[rows[seen]]).min(), 0.0)) if seen.any() else 0.0,
+        "no_diagonal": int((free[:n] & ~(diag[:n] > 0)).sum()),
+    }
 
 
 def _reactions(system, a, rows, capacity, pt, lp):
