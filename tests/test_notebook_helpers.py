@@ -130,6 +130,8 @@ def test_points_digest_and_time_parts():
     assert points_digest({"a": a, "b": b}) == points_digest({"b": b, "a": a})  # the sets' order does not count
     assert points_digest({"a": a, "b": b}) != points_digest({"a": a, "b": b + 1e-12})
     assert points_digest({"a": a}) != points_digest({"c": a})
+    assert points_digest(None, [200.0, None]) != points_digest(None, [201.0, None]) != ""
+    assert points_digest({"a": a}, [1.0]) != points_digest({"a": a})
     record = {"timings": {"mesh": 0.5, "assemble": 0.25, "setup": 1.0, "solve": 2.0, "report": 0.125}}
     assert time_parts(record) == {"meshing": 0.5, "assembly": 0.25, "solve": 3.125}
 
@@ -218,6 +220,7 @@ def test_cached_surface_is_exact_and_computed_once(fem_tet, tmp_path):
     assert second == json.loads(json.dumps(stored)) | {"from_cache": True}
     other = cached_surface(case, s, **(kw | {"samples": {"line": points["line"][:2]}}))
     assert not other["from_cache"]  # other points: another record
+    assert not cached_surface(case, s, **(kw | {"k": 2 * k}))["from_cache"]  # another k: another record
     # the transient from the steady field stays there: every output's flows are the steady ones, dE/dt ~ 0
     steady_T = lambda x, y, z: T_inf + q / h + q * (x + 0.5) / k  # noqa: E731
     tr = cached_surface(case, s, **(kw | {"T0": steady_T, "times": [0.5, 1.0], "dt": 0.25}))

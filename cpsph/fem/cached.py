@@ -6,13 +6,16 @@ A record holds what the notebooks compare, never the mesh or the fields: per sna
 solver reports them), dE/dt, the stored heat and the balance; the time grid of a transient; T sampled at
 named point sets; the timings, the dofs and the solver. Its name keys the case (its fingerprint and the code
 version, :func:`cpsph.runner.cache.key`), the element order, the mesh spacing, the solver, the time step and
-a digest of the sampled points, so any change of those computes again.
+a digest of the data given beside the case (coefficients, initial field, output times: a callable by its
+``repr``, so never reused across processes) and of the sampled points, so any change of those computes
+again.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 
 import numpy as np
 
@@ -36,12 +39,13 @@ def _transient(f) -> dict:
     return {"times": f.times, "steps": f.steps, "dt": f.dt, "snapshots": [snapshot_record(s) for s in f.snapshots]}
 
 
-def points_digest(samples: dict | None) -> str:
-    """12 hex digits of SHA-256 over the sample sets' names and points (float64, C order); "" for none."""
-    if not samples:
+def points_digest(samples: dict | None, data=None) -> str:
+    """12 hex digits of SHA-256 over the sample sets' names and points (float64, C order) and ``data`` (as
+    JSON, anything else by its ``repr``); "" for neither."""
+    if not samples and data is None:
         return ""
-    h = hashlib.sha256()
-    for name in sorted(samples):
+    h = hashlib.sha256(json.dumps(data, default=repr).encode() if data is not None else b"")
+    for name in sorted(samples or {}):
         h.update(name.encode() + b"\0" + np.ascontiguousarray(samples[name], dtype=np.float64).tobytes())
     return h.hexdigest()[:12]
 
@@ -64,9 +68,8 @@ def cached_surface(case, surface, *, order: int, spacing: float, k, rho_c, T0=0.
 
     steady = times is None
     kind = "steady" if steady else f"transient-{scheme}-dt{dt:g}"
-    digest = points_digest(samples)
-    name = f"fem-tet-{key(case)}-p{order}-{spacing:g}-{solver}-{kind}{'-merged' if merge else ''}"
-    name += f"-at-{digest}" if digest else ""
+    digest = points_digest(samples, [k, rho_c, T0, times])
+    name = f"fem-tet-{key(case)}-p{order}-{spacing:g}-{solver}-{kind}{'-merged' if merge else ''}-{digest}"
 
     def compute():
         cache = {} if meshes is None else meshes
