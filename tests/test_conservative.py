@@ -341,3 +341,23 @@ def test_the_negative_couplings_are_counted_and_reported():
     assert -1 < mono["most_negative"] < 0 and mono["no_diagonal"] == 0
     r = cpsph.run(case.replace(t_end=0.01, outputs=(0.005, 0.01)))
     assert [b["monotonicity"] for b in r.summary()["boundary"]] == [mono, mono]
+
+
+def test_the_least_norm_weighted_by_a0_squared_makes_fewer_couplings_negative(monkeypatch):
+    """POWER = 2 (the correction's norm weighted by a0^2: the kernel's tail nearly kept): on the box
+    (dirichlet-constant n = 9) no negative coupling (236 of 343 rows with POWER = 1), on cylinder-mixed
+    n = 9 far fewer (measured 0.5% of the free rows' couplings against 10.9%), and still exact for linear
+    fields (the patch test on the box with a held face and flux faces)."""
+    from cpsph.system import conservative as module
+
+    monkeypatch.setattr(module, "POWER", 2.0)
+    case = cpsph.load_case("dirichlet-constant", n=9, method="conservative")
+    s = make_system(case, make_particles(case))
+    assert s.monotonicity["negative_rows"] == 0 and s.monotonicity["most_negative"] == 0.0
+    case = cpsph.load_case("cylinder-mixed", n=9, method="conservative")
+    mono = make_system(case, make_particles(case)).monotonicity
+    assert mono["negative_couplings"] < 0.01 * mono["couplings"]
+    case, p, s = build({"domain": BOX, "particles": {"n": 9}, "run": {"method": "conservative"},
+                        "boundary": held_or_flux("flux", {"faces": ["xmin"]})})  # fmt: skip
+    assert s.conservative.order == "second"
+    assert patch_residual(case, p, s) < 1e-11

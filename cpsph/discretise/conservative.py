@@ -376,9 +376,9 @@ def _solve(B, D, r, Y):
     return _project(Y, y)
 
 
-def correct(B, a0, x, free, target, d0, second=None, weighted=True):
-    """a = a0 + delta on the pairs of ``B`` (:class:`Conditions`, its order): the least-norm (weighted by a0
-    where ``weighted``) symmetric correction meeting ``target`` ((n_free, 3): the first moments) and, for
+def correct(B, a0, x, free, target, d0, second=None, weighted=True, power=1.0):
+    """a = a0 + delta on the pairs of ``B`` (:class:`Conditions`, its order): the least-norm (weighted by
+    ``a0^power`` where ``weighted``: ``min sum delta^2 / a0^power``) symmetric correction meeting ``target`` ((n_free, 3): the first moments) and, for
     the orders "trace" or "second", the second moments ``sum_j a_ij x_ji x_ji^T / 2 = second_i I``
     ((n_free,); "trace": their trace only). Returns (a, residual, inconsistency) (relative to max |r|)."""
     m = B.m
@@ -400,30 +400,38 @@ def correct(B, a0, x, free, target, d0, second=None, weighted=True):
         inconsistency = float(np.abs(removed).max()) / scale
         r = r - removed
     rhs = r - Ba0
-    D = a0 if weighted else active.astype(float)
+    D = (
+        (a0 if power == 1 else a0 * (a0 / max(float(a0.max()), 1e-300)) ** (power - 1))
+        if weighted
+        else active.astype(float)
+    )
     y = _solve(B, D, rhs, Y)
     a = a0 + D * B.transpose_times(y)
     residual = float(np.abs(B.times(a) - r).max()) / scale
     return a, residual, inconsistency
 
 
-def conservative_weights(indptr, indices, x, V, k, h, d0, free, S, grad_k=None, order="second", weighted=True):
+def conservative_weights(
+    indptr, indices, x, V, k, h, d0, free, S, grad_k=None, order="second", weighted=True, power=1.0
+):
     """The conservative weights on symmetric CSR lists (one process): :class:`Weights`.
 
     ``V`` the particles' volumes (the quadrature of the heat), ``k`` their conductivity, ``free`` (N,) not
     Dirichlet, ``S`` (N, 3) their patches' area vectors on non-Dirichlet faces, ``grad_k`` (N, 3) or None
-    (constant k), ``order``: the moments imposed ("first", "trace" or "second")."""
+    (constant k), ``order``: the moments imposed ("first", "trace" or "second"), ``power``: the least norm
+    weighted by ``a0^power`` (1: the scheme's; 2 leaves the kernel's tail nearly as it is and moves the near
+    pairs, which makes far fewer couplings negative: docs/method.md 8a)."""
     I, J, pair = pairs_of(indptr, indices)
     a0 = kernel_couplings(I, J, x, V, k, h)
     target = -k[free, None] * S[free]
     if grad_k is not None:
         target = target + V[free, None] * grad_k[free]
     B = Conditions(indptr, indices, pair, I, J, x, free, d0, order)
-    a, residual, inconsistency = correct(B, a0, x, free, target, d0, k[free] * V[free], weighted)
+    a, residual, inconsistency = correct(B, a0, x, free, target, d0, k[free] * V[free], weighted, power)
     if residual > FALLBACK and order != "first":  # the CG did not converge in MAXITER: first moments only
         order = "first"
         B = Conditions(indptr, indices, pair, I, J, x, free, d0, order)
-        a, residual, inconsistency = correct(B, a0, x, free, target, d0, None, weighted)
+        a, residual, inconsistency = correct(B, a0, x, free, target, d0, None, weighted, power)
     active = free[I] | free[J]
     neg = active & (a < 0)
     bad_rows = np.zeros(len(free), dtype=bool)

@@ -24,6 +24,7 @@ from .boundary import coefficient
 from .flux import surface_matrix
 
 ORDER = "second"  # the moments imposed: "first", "trace" or "second" (measured in docs/method.md)
+POWER = 1.0  # the correction's least norm weighted by a0^POWER (2: fewer negative couplings; docs/method.md 8a)
 UNHELD_ORDER = "first"  # with no held particle: the CG of the second moments stalls there (not understood yet)
 EXACT = 1e-8  # the first moments' relative residual above which the weights are not linearly exact: refused
 log = logging.getLogger("cpsph")
@@ -48,7 +49,7 @@ def refuse(case, ranks: int = 1) -> None:
         raise CaseError("material", '"conservative" takes one material (no material regions yet)')
 
 
-def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=True):
+def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=True, power=None):
     """Set the conservative weights, the flux map and the reactions on ``system`` (after its boundaries)."""
     refuse(case, 1 if layout is None else 2)
     n = system.n_rows
@@ -67,10 +68,12 @@ def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=T
     w = conservative_weights(
         system.indptr, system.indices, x, V, k, system.h, particles.d0, free, S, grad_k,
         order=(ORDER if (~free).any() else UNHELD_ORDER) if order is None else order, weighted=weighted,
+        power=POWER if power is None else power,
     )  # fmt: skip
     rows = np.repeat(np.arange(n), np.diff(system.indptr))
     capacity = V * rho_c
     system.e = w.a / capacity[rows]
+    system.capacity = capacity  # V rho c: diag(capacity) M is symmetric (cpsph.solve.symmetric)
     system.conservative = w
     system.monotonicity = monotonicity(w.a, rows, free, n)
     mono = system.monotonicity
