@@ -6,13 +6,13 @@ import cpsph
 from cpsph.errors import CaseError
 from cpsph.runner.plan import plan
 from cpsph.system import memory_bytes
-from cpsph.solve.registry import NAMES, STEPPERS
+from cpsph.solve.registry import NAMES, SOLVERS
 
 
 def test_plan_of_a_lattice_case():
     case = cpsph.load_case("dirichlet-constant", n=21)
     p = plan(case)
-    assert p.path.path == "stencil" and p.stepper.name == "pc" and not p.steady
+    assert p.path.path == "stencil" and p.solver.name == "pc" and not p.steady
     assert p.particles == 21**3
     assert (p.particles, p.bytes_here, p.path) == memory_bytes(case)
 
@@ -20,10 +20,11 @@ def test_plan_of_a_lattice_case():
 def test_mpi_takes_the_general_path_and_refuses_one_process_integrators():
     case = cpsph.load_case("dirichlet-constant", n=21)
     assert plan(case, ranks=2).path.path == "general"
-    for name, record in STEPPERS.items():
+    for name in NAMES:
+        record = SOLVERS[name]
         c = cpsph.load_case("dirichlet-constant", n=21, integrator=name)
         if record.mpi:
-            assert plan(c, ranks=3).stepper is record
+            assert plan(c, ranks=3).solver is record
         else:
             with pytest.raises(CaseError) as info:
                 plan(c, ranks=2)
@@ -32,7 +33,7 @@ def test_mpi_takes_the_general_path_and_refuses_one_process_integrators():
 
 def test_a_steady_solve_under_mpi_is_refused_before_any_particle():
     case = cpsph.load_case("steady-block", n=9)
-    assert plan(case).steady
+    assert plan(case).steady and plan(case).solver is SOLVERS["steady"]
     with pytest.raises(CaseError) as info:
         plan(case, ranks=2)
     assert info.value.field == "run.steady"

@@ -11,9 +11,9 @@ import pytest
 import cpsph
 from cpsph.discretise.particles import make_particles
 from cpsph.errors import CaseError
-from cpsph.solve.explicit import INTEGRATORS
 from cpsph.problem.case import from_dict
 from cpsph.problem.expr import parse
+from cpsph.solve.explicit import predictor_corrector
 from cpsph.system import make_system
 from cpsph.system.general import System, build_system
 from cpsph.system.stencil import StencilSystem, build_stencil_system
@@ -74,7 +74,7 @@ def _rel(a, b):
 
 def _steps(system, T, dt, k):
     T = system.apply_dirichlet(T.copy(), 0.0)
-    advance = INTEGRATORS["pc"](system)
+    advance = predictor_corrector(system)
     for m in range(k):
         advance(T, m * dt, dt)
     return T

@@ -112,7 +112,7 @@ class Case:
     path: str = "auto"  # "stencil" (box lattices), "general" (any layout), "auto": stencil where it applies
     sigma: float = 0.0  # stabilising blend: (1 - sigma) L_twopass + sigma L_compact (cpsph.discretise.compact)
     integrator: str = "pc"
-    steady: bool = False  # solve the steady problem F(T) = 0 directly (cpsph.steady) instead of marching
+    steady: bool = False  # solve the steady problem F(T) = 0 directly (cpsph.solve.steady) instead of marching
     description: str = ""
     materials: tuple = ()  # Material regions ([material.<name>]), first match wins; rho, c, k: the default's
     material_name: str = "default"  # the default material's name (what no region takes)

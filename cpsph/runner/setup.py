@@ -3,7 +3,8 @@
 :func:`prepare` refuses what cannot run (the plan's refusals and the memory guard, once, and bad data on the
 particles) before any allocation or communication, then asks the parallel context for this process's share,
 builds the system through the one dispatcher (:func:`cpsph.system.make_system`), sets the initial field,
-estimates the spectral radius where needed and picks ``dt`` and the integrator.
+estimates the spectral radius where the plan's solver needs it, picks ``dt`` and has the solver's record
+(:mod:`cpsph.solve.registry`) build the closure the run calls.
 """
 
 from __future__ import annotations
@@ -18,12 +19,12 @@ from ..discretise.interfaces import check_materials
 from ..discretise.kernels import SUPPORT
 from ..discretise.particles import Particles, make_particles
 from ..errors import CaseError
-from ..solve.explicit import choose_dt, make_integrator, spectral_radius
 from ..problem.case import Case
 from ..problem.reference import reference_fn
 from ..system import make_system
 from ..system.boundary import coefficient
-from ..solve.registry import stepper
+from ..solve.registry import Solver
+from ..solve.spectrum import choose_dt, spectral_radius
 from .guards import checked_plan, guard_steps
 from .plan import Plan
 
@@ -39,7 +40,8 @@ class Setup:
     T: np.ndarray  # the field on the local points (owned rows first)
     dt: float
     rho: float | None  # the spectral radius, where estimated
-    advance: object  # advance(T, t, dt)
+    solver: Solver  # the plan's solver record: marches in time, or solves for the steady state once
+    advance: object  # what its record built: advance(T, t, dt), or settle(T) -> info where it does not march
     bound: float  # |T| beyond this is a blow-up
     centre: int | None  # the local row of the particle nearest the domain's centre, if this process owns it
     ref_fn: object  # t -> the exact or reference field on the rows, or None
@@ -127,7 +129,8 @@ def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None,
         planned = checked_plan(case, ctx.size, memory=particles is None)
     elif planned.ranks != ctx.size:
         raise ValueError(f"the plan is for {planned.ranks} ranks, the run has {ctx.size}")
-    if not case.steady and case.dt != "auto":  # a fixed step: its count is known before any allocation
+    solver = planned.solver
+    if solver.marches and case.dt != "auto":  # a fixed step: its count is known before any allocation
         guard_steps(case.t_end, case.dt)
     # every check that can reject the input runs on the whole particle set in every process, before any
     # communication; the ranks then agree on the verdict, so bad input ends all of them the same way
@@ -156,19 +159,15 @@ def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None,
     about = None
     if system.flux is not None:  # radiation is linearised about the hotter of the start and the surroundings
         about = np.maximum(T[system.flux.rows], system.flux.ambient())
-    rho = resume["rho"] if resume is not None else None  # as before the interruption, bit for bit
-    if case.steady:
-        rho = None
-    elif rho is None and (case.dt == "auto" or stepper(case.integrator).needs_radius):
+    resumed = resume is not None and solver.marches  # a run that does not march has no step to resume at
+    rho = resume["rho"] if resumed else None  # as before the interruption, bit for bit
+    if rho is None and solver.wants_radius(case.dt):
         rho = spectral_radius(system, ctx, particles.N, about=about)
-    if case.steady:
-        dt = case.t_end  # no steps: the steady solve (cpsph.steady) replaces the march
-    else:
-        dt = resume["dt"] if resume is not None and case.dt == "auto" else choose_dt(case, rho)
-    if case.steady:
-        check_unique_steady(system, ctx)
-    else:
+    dt = resume["dt"] if resumed and case.dt == "auto" else choose_dt(case, rho)  # t_end where it does not march
+    if solver.marches:
         guard_steps(case.t_end, dt, rho)
+    else:
+        check_unique_steady(system, ctx)
     centre_global = int(np.argmin(np.linalg.norm(particles.x - np.array(case.domain.centre_point), axis=1)))
     hits = np.flatnonzero(local[:n] == centre_global)
     return Setup(
@@ -177,7 +176,8 @@ def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None,
         T=T,
         dt=dt,
         rho=rho,
-        advance=None if case.steady else make_integrator(case, system, rho),
+        solver=solver,
+        advance=solver.build(system, rho=rho, case=case, particles=particles, about=about),
         bound=ctx.max(blowup_bound(case, system, T[:n])),
         centre=int(hits[0]) if len(hits) else None,
         ref_fn=ref_fn,

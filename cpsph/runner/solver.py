@@ -14,8 +14,9 @@ import time
 
 import numpy as np
 
-from ..solve.explicit import StepError
 from ..problem.case import Case
+from ..solve.implicit import StepError
+from ..solve.steady import SteadyError
 from .control import LoopState, configure_logging
 from .parallel import context
 from .report import BoundaryReport, boundary_static
@@ -90,10 +91,10 @@ def run(case: Case, *, quiet: bool = True, particles=None, comm=None, observers=
 
     t_loop = time.perf_counter()
     try:
-        if case.steady:
-            loop_reference_s = steady_state(case, s, ctx, state, observers)
-        else:
+        if s.solver.marches:
             loop_reference_s = march(case, s, ctx, observers, state, plan, (first_segment, first_k), t_loop)
+        else:
+            loop_reference_s = steady_state(case, s, ctx, state, observers)
     finally:
         for o in observers:
             o.finish(state)
@@ -152,12 +153,11 @@ def march(case, s, ctx, observers, state, plan, start, t_loop) -> float:
 
 
 def steady_state(case, s, ctx, state, observers) -> float:
-    """Solve for the steady state (:mod:`cpsph.steady`) and report it as the one output, at ``t_end``."""
-    from ..solve.steady import SteadyError, solve
-
+    """Settle the field by the closure the steady record built (:func:`cpsph.solve.steady.settle`) and report
+    it as the one output, at ``t_end``."""
     result, T, n, N = state.result, s.T, s.system.n_rows, s.particles.N
     try:
-        result.steady = solve(case, s.system, s.particles, T, about=s.about)
+        result.steady = s.advance(T)
     except SteadyError as exc:
         result.status = "unconverged"
         result.steady = {**exc.info, "error": str(exc)}  # with the residual it ended at

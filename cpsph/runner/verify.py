@@ -23,7 +23,7 @@ import numpy as np
 from ..discretise.interpolate import at_points
 from ..errors import CaseError
 from ..schemes import scheme
-from ..solve.registry import stepper
+from ..solve.registry import solver
 from . import richardson
 from .cache import cached_run, check_cache
 from .quantities import evaluate
@@ -308,7 +308,7 @@ def time_study(case, fine, levels: int, ratio: float, *, directory=None) -> dict
     results = [fine] + [run_level(level_case, dt=d, directory=directory) for d in dts[1:]]
     results = results[::-1]  # finest step first
     dts = dts[::-1]
-    order = stepper(case.integrator).order
+    order = solver(case.integrator).order
     return {
         "integrator": case.integrator,
         "formal_order": order,

@@ -130,7 +130,7 @@ def _child(spec):
         return
 
     from ..discretise.particles import make_particles
-    from ..solve.explicit import INTEGRATORS
+    from ..solve.explicit import predictor_corrector
     from ..problem.case import load_case
     from ..system import make_system
 
@@ -148,7 +148,7 @@ def _child(spec):
         x = particles.x
         T = case.T0.fn(x[:, 0], x[:, 1], x[:, 2])
         system.apply_dirichlet(T, 0.0)
-        return particles, system, T, setup, INTEGRATORS["pc"](system)
+        return particles, system, T, setup, predictor_corrector(system)
 
     t0 = time.perf_counter()
     _, small, T_small, _, advance = prepare(case.replace(n=15))

@@ -5,7 +5,7 @@ T_inf = 1 on xmax, zero flux elsewhere; exact 1-D solution ``x (16/11 - x/2)``) 
 measurement runs in a fresh child process, cpsph and FEM alternating (interleaved) ``--repeats`` times:
 
 - cpsph: ``setup_s`` (particles, system, boundary data, compile excluded by a warm-up child) plus the
-  steady solve (:mod:`cpsph.steady`: preconditioner set-up and GMRES), as ``cpsph run`` reports them;
+  steady solve (:mod:`cpsph.solve.steady`: preconditioner set-up and GMRES), as ``cpsph run`` reports them;
 - FEM: scikit-fem Q1 on the lattice nodes (:mod:`cpsph.fem.steady`), AMG set-up (pyamg smoothed
   aggregation) plus preconditioned CG to the same relative residual; its assembly is reported apart and
   not counted (it is scikit-fem's Python assembly, far slower than either solve).
