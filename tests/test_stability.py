@@ -108,7 +108,7 @@ def test_blend_makes_central_convection_stable_and_accurate_on_fgm():
 # sides, |slope - 2| <= 0.15). Crank-Nicolson is in its asymptotic range past the explicit limit already. RKC is
 # not: at dt = 1 and 0.5 the slowest mode (decay rate 3) has |lambda dt| = 3 and 1.5, far from where its damped
 # stability polynomial is e^z to second order, and its stage count follows dt (5, 4, 4, 3 stages at dt = 1, 0.5,
-# 0.25, 0.125; cpsph.integrate.rkc_stages): the slope over dt = 1, 0.5, 0.25 is 3.6 (pairwise 3.84, 3.37, then
+# 0.25, 0.125; cpsph.solve.explicit.rkc_stages): the slope over dt = 1, 0.5, 0.25 is 3.6 (pairwise 3.84, 3.37, then
 # 2.11). With 3 stages from dt = 0.125 down the pairwise slopes fall towards 2 (2.18, 2.09, 2.07 down to
 # dt = 1/64): fitted there.
 ORDER_STEPS = {

@@ -1,5 +1,5 @@
 """An independent steady finite-element solver for boxes (scikit-fem), the reference and the yardstick
-of cpsph's steady solver (:mod:`cpsph.steady`); decoupled from cpsph's case format.
+of cpsph's steady solver (:mod:`cpsph.solve.steady`); decoupled from cpsph's case format.
 
 Steady reference. :func:`steady_box` solves (k grad T, grad v) + boundary terms = (f, v) on a box given by its
 corners and lattice counts, decoupled from the case format: k, f and the face data are numpy callables,

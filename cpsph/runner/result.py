@@ -45,7 +45,7 @@ class Result:
     reports: list = field(default_factory=list)  # per output: regions and balance (cpsph.runner.report)
     boundary: dict | None = None  # per particle: region, normal, area (report.boundary_static), names, types
     boundary_flux: list = field(default_factory=list)  # per output: inward flux per particle (W/m^2; NaN inside)
-    steady: dict | None = None  # a steady solve: solver, iterations, residual, timings (cpsph.steady)
+    steady: dict | None = None  # a steady solve: solver, iterations, residual, timings (cpsph.solve.steady)
 
     def field_at(self, t: float) -> np.ndarray:
         return self.fields[int(np.argmin(np.abs(np.array(self.times) - t)))]
