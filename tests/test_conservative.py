@@ -269,7 +269,7 @@ def test_weights_that_miss_the_moment_conditions_are_refused(monkeypatch):
 
 @pytest.mark.parametrize("order", ["first", "trace", "second"])
 def test_the_pair_operators_are_the_stored_condition_matrix(order):
-    """Conditions (B g, B^T y and the diagonal blocks of B D B^T through the pairs, never stored) against
+    """Conditions (B g, B^T y, B D B^T y and its diagonal blocks through the pairs, never stored) against
     the stored CSR B of conditions(), on a box with a held face (n = 7, random g, y, D): to round-off."""
     from cpsph.discretise import conservative as C
 
@@ -285,6 +285,7 @@ def test_the_pair_operators_are_the_stored_condition_matrix(order):
     assert np.abs(op.times(g) - stored @ g).max() <= 1e-13 * np.abs(stored @ g).max()
     assert np.abs(op.transpose_times(y) - stored.T @ y).max() <= 1e-13 * np.abs(stored.T @ y).max()
     M = stored @ (D[:, None] * stored.T.toarray())
+    assert np.abs(op.normal(D)(y) - M @ y).max() <= 1e-13 * np.abs(M @ y).max()
     m = C.ROWS[order]
     blocks = np.array([M[m * f : m * f + m, m * f : m * f + m] for f in range(int(free.sum()))])
     assert np.abs(op.blocks(D) - blocks).max() <= 1e-13 * np.abs(blocks).max()

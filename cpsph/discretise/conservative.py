@@ -186,6 +186,33 @@ def row_sums(indptr, indices, pair, x, rows, d0, m, g):
 
 
 @njit(parallel=True)
+def normal_product(indptr, indices, De, x, rows, row_of, d0, m, v):
+    """``B diag(D) B^T v`` in one pass over the free rows' CSR entries: per entry (i, j) the pair's value
+    ``D_(ij) (c(x_ji) . v_i + c(x_ij) . v_j)`` (``De``: D per entry), added to i's rows times ``c(x_ji)``.
+    Each pair is evaluated from both ends, which costs fewer passes over memory than :func:`pair_values`
+    then :func:`row_sums`."""
+    out = np.zeros(m * len(rows))
+    for f in prange(len(rows)):
+        i = rows[f]
+        xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
+        c = np.zeros(9)
+        acc = np.zeros(9)
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            e0, e1, e2 = (x[j, 0] - xi0) / d0, (x[j, 1] - xi1) / d0, (x[j, 2] - xi2) / d0
+            s = _row_dot(e0, e1, e2, v, m * f, m)
+            if row_of[j] >= 0:
+                s += _row_dot(-e0, -e1, -e2, v, m * row_of[j], m)
+            s *= De[e]
+            _row(e0, e1, e2, m, c)
+            for a in range(m):
+                acc[a] += s * c[a]
+        for a in range(m):
+            out[m * f + a] = acc[a]
+    return out
+
+
+@njit(parallel=True)
 def diagonal_blocks(indptr, indices, pair, x, rows, d0, m, D):
     """The m x m diagonal blocks of ``B diag(D) B^T``: per free particle, ``sum_j D_(ij) c c^T``."""
     out = np.zeros((len(rows), m, m))
@@ -204,8 +231,9 @@ def diagonal_blocks(indptr, indices, pair, x, rows, d0, m, D):
 
 class Conditions:
     """The condition matrix B of :func:`conditions` as operators on the CSR lists, never stored: ``B g``
-    (:func:`row_sums`), ``B^T y`` (:func:`pair_values`) and ``B diag(D) B^T`` through both, each one pass
-    over the pairs (B's rank-one blocks make the stored ``B D B^T`` about nine times the work per product)."""
+    (:func:`row_sums`), ``B^T y`` (:func:`pair_values`) and ``B diag(D) B^T`` (:func:`normal_product`),
+    each one pass over the pairs (B's rank-one blocks make the stored ``B D B^T`` about nine times the work
+    per product)."""
 
     def __init__(self, indptr, indices, pair, I, J, x, free, d0, order):
         self.m = ROWS[order]
@@ -225,6 +253,14 @@ class Conditions:
         """B^T y: (pairs,)."""
         x = self.args[3]
         return pair_values(self.I, self.J, x, self.row_of, self.d0, self.m, np.ascontiguousarray(y, dtype=float))
+
+    def normal(self, D):
+        """``v -> B diag(D) B^T v`` (:func:`normal_product`), D per pair."""
+        indptr, indices, pair, x = self.args
+        De = np.ascontiguousarray(np.asarray(D, dtype=float)[pair])
+        return lambda v: normal_product(
+            indptr, indices, De, x, self.rows, self.row_of, self.d0, self.m, np.ascontiguousarray(v, dtype=float)
+        )
 
     def blocks(self, D):
         """The m x m diagonal blocks of B diag(D) B^T, (n_free, m, m)."""
@@ -362,8 +398,10 @@ def _solve(B, D, r, Y):
     def precondition(v):
         return _project(Y, _block_solve(inv, v, m))
 
+    normal = B.normal(D)
+
     def product(v):  # M + alpha Y Y^T with a null space: nonsingular, the same solution for r orthogonal to Y
-        out = B.times(D * B.transpose_times(v))
+        out = normal(v)
         return out + alpha * (v - _project(Y, v)) if Y.shape[1] else out
 
     y = np.zeros(len(r))
