@@ -83,11 +83,17 @@ def test_a_cut_interface_is_exact_on_a_slab(method, sigma, n, x0):
     t = x0 + WHERE_TOLERANCE * d0
     exact = wall_steady([K_INSULATION, K_CORE], [t, 1.0 - t], h_left=20, T_left=0, h_right=5, T_right=20)
     result = run(case)
-    warm, _, defect = flows(result)
+    warm, mean, defect = flows(result)
     assert warm == pytest.approx(-exact.q, rel=1e-10)
     assert abs(defect) < 1e-10 * abs(exact.q)
     x = result.x[:, 0]
     assert np.abs(result.fields[-1] - exact.T(x)).max() < 1e-9
+    # the insulation's mean: each cell [x - d0/2, x + d0/2] (clipped to the slab) split at the cut, each part
+    # at its particle's temperature (a one-point rule per part, first order: 6.36 C at n = 16, exactly 7.12)
+    planes = np.linspace(0.0, 1.0, n)
+    lo, hi = np.maximum(planes - d0 / 2, 0.0), np.minimum(planes + d0 / 2, 1.0)
+    part = np.clip(np.minimum(hi, t) - lo, 0.0, None)
+    assert mean == pytest.approx(np.sum(part * exact.T(planes)) / np.sum(part), rel=1e-9)
 
 
 @pytest.mark.parametrize("method,sigma", [("taylor2", 0.0), ("taylor4", 0.0), ("cpsph", 0.0), ("cpsph", 0.2)])
