@@ -199,8 +199,8 @@ def test_order_on_dirichlet_constant():
 
 @pytest.mark.slow
 def test_order_on_dirichlet_constant_finer():
-    """n = 11, 16 measured 1.92 (E2 7.23e-4, 3.33e-4); n = 21 not run to the end in the session that wrote
-    this (its set-up is minutes on a loaded 2-core machine)."""
+    """n = 11, 16, 21 measured 1.93 (E2 7.12e-4, 3.29e-4, 1.86e-4; about 10 s with the set-up's matrix-free
+    CG, under slow for the n = 21 set-up)."""
     slope, e2 = e2_slope("dirichlet-constant", (11, 16, 21), dt=5e-4)
     assert slope > 1.8, (slope, e2)
 
