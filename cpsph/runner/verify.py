@@ -23,7 +23,7 @@ import numpy as np
 from ..discretise.interpolate import at_points
 from ..errors import CaseError
 from ..schemes import scheme
-from ..solve.registry import solver
+from ..solve.registry import of_case, solver
 from . import richardson
 from .cache import cached_run, check_cache
 from .quantities import evaluate
@@ -284,7 +284,7 @@ def verify(case, *, n: int | None = None, ratio: float = 1.5, time_levels: int =
         "quantities": quantity_studies(results, spacings, order),
         "time": None,
     }
-    if time_levels and not case.steady:
+    if time_levels and of_case(case).marches:  # a time-step study of a solver that marches
         out["time"] = time_study(case, results[0], time_levels, time_ratio, directory=directory)
     extra = (out["time"] or {}).get("levels", [])[:-1]  # the coarsest step is the finest spatial level's run
     out["particle_steps"] = sum(level["particle_steps"] for level in out["levels"] + extra)
