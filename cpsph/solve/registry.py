@@ -47,7 +47,7 @@ class Solver:
         ``particles`` and ``about`` (the field radiation is first linearised about) are what the steady
         solve's preconditioner is built from."""
         module, name = self.builder.split(":")
-        make = getattr(import_module(f"cpsph.solve.{module}"), name)
+        make = getattr(import_module(f".{module}", __package__), name)
         if not self.marches:
             return make(case, system, particles, about=about)
         if self.needs_radius:
