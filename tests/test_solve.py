@@ -27,7 +27,7 @@ def block():
 
 
 def test_every_record_says_what_it_is_and_builds():
-    assert NAMES == ("pc", "rkc", "cn") and ON_RANKS == ("pc", "rkc")
+    assert NAMES == ("pc", "rkc", "cn", "bdf2") and ON_RANKS == ("pc", "rkc")
     assert set(SOLVERS) == {*NAMES, "steady"}
     for record in SOLVERS.values():
         module, name = record.builder.split(":")

@@ -2,8 +2,9 @@
 
 .. math:: (I - \\tfrac{dt}{2} M)\\, T^{n+1} = (I + \\tfrac{dt}{2} M)\\, T^n + \\tfrac{dt}{2} (b^n + b^{n+1})
 
-(linearised about the step's start where a face radiates), solved matrix-free by GMRES on the free
-particles (:mod:`cpsph.solve.krylov`), one process only; unconditionally stable (A-stable, not L-stable:
+(linearised about the step's start where a face radiates), solved on the free particles by CG-AMG where the
+operator is symmetric in the ``V rho c`` inner product (:mod:`cpsph.solve.symmetric`), else matrix-free by
+GMRES (:mod:`cpsph.solve.krylov`), one process only; unconditionally stable (A-stable, not L-stable:
 the stiffest modes are not damped, only kept bounded). Its record is in :mod:`cpsph.solve.registry`.
 """
 
@@ -19,8 +20,38 @@ class StepError(RuntimeError):
     outputs it had reached, never with a field that is not the step's solution."""
 
 
+def linear_solver(system, rtol: float = 1e-10, name: str = "an implicit step"):
+    """``(free, solve, stats)``: ``solve(a, r, t, about, x0) -> x`` with ``(I - a J) x = r`` on the free
+    particles, ``J`` the homogeneous operator at time ``t`` linearised about ``about``. A system with a
+    symmetric form (the conservative scheme) is solved by CG-AMG with its hierarchy built once
+    (:mod:`cpsph.solve.symmetric`), any other by matrix-free GMRES (restart 60, 200 restarts at most)."""
+    from .symmetric import SymmetricSteps, symmetric_form
+
+    free = np.flatnonzero(system.free[: system.n_rows])
+    if symmetric_form(system) is not None:
+        steps = SymmetricSteps(system, rtol=min(rtol, 1e-12))
+
+        def solve(a, r, t, about, x0):
+            return steps.solve(a, r, about, x0)
+
+        return free, solve, steps.stats
+    operator = FreeOperator(system, free)
+    stats = {"iterations": 0}
+
+    def solve(a, r, t, about, x0):
+        A = operator.linear(t, about, a=a)
+        u, info, iterations = gmres(A, r, x0=x0, rtol=rtol, restart=60, maxiter=200)
+        stats["iterations"] += iterations
+        if info != 0:
+            raise StepError(f"GMRES did not reach rtol {rtol:g} in {name} (info {info})")
+        return u
+
+    return free, solve, stats
+
+
 def crank_nicolson(system, rtol: float = 1e-10):
-    """Crank-Nicolson, linearly implicit, with matrix-free GMRES over the free particles (one process).
+    """Crank-Nicolson, linearly implicit, over the free particles (one process): CG-AMG where the operator has a
+    symmetric form, matrix-free GMRES otherwise (:func:`linear_solver`).
 
     With ``T~`` the field at t^n with the Dirichlet values of t^{n+1} and ``J`` the homogeneous operator
     (flux faces linearised about ``T~``), the step solves
@@ -33,12 +64,10 @@ def crank_nicolson(system, rtol: float = 1e-10):
     """
     if system.exchange is not None:
         raise ValueError("cn runs in one process")
-    free = np.flatnonzero(system.free[: system.n_rows])
+    free, solve, stats = linear_solver(system, rtol, "Crank-Nicolson's step")
     N = system.N
     F, G = np.zeros(N), np.zeros(N)
-    stats = {"iterations": 0}
     flux = system.flux
-    operator = FreeOperator(system, free)
 
     def advance(T, t, dt):
         system.rhs(T, t, F)
@@ -46,13 +75,9 @@ def crank_nicolson(system, rtol: float = 1e-10):
         system.apply_dirichlet(T_next, t + dt)
         system.rhs(T_next, t + dt, G)
         about = T_next[flux.rows].copy() if flux is not None else None  # the step's linearisation point
-        A = operator.linear(t + dt, about, a=0.5 * dt)
         rhs = 0.5 * dt * (F[free] + G[free])
         x0 = 0.5 * dt * (F[free] + G[free])
-        u, info, iterations = gmres(A, rhs, x0=x0, rtol=rtol, restart=60, maxiter=200)
-        stats["iterations"] += iterations
-        if info != 0:
-            raise StepError(f"GMRES did not reach rtol {rtol:g} in Crank-Nicolson's step (info {info})")
+        u = solve(0.5 * dt, rhs, t + dt, about, x0)
         T[:] = T_next
         T[free] += u
         return T

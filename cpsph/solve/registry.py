@@ -1,6 +1,6 @@
 """The solvers, as one registry of small records: what the layers above ask of one by name.
 
-Three march in time (``pc``, ``rkc``, ``cn``, chosen by ``run.integrator``); ``steady`` (``run.steady``)
+Four march in time (``pc``, ``rkc``, ``cn``, ``bdf2``, chosen by ``run.integrator``); ``steady`` (``run.steady``)
 replaces the march by one solve of ``F(T) = 0``. Each :class:`Solver` says whether it marches, its order in
 dt, whether it is explicit, the real stability interval of an explicit polynomial (``|dt lambda| <= radius``
 on the negative real axis), how many explicit steps ``dt = "auto"`` takes per step (``auto_factor``),
@@ -64,7 +64,10 @@ SOLVERS = {
                summary="Runge-Kutta-Chebyshev, second order, stages from the spectral radius"),
         Solver("cn", True, False, 2.0, 20.0, "implicit:crank_nicolson", mpi=False,
                one_process="cn runs in one process; under MPI use {on_ranks}",
-               summary="Crank-Nicolson, linearly implicit, matrix-free GMRES (one process)"),
+               summary="Crank-Nicolson, linearly implicit: CG-AMG on a symmetric operator, else matrix-free GMRES"),
+        Solver("bdf2", True, False, 2.0, 20.0, "bdf2:bdf2", mpi=False,
+               one_process="bdf2 runs in one process; under MPI use {on_ranks}",
+               summary="BDF2, L-stable, linearly implicit (first step Crank-Nicolson); CG-AMG on a symmetric operator"),
         Solver("steady", False, False, None, None, "steady:settle", mpi=False, selected_by="run.steady",
                one_process="the steady solve runs in one process; run it without mpiexec",
                summary="the steady state F(T) = 0: Newton, sparse LU or preconditioned GMRES (one process)"),

@@ -57,12 +57,14 @@ class FluxTerms:
         self.x = xp
         self.k = k  # at the patches' particles
         self.groups = []
+        self.timed = False  # some coefficient depends on t (the linearisation changes with time)
         for r, name in enumerate(pt.names):
             members = np.flatnonzero(pt.region[sel] == r)
             if not len(members):
                 continue
             b = case.boundary[name]
             xyz = (xp[members, 0], xp[members, 1], xp[members, 2])
+            self.timed = self.timed or any("t" in e.variables for e in b.coefficients().values())
             ev = {}
             for key, e in b.coefficients().items():
                 ev[key] = _coefficient_values(e, xyz, len(members))
