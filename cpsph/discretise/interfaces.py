@@ -57,9 +57,7 @@ class Interfaces:
     off_plane: int  # lattice segments with a layer inside them (the material changes and changes back)
     unextended: int = 0  # cross-material pairs no lattice walk joins (corners, off-lattice particles)
     cut_row: np.ndarray | None = None  # (N,) bool: an interface cuts a segment beside the particle
-    plane: np.ndarray | None = (
-        None  # (N,) bool: the particle lies on an interface (a segment beside it is another material's)
-    )
+    plane: np.ndarray | None = None  # (N,) bool: on an interface (a segment beside it another material's)
     theta: np.ndarray | None = None  # (N, 3) where an interface cuts the segment along +axis (fraction; NaN: not cut)
     cuts: int = 0  # lattice segments an interface cuts between their particles (each walked through in series)
 
@@ -118,23 +116,9 @@ def interfaces_of(case, particles) -> Interfaces:
             on_plane |= (seg >= 0) & (seg != ids)
             cut_row |= seg == CUT
     cuts = int(np.count_nonzero(seg_mat == CUT))
-    found = Interfaces(
-        ids,
-        names,
-        ijk,
-        grid,
-        step,
-        seg_mat,
-        seg_k,
-        k_own,
-        on_plane | cut_row,
-        off_plane,
-        0,
-        cut_row,
-        on_plane,
-        theta,
-        cuts,
-    )
+    rows = on_plane | cut_row
+    found = Interfaces(ids, names, ijk, grid, step, seg_mat, seg_k, k_own, rows, off_plane, 0, cut_row, on_plane)
+    found.theta, found.cuts = theta, cuts
     particles.cache[key] = found
     return found
 
