@@ -70,6 +70,79 @@ def test_decomposition_owns_once_and_halo_is_exactly_the_off_rank_neighbours(nam
     np.testing.assert_array_equal(owned_total, 1)
 
 
+CURVED_FLUX_CASE = """
+name = "curved-flux"
+[domain]
+shape = "union"
+[domain.parts.ball]
+shape = "sphere"
+centre = [0.0, 0.0, 0.0]
+radius = 1.0
+[particles]
+n = 7
+[material]
+k = "1 + 0.2*z"
+[initial]
+T = "300 + 10*x"
+[boundary.band]
+where = "z > 0.2"
+type = "convection"
+h = "20"
+T_inf = "290"
+[boundary.default]
+type = "neumann"
+"""
+
+
+def curved_flux_case(tmp_path, method, run=""):
+    case = tmp_path / "curved-flux.toml"
+    case.write_text(CURVED_FLUX_CASE + run)
+    return cpsph.load_case(str(case), method=method)
+
+
+def rank_systems(case, parts):
+    """One process's system and each of ``parts`` ranks' (their layouts, built here without MPI: the halo's
+    volumes, all a rank's build exchanges, copied from one process's)."""
+    from cpsph.system import make_system
+
+    p = make_particles(case)
+    serial = make_system(case, p)
+    radius = SUPPORT * case.h_factor * p.d0
+    V = 1.0 / op.number_density(serial.indptr, serial.indices.astype(np.int64), p.x, case.h_factor * p.d0)
+    part = rcb(p.x, parts)
+    ranks = []
+    for rank in range(parts):
+        lay = local_layout(p.x, part, rank, radius)
+
+        def exchange(a, lay=lay):
+            a[lay.n_rows :] = V[lay.halo]
+
+        ranks.append((lay, make_system(case, p, lay, exchange)))
+    return serial, ranks
+
+
+def map_entries(system, local):
+    """The flux map as {(global row, patch number): value}."""
+    Z = system.flux_matrix.tocoo()
+    return dict(zip(zip(local[Z.row].tolist(), system.flux.sel[Z.col].tolist()), Z.data.tolist()))
+
+
+@pytest.mark.parametrize("method, parts", [("taylor2", 2), ("taylor2", 3), ("taylor4", 5)])
+def test_each_rank_builds_the_rows_of_the_one_process_flux_map(tmp_path, method, parts):
+    """The one-pass flux map on a curved flux face (a convective band on a sphere): row i takes the band's
+    patch nearest to it, ties to the lowest patch number. Every rank, holding its halo's flux patches after
+    its own, gives its rows the one process's entries, bit for bit, and the ranks together all of them."""
+    serial, ranks = rank_systems(curved_flux_case(tmp_path, method), parts)
+    want = map_entries(serial, np.arange(serial.N))
+    assert sum(1 for r, c in want if serial.flux.rows[np.searchsorted(serial.flux.sel, c)] != r) > 20
+    got = {}
+    for lay, system in ranks:
+        mine = map_entries(system, lay.local)
+        assert all(lay.part[r] == lay.rank for r, _ in mine)
+        got.update(mine)
+    assert got == want
+
+
 # by default one variable-k box on 2 ranks and the cylinder's rings on 3 (20 s each on a loaded 2-core machine);
 # every case on 2 and 3 ranks under `slow` (make test-all)
 DEFAULT_MPI = {("dirichlet-variable", 2), ("cylinder-mixed", 3)}
@@ -149,19 +222,48 @@ def test_flux_regions_equal_serial(tmp_path, method):
     assert_equal_serial(tmp_path, "flux-regions", FLUX_CASE, method)
 
 
-def assert_equal_serial(tmp_path, name: str, text: str, method: str, n: int = 11, steps: int = 20):
-    """Case file ``text`` run in one process and on 2 ranks: the same field (1e-12) and heat flows (1e-9)."""
+BLEND = "[run]\nsigma = 0.3\n"
+
+
+@needs_mpi
+@pytest.mark.parametrize(
+    "method, ranks, run",
+    [
+        ("taylor2", 2, ""),
+        ("taylor2", 3, ""),
+        *(
+            pytest.param(*p, marks=pytest.mark.slow)
+            for p in [("taylor4", 3, ""), ("cpsph", 3, BLEND), ("cpsph", 2, "")]
+        ),
+    ],
+)
+def test_curved_flux_face_equals_serial(tmp_path, method, ranks, run):
+    """A convective band on a sphere (its normal varies along the face), the rest insulated. The one-pass
+    flux maps (taylor2, taylor4, the blend's compact Laplacian) give each row near the band the band's
+    nearest patch, for the rows beside the band another particle's, and near a rank's boundary one in the
+    halo (docs/parallel.md). The same field and flows as one process, to 1e-12 (before the halo's flux
+    patches went to the rank: 3 of 179 values off by up to 7e-6, the flows by up to 12 W of 1,130)."""
+    text = CURVED_FLUX_CASE + run
+    assert_equal_serial(tmp_path, "curved-flux", text, method, n=7, ranks=ranks, flows_rtol=1e-12)
+
+
+def assert_equal_serial(
+    tmp_path, name: str, text: str, method: str, n: int = 11, steps: int = 20, ranks: int = 2, flows_rtol=1e-9
+):
+    """Case file ``text`` run in one process and on ``ranks`` ranks: the same field (1e-12) and heat flows
+    (``flows_rtol``, of the largest flow)."""
     case = tmp_path / f"{name}.toml"
     case.write_text(text)
     serial, parallel = tmp_path / "s.npz", tmp_path / "p.npz"
     subprocess.run(
         [sys.executable, *map(str, [HERE / "mpi_driver.py", serial, case, n, steps, method])], check=True, timeout=180
     )
-    proc = mpiexec(2, sys.executable, HERE / "mpi_driver.py", parallel, case, n, steps, method)
+    proc = mpiexec(ranks, sys.executable, HERE / "mpi_driver.py", parallel, case, n, steps, method)
     assert proc.returncode == 0, proc.stderr
     a, b = np.load(serial), np.load(parallel)
     np.testing.assert_allclose(b["T"], a["T"], rtol=1e-12, atol=1e-12 * np.abs(a["T"]).max())
-    np.testing.assert_allclose(b["flows"], a["flows"], rtol=1e-9, atol=1e-9 * np.abs(a["flows"]).max())
+    scale = np.abs(a["flows"]).max()
+    np.testing.assert_allclose(b["flows"], a["flows"], rtol=flows_rtol, atol=flows_rtol * scale)
 
 
 @needs_mpi

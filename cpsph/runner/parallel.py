@@ -9,7 +9,8 @@ Design:
   that splits the ranks proportionally.
 - Each rank owns its particles, finds their neighbours with a KD-tree over the candidates within one
   support of its box, and computes weights for its own particles only. Its halo is exactly the off-rank
-  neighbours of its owned particles: one support deep.
+  neighbours of its owned particles: one support deep. For the one-pass flux maps the rank also holds the
+  flux patches of its halo particles (:func:`cpsph.system.boundary.halo_flux_patches`).
 - Two exchanges per stage of the two-pass schemes, T before the first pass and q = grad T before the
   second (one for the one-pass schemes: ``sph``, ``taylor2``, ``taylor4``). The alternative, a two-support halo with one exchange, would redo the gradient
   on the first halo layer, about 2.3x the halo volume of work and weights per rank at n = 81 on 2 ranks;

@@ -28,6 +28,7 @@ from ..problem.expr import Expr
 from ..problem.fields import key
 from ..problem.materials import TENSOR_INDEX, all_materials, assign
 from ..problem.materials import values as material_values
+from ..schemes import scheme
 from .flux import FluxTerms
 
 TENSOR_CHUNK = 65_536  # rows per eigenvalue solve of the positive-definiteness check (bounded memory)
@@ -152,7 +153,9 @@ def boundaries(system, case: Case, particles: Particles, local=None):
     A particle with a patch in a Dirichlet region is held at the value of its first one. On every other
     boundary row the normal components of ``q = grad T`` along the normals of its zero-flux and flux patches
     are removed (``P = I - sum n n^T``, the patches of one particle lie on orthogonal faces); the flux
-    patches then put back ``n g`` with ``g = q_in / k`` (:class:`FluxTerms`).
+    patches then put back ``n g`` with ``g = q_in / k`` (:class:`FluxTerms`). On an MPI rank whose flux faces
+    enter through the one-pass map, the flux terms hold the halo particles' flux patches after the rows'
+    (:func:`halo_flux_patches`).
     """
     local = np.arange(particles.N) if local is None else local
     n_rows = system.n_rows
@@ -189,12 +192,37 @@ def boundaries(system, case: Case, particles: Particles, local=None):
     system.neumann_idx = idx
     system.neumann_P = np.eye(3)[None] - P
     flux = closed & pt.is_type(*conditions.flux_types())
-    if flux.any():
-        sel = np.flatnonzero(flux)
+    sel = np.flatnonzero(flux)
+    if n_rows < len(local) and _maps_to_nearest(case):
+        sel = np.concatenate([sel, halo_flux_patches(pt, lp, n_rows, dirichlet)])
+    if len(sel):
         system.flux = FluxTerms(case, pt, sel, lp, particles.x, coefficient(case, "k", particles.x[pt.particle[sel]]))
     else:
         system.flux = None
     system.patches = (pt, lp)
+
+
+def _maps_to_nearest(case: Case) -> bool:
+    """Whether the case's flux faces enter through the one-pass map of :func:`cpsph.system.flux.affine_matrix`
+    (``taylor2``, ``taylor4``, and the blend's compact Laplacian), whose rows take the nearest patch."""
+    return scheme(case.method).weights == "moment" or case.sigma > 0
+
+
+def halo_flux_patches(pt, lp, n_rows: int, dirichlet) -> np.ndarray:
+    """The flux patches of an MPI rank's halo particles (``lp >= n_rows``) that are not held (``dirichlet``:
+    the local points with a Dirichlet patch), in patch order.
+
+    The one-pass map gives row i the flux patch of each face nearest to it within one support, a patch that
+    may sit on another particle (a row inside the part, or a boundary row beside a flux region that does not
+    cover its own face), and near a rank's boundary on a particle of another rank. Such a patch's particle is a
+    neighbour of the row (the blend's map reaches ``3 d0``: beyond the halo's ``3 h`` when ``h < d0``, a case
+    left uncovered), so in the halo: a rank that holds these patches after its own chooses from the
+    same patches as one process and builds the same map, and their ``g = q_in / k`` comes from the halo's
+    field, which the exchange fills before every evaluation. Their owners count their flows (the reports
+    build their flux terms from the owned patches only)."""
+    on = (lp >= n_rows) & pt.is_type(*conditions.flux_types())
+    on[on] &= ~dirichlet[lp[on]]
+    return np.flatnonzero(on)
 
 
 def source(system, case: Case, x, rho_c, octants=None):

@@ -132,21 +132,36 @@ def add_flux(pidx, normal, g, q3):
             q3[a, i] += normal[m, a] * g[m]
 
 
+TIES = 4  # patches of one face first compared at a row's nearest distance (seen: up to 3, on a sphere)
+_LAST = np.iinfo(np.int64).max
+
+
 def affine_matrix(flux, S, exact, n_rows, free, x, reach):
     """``Z`` (n_rows x flux patches): ``Z_ip = (exact_i - S_i) . n_p`` for p the flux patch of each face
     nearest to row i, over the free rows within ``reach`` of that face's patches; S_i the operator applied to
-    the coordinates (``(n_rows, 3)``), ``exact`` its exact value on them (``a``, or zeros)."""
+    the coordinates (``(n_rows, 3)``), ``exact`` its exact value on them (``a``, or zeros).
+
+    The choice depends on the row and the patches alone, never on how a KD-tree was built over them:
+    patches within ``reach (1 - 1e-12)`` (the neighbour search's radius, :func:`cpsph.discretise.operators.
+    find_neighbours`), the nearest, and of those at exactly that distance the lowest patch number (``sel``).
+    An MPI rank whose ``flux`` holds its halo's flux patches after its own
+    (:func:`cpsph.system.boundary.halo_flux_patches`) thus picks what one process picks, and its map is
+    the one process's rows."""
     defect = exact - S
     scale = max(float(np.abs(S).max()) if S.size else 0.0, float(np.abs(exact).max()) if exact.size else 0.0, 1e-300)
-    pt_faces = flux.face
+    bound = reach * (1 - 1e-12)
+    free_rows = np.flatnonzero(free[:n_rows])
+    xr = x[:n_rows]
     rows_out, cols_out, vals_out = [], [], []
-    for f in np.unique(pt_faces):
-        cols = np.flatnonzero(pt_faces == f)
+    for f in np.unique(flux.face):
+        cols = np.flatnonzero(flux.face == f)
         tree = cKDTree(flux.x[cols])
-        dist, nearest = tree.query(x[:n_rows], distance_upper_bound=reach)
-        ok = np.isfinite(dist) & free[:n_rows]
-        rows = np.flatnonzero(ok)
-        cols_f = cols[nearest[rows]]
+        dist, nearest = tree.query(xr[free_rows], distance_upper_bound=bound)
+        near = np.isfinite(dist)
+        rows, pick = free_rows[near], nearest[near]
+        if len(cols) > 1 and len(rows):
+            pick = _lowest_of_nearest(tree, xr[rows], bound, flux.sel[cols])
+        cols_f = cols[pick]
         vals = np.einsum("ij,ij->i", defect[rows], flux.normal[cols_f])
         keep = np.abs(vals) > 1e-10 * scale
         rows_out.append(rows[keep])
@@ -154,6 +169,21 @@ def affine_matrix(flux, S, exact, n_rows, free, x, reach):
         vals_out.append(vals[keep])
     r, c, v = (np.concatenate(a) if a else np.zeros(0) for a in (rows_out, cols_out, vals_out))
     return sparse.csr_matrix((v, (r.astype(np.int64), c.astype(np.int64))), shape=(n_rows, len(flux.rows)))
+
+
+def _lowest_of_nearest(tree, points, bound, number, k=TIES):
+    """Per point, the tree's entry nearest to it (each point has one within ``bound``), of those at exactly
+    the nearest distance the one of lowest ``number``: the same whatever else the tree holds. Points where
+    all the ``k`` entries compared are at that distance are compared again with twice as many."""
+    n = tree.n
+    k = min(k, n)
+    d, idx = tree.query(points, k=k, distance_upper_bound=bound)
+    tied = d == d[:, :1]
+    pick = idx[np.arange(len(points)), np.argmin(np.where(tied, number[np.minimum(idx, n - 1)], _LAST), axis=1)]
+    again = np.flatnonzero(tied[:, -1])
+    if len(again) and k < n:
+        pick[again] = _lowest_of_nearest(tree, points[again], bound, number, 2 * k)
+    return pick
 
 
 def surface_matrix(flux, kc, V, n_rows):
