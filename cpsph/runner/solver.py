@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from ..problem.case import Case
-from ..solve.implicit import StepError
+from ..solve.krylov import StepError
 from ..solve.steady import SteadyError
 from .control import LoopState, configure_logging
 from .parallel import context

@@ -12,12 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .krylov import FreeOperator, gmres
-
-
-class StepError(RuntimeError):
-    """An implicit step's linear solve did not converge: the run ends ``unconverged`` (exit code 5), with the
-    outputs it had reached, never with a field that is not the step's solution."""
+from .krylov import FreeOperator, StepError, gmres
+from .symmetric import SymmetricSteps, symmetric_form
 
 
 def linear_solver(system, rtol: float = 1e-10, name: str = "an implicit step"):
@@ -25,8 +21,6 @@ def linear_solver(system, rtol: float = 1e-10, name: str = "an implicit step"):
     particles, ``J`` the homogeneous operator at time ``t`` linearised about ``about``. A system with a
     symmetric form (the conservative scheme) is solved by CG-AMG with its hierarchy built once
     (:mod:`cpsph.solve.symmetric`), any other by matrix-free GMRES (restart 60, 200 restarts at most)."""
-    from .symmetric import SymmetricSteps, symmetric_form
-
     free = np.flatnonzero(system.free[: system.n_rows])
     if symmetric_form(system) is not None:
         steps = SymmetricSteps(system, rtol=min(rtol, 1e-12))

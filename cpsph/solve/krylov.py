@@ -26,6 +26,11 @@ from __future__ import annotations
 import numpy as np
 
 
+class StepError(RuntimeError):
+    """An implicit step's linear solve did not converge: the run ends ``unconverged`` (exit code 5), with the
+    outputs it had reached, never with a field that is not the step's solution."""
+
+
 class FreeOperator:
     """The matrix-free operator over the free particles ``free`` (row indices) of ``system``; its two work
     arrays of the system's length are allocated once and reused by every :meth:`linear` it makes."""

@@ -25,6 +25,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import sparse
 
+from .krylov import StepError
+
 SYMMETRY_TOL = 1e-10  # |C M - (C M)^T| relative to |C M|: symmetric to round-off
 
 
@@ -55,6 +57,7 @@ class SymmetricSteps:
         self.radiates = system.flux is not None and system.flux.radiates
         self._K = None
         self._hierarchy = None  # (theta dt, pyamg preconditioner)
+        self._matrix = None  # (theta dt, C - theta dt K): kept while K and theta dt are
         self.stats = {"iterations": 0, "hierarchies": 0, "asymmetry": 0.0}
 
     def stiffness(self, about=None):
@@ -76,7 +79,9 @@ class SymmetricSteps:
         from scipy.sparse.linalg import cg
 
         K = self.stiffness(about)
-        A = (sparse.diags(self.c) - theta_dt * K).tocsr()
+        if self.radiates or self._matrix is None or self._matrix[0] != theta_dt:
+            self._matrix = (theta_dt, (sparse.diags(self.c) - theta_dt * K).tocsr())
+        A = self._matrix[1]
         if self._hierarchy is None or self._hierarchy[0] != theta_dt:
             import pyamg
 
@@ -93,7 +98,5 @@ class SymmetricSteps:
                      callback=callback)  # fmt: skip
         self.stats["iterations"] += count[0]
         if info != 0:
-            from .implicit import StepError
-
             raise StepError(f"CG-AMG did not reach rtol {self.rtol:g} in {self.maxiter} iterations (info {info})")
         return x
