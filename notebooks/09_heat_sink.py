@@ -370,6 +370,46 @@ report = result.reports[-1]
 g = regions_of(report)
 
 # %% [markdown]
+# ## The conservative scheme on the same particles
+#
+# `conservative` (docs/method.md 8a) builds symmetric pair conductances corrected to be exact for linear fields:
+# every pair's flux leaves one particle and enters the other, so the operator loses no heat and the steady
+# convective mean is the exact $T_\infty + P/(hA)$ at every spacing, as FEM's is. Its steady solve is the same
+# sparse LU; its warm-up (below) takes BDF2 steps of 10 s solved by CG-AMG, as FEM takes Crank-Nicolson ones.
+
+# %%
+cons = {}
+for spacing in SPACINGS:
+    r = cons[spacing] = cached_run(variant(spacing, method="conservative"))
+    gc = regions_of(r.reports[-1])
+    line = (f"conservative spacing {spacing:g}: {len(r.x)} particles, set-up {r.setup_s:.2f} s + solve {r.wall_s:.2f} s, "
+            f"status {r.status}; convective mean {convective_mean(gc):.6f} C (exact {T_LUMPED:.6f}), "
+            f"hottest {gc['module']['T_max']:.3f} C, defect {defect_watts(r.reports[-1]):+.1e} W")  # fmt: skip
+    if HAVE_FEM:
+        line += f"; FEM P2 hottest {fems[spacing, 2]['regions']['module']['T_max']:.3f} C"
+    print(line)
+    mono = r.reports[-1].get("monotonicity")
+    if mono:
+        print(
+            f"   negative couplings: {mono['negative_couplings']} of {mono['couplings']} "
+            f"({mono['negative_rows']} of {mono['rows']} rows), most negative a_ij / a_ii {mono['most_negative']:.3f}"
+        )
+CONSERVATIVE = {
+    str(spacing): {
+        "particles": len(r.x),
+        "T_conv_mean": convective_mean(regions_of(r.reports[-1])),
+        "T_max": regions_of(r.reports[-1])["module"]["T_max"],
+        "T_min": regions_of(r.reports[-1])["fins"]["T_min"],
+        "fins_flow": regions_of(r.reports[-1])["fins"]["flow"],
+        "defect_W": defect_watts(r.reports[-1]),
+        "wall_s": r.setup_s + r.wall_s,
+        "fem_p2_T_max": fems[spacing, 2]["regions"]["module"]["T_max"] if HAVE_FEM else None,
+        "fem_p2_fins_flow": fems[spacing, 2]["regions"]["fins"]["flow"] if HAVE_FEM else None,
+    }
+    for spacing, r in cons.items()
+}
+
+# %% [markdown]
 # ## The comparison table
 
 # %%
@@ -588,6 +628,8 @@ gallery.record(
         "fem_balance": {f"p{o}": fems[SPACING, o]["balance"] for o in (1, 2)} if HAVE_FEM else {},
         "refinement": refine,
         "fem": HAVE_FEM,
+        "conservative": CONSERVATIVE,
+        "T_exact_mean": T_LUMPED,
     },
 )
 fig
@@ -616,6 +658,15 @@ if HAVE_FEM:
         f = fem_t[order] = cached_fem(warmup(SPACING_T), order, kind="warmup")
         print(f"FEM P{order} warm-up spacing {f['spacing']:g}: {f['dofs']} dofs, CN dt = {f['dt']:g} s, "
               f"{f['steps']} steps, {f['total_s']:.2f} s, cached: {f['from_cache']}")  # fmt: skip
+run_c = cached_run(warmup(SPACING_T).replace(method="conservative", integrator="bdf2", dt=DT_FEM))
+print(f"conservative warm-up spacing {SPACING_T:g}: bdf2 dt = {run_c.dt:g} s, {run_c.steps} steps, set-up "
+      f"{run_c.setup_s:.2f} s + steps {run_c.wall_s:.2f} s (CG-AMG), status {run_c.status}, cached: {run_c.from_cache}"
+      + (f"; FEM P1 with its meshing {fem_t[1]['total_s']:.2f} s" if HAVE_FEM else ""))  # fmt: skip
+series_c = {
+    "T_max": [regions_of(rep)["module"]["T_max"] for rep in run_c.reports],
+    "T_conv_mean": [convective_mean(regions_of(rep)) for rep in run_c.reports],
+    "defect_W": [defect_watts(rep) for rep in run_c.reports],
+}
 lumped = [T_INF + P_IN / (H_CONV * A_CONV) * (1 - np.exp(-t / TAU)) for t in run_t.times]
 marks = sorted({int(np.argmin(abs(minutes - m))) for m in (1, 5, 10, 30, 60) if m <= minutes[-1]} | {len(minutes) - 1})
 print("  t (min) | hottest: cpsph" + ("   P1      P2" if HAVE_FEM else "") + " | convective mean: cpsph"
@@ -743,6 +794,14 @@ gallery.record(
         "steps": run_t.steps,
         "dt": run_t.dt,
         "tau_s": TAU,
+        "conservative": {
+            "steps": run_c.steps,
+            "dt": run_c.dt,
+            "wall_s": run_c.setup_s + run_c.wall_s,
+            "T_max": [series_c["T_max"][k] for k in marks],
+            "T_conv_mean": [series_c["T_conv_mean"][k] for k in marks],
+            "defect_W": [series_c["defect_W"][k] for k in marks],
+        },  # fmt: skip
         "wall_s": {label: sum(parts.values()) for label, parts, _, _ in bars},
     },
 )
@@ -772,6 +831,13 @@ fig
 #   so rkc takes 6,255 steps of 6 stages for 30 minutes (72 s) where Crank-Nicolson takes 180 steps of 10 s
 #   (15 s for P1, 28 s for P2, most of it the 15 reports' mass solves). The warm-up curves (fig20) follow the
 #   lumped estimate; cpsph's lag grows to FEM's steady offset.
+# - **The conservative scheme closes the gap.** `conservative` on the same particles conserves the heat: its
+#   convective mean is the exact 59.633 °C to 1e-9 K at 2.5, 2 and 1.6 mm (defect 1e-16 W), its hottest point
+#   60.748, 60.768 and 60.746 °C (FEM P2 60.73-60.74), its fins' flow within 0.01 % of FEM P2's. Its steady solve
+#   takes about as long as taylor2's plus a few seconds of set-up for the corrected weights; its warm-up takes
+#   360 BDF2 steps of 10 s by CG-AMG, where taylor2's rkc takes some 12,500 explicit steps. It is what this
+#   notebook recommends for parts; its one weakness here is monotonicity: 4-7 % of its couplings are negative
+#   (printed above), so a maximum principle is not guaranteed, though no particle left the data's range here.
 # - **Where cpsph is easier.** From the STL it places its particles in a second or two and needs no mesh;
 #   tetgen had to be allowed to merge the coplanar facets (`mesh_surface(..., merge=True)`) to give a usable mesh of
 #   manifold3d's triangulation.
@@ -810,4 +876,13 @@ if HAVE_FEM:
     assert abs(g["module"]["T_max"] - q2["regions"]["module"]["T_max"]) < 5.0, g["module"]  # cpsph within 5 K
     surface_total = sum(flux[n] for n in CONVECTIVE)
     assert abs(surface_total / sum(q2["regions"][n]["flow"] for n in CONVECTIVE) - 1) < 0.12, surface_total
+# the conservative scheme: the exact convective mean at every spacing, no defect, FEM P2's hottest point
+assert run_c.status == "ok" and all(r.status == "ok" for r in cons.values())
+for spacing, e in CONSERVATIVE.items():
+    assert abs(e["T_conv_mean"] - T_LUMPED) < 0.05, (spacing, e)
+    assert abs(e["defect_W"]) < 1e-10 * P_IN, (spacing, e)
+    if HAVE_FEM:
+        assert abs(e["T_max"] - e["fem_p2_T_max"]) < 0.3, (spacing, e)
+        assert abs(e["fins_flow"] / e["fem_p2_fins_flow"] - 1) < 0.005, (spacing, e)
+assert all(abs(v) < 1e-10 * P_IN for v in series_c["defect_W"]), series_c["defect_W"]
 print("checks passed:", {"defect_W": defect, "T_max": g["module"]["T_max"], "T_conv_mean": conv_mean["cpsph"]})

@@ -61,6 +61,11 @@ BOUNDS = {
             )
             < 0.12
             and abs(n["T_max"]["cpsph"] - n["T_max"]["fem_p2"]) < 5.0
+            # the conservative scheme: the exact convective mean, FEM P2's hottest point (measured at 2.5 mm: 5e-10 K,
+            # 0.015 K) and its fins' flow (0.007 %)
+            and all(abs(e["T_conv_mean"] - n["T_exact_mean"]) < 0.05 for e in n["conservative"].values())
+            and all(abs(e["T_max"] - e["fem_p2_T_max"]) < 0.3 for e in n["conservative"].values())
+            and all(abs(e["fins_flow"] / e["fem_p2_fins_flow"] - 1) < 0.005 for e in n["conservative"].values())
         ),
     ),
     # refinement studies: where the fgm study (its 1-D reference set aside) gives a band, the band covers the
