@@ -161,6 +161,17 @@ def test_the_part_keeps_its_lattice_beside_creases_off_it():
     assert np.array_equal(ijk, itf.ijk)  # planes are the coordinates to 1e-6 d0
 
 
+def test_an_interface_off_the_lattice_is_counted():
+    """Jittered particles form no lattice: the interface is not sharp there, and the pairs taken as they are
+    are counted for the run's warning (before, rows off the lattice were skipped without a count)."""
+    case = slab(9, 0.5).replace(jitter=0.1)
+    p = make_particles(case)
+    system = make_system(case, p)
+    interior = ~np.any(np.array(list(p.faces.values())), axis=0)
+    assert np.all(system.interfaces.ijk[interior] == -1)
+    assert system.interfaces.unextended > 0
+
+
 def test_membership_does_not_depend_on_rounding():
     """A `where` region holds the points within WHERE_TOLERANCE d0 of its condition (along an axis): points
     1e-16 either side of the edge x = 0.1 go to the region, as the edge itself does; 1e-8 d0 outside does not."""
