@@ -308,3 +308,17 @@ def test_memory_guard_refuses_an_mpi_run_at_once():
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("cpsph: error: particles.n:"), proc.stderr
     assert "general path" in lines[0] and "n <=" in lines[0] and "MPI ranks" in lines[0]
+
+
+CONSERVATIVE_CASE = CURVED_FLUX_CASE.replace(
+    "[boundary.default]", '[boundary.cap]\nwhere = "z < -0.5"\ntype = "dirichlet"\nT = "310 + 5*x"\n[boundary.default]'
+)
+
+
+@needs_mpi
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_conservative_scheme_equals_serial_on_a_curved_part(tmp_path, ranks):
+    """The conservative scheme on a sphere with a convective band and a held cap: each rank keeps its rows of
+    the whole set's weights, so the field and the flows (the cap's reaction among them) are one process's to
+    1e-12."""
+    assert_equal_serial(tmp_path, "conservative", CONSERVATIVE_CASE, "conservative", n=9, ranks=ranks, flows_rtol=1e-12)

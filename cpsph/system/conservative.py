@@ -4,8 +4,8 @@ its flux patches as a surface source ``A_p q_in,p / (V_i rho_i c_i)`` on their o
 regions' flows as reactions: the sum of the pair fluxes into each Dirichlet particle, less what its own
 source and flux patches bring, plus the heat its prescribed change stores.
 
-What it does not take is refused here in one line naming the field (:func:`refuse`): the stencil path, MPI,
-the blend (validation refuses it first), a tensor k and material regions. The negative couplings (where
+What it does not take is refused here in one line naming the field (:func:`refuse`): the stencil path, the
+blend (validation refuses it first), a tensor k and material regions. The negative couplings (where
 the operator is not an M-matrix) are counted in ``system.monotonicity`` (:func:`monotonicity`), which every
 output's report carries.
 """
@@ -39,8 +39,6 @@ def refuse(case, ranks: int = 1) -> None:
     """CaseError, naming the field, for what the conservative scheme does not take."""
     if case.path == "stencil":
         raise CaseError("run.path", '"stencil" has no conservative scheme; use "general" or "auto"')
-    if ranks > 1:
-        raise CaseError("run.method", '"conservative" runs in one process (no MPI yet)')
     if case.sigma > 0:
         raise CaseError("run.sigma", '"conservative" takes no blend')
     if case.k_tensor is not None:
@@ -50,38 +48,41 @@ def refuse(case, ranks: int = 1) -> None:
 
 
 def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=True, power=None):
-    """Set the conservative weights, the flux map and the reactions on ``system`` (after its boundaries)."""
+    """Set the conservative weights, the flux map and the reactions on ``system`` (after its boundaries).
+
+    On an MPI rank (``layout``) the weights are those of the whole particle set, built on every rank alike
+    (:func:`_global_weights`: the correction couples every pair, so a rank's share alone would not give the
+    one-process weights), and the rank keeps its rows' entries: the same operator as one process, the set-up
+    not divided among the ranks."""
     refuse(case, 1 if layout is None else 2)
     n = system.n_rows
     V = np.asarray(quadrature_volumes(case, particles), dtype=float)
-    k = coefficient(case, "k", x)
-    grad_k = None
-    if not case.k.is_constant:
-        grad_k = np.column_stack([case.k.diff(axis).fn(x[:, 0], x[:, 1], x[:, 2]) for axis in "xyz"])
-        grad_k = np.broadcast_to(grad_k, (len(x), 3)).astype(float)
-    pt, lp = system.patches
-    free = system.free
-    closed = ~pt.is_type("dirichlet") & (lp >= 0)
-    closed[closed] &= free[lp[closed]]
-    S = np.zeros((len(x), 3))
-    np.add.at(S, lp[closed], pt.area[closed, None] * pt.normal[closed])
-    w = conservative_weights(
-        system.indptr, system.indices, x, V, k, system.h, particles.d0, free, S, grad_k,
-        order=(ORDER if (~free).any() else UNHELD_ORDER) if order is None else order, weighted=weighted,
-        power=POWER if power is None else power,
-    )  # fmt: skip
-    rows = np.repeat(np.arange(n), np.diff(system.indptr))
-    capacity = V * rho_c
-    system.e = w.a / capacity[rows]
+    wanted = None
+    if layout is None:
+        free = system.free
+        pt, lp = system.patches
+        k = coefficient(case, "k", x)
+        w, wanted = _weights(case, particles, system.indptr, system.indices, x, V, k, free, pt, lp, system.h,
+                             order, weighted, power)  # fmt: skip
+        a = w.a
+        rows = np.repeat(np.arange(n), np.diff(system.indptr))
+        capacity = V * rho_c
+        system.monotonicity = monotonicity(a, rows, free, n)
+    else:
+        w, wanted, a, mono = _global_weights(case, particles, system, layout, V, order, weighted, power)
+        rows = np.repeat(np.arange(n), np.diff(system.indptr))
+        capacity = np.zeros(len(x))
+        capacity[:n] = V[layout.local[:n]] * rho_c
+        V = V[layout.local]
+        system.monotonicity = mono
+    system.e = a / capacity[rows]
     system.capacity = capacity  # V rho c: diag(capacity) M is symmetric (cpsph.solve.symmetric)
     system.conservative = w
-    system.monotonicity = monotonicity(w.a, rows, free, n)
     mono = system.monotonicity
     log.info(
         f"conservative: {mono['negative_rows']} of {mono['rows']} free particles have a negative coupling "
         f"(the most negative {mono['most_negative']:.3g} of its row's diagonal)"
     )
-    wanted = (ORDER if (~free).any() else UNHELD_ORDER) if order is None else order
     if not w.residual <= EXACT:  # also NaN: a run on these weights would not be exact for linear fields
         raise CaseError(
             "run.method",
@@ -93,10 +94,56 @@ def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=T
             f"conservative: the {wanted} moments could not be met on these particles; the weights meet the "
             f"{w.order} moments only (exact for linear fields, below second order)"
         )
+    pt, lp = system.patches
     if system.flux is not None:
         system.flux_matrix = surface_matrix(system.flux, system.kc, V, n)
-    system.reactions = _reactions(system, w.a, rows, capacity, pt, lp)
+    system.reactions = _reactions(system, a, rows, capacity, pt, lp)
     return system
+
+
+def _weights(case, particles, indptr, indices, x, V, k, free, pt, lp, h, order, weighted, power):
+    """(Weights, the moments asked for) on the CSR lists ``indptr, indices`` over the points ``x`` (``lp``: each
+    patch's point, -1 off them)."""
+    grad_k = None
+    if not case.k.is_constant:
+        grad_k = np.column_stack([case.k.diff(axis).fn(x[:, 0], x[:, 1], x[:, 2]) for axis in "xyz"])
+        grad_k = np.broadcast_to(grad_k, (len(x), 3)).astype(float)
+    closed = ~pt.is_type("dirichlet") & (lp >= 0)
+    closed[closed] &= free[lp[closed]]
+    S = np.zeros((len(x), 3))
+    np.add.at(S, lp[closed], pt.area[closed, None] * pt.normal[closed])
+    wanted = (ORDER if (~free).any() else UNHELD_ORDER) if order is None else order
+    w = conservative_weights(
+        indptr, indices, x, V, k, h, particles.d0, free, S, grad_k, order=wanted, weighted=weighted,
+        power=POWER if power is None else power,
+    )  # fmt: skip
+    return w, wanted
+
+
+def _global_weights(case, particles, system, layout, V, order, weighted, power):
+    """The one-process weights on every particle, and the entries of this rank's rows: (Weights, the moments
+    asked for, a per local CSR entry, the monotonicity of the whole set)."""
+    from ..discretise import operators as op
+    from ..discretise.kernels import SUPPORT
+    from ..discretise.patches import patches_of
+
+    N = particles.N
+    x = particles.x
+    nb = op.find_neighbours(x, SUPPORT * system.h)
+    pt = patches_of(case, particles)
+    free = ~pt.dirichlet_particles(N)
+    k = coefficient(case, "k", x)
+    w, wanted = _weights(case, particles, nb.indptr, nb.indices, x, V, k, free, pt, pt.particle, system.h,
+                         order, weighted, power)  # fmt: skip
+    rows = np.repeat(np.arange(N, dtype=np.int64), np.diff(nb.indptr))
+    keys = rows * N + nb.indices.astype(np.int64)  # ascending: rows in order, columns ascending within a row
+    n = system.n_rows
+    local = np.asarray(layout.local, dtype=np.int64)
+    mine = local[np.repeat(np.arange(n), np.diff(system.indptr))] * N + local[system.indices.astype(np.int64)]
+    at = np.searchsorted(keys, mine)
+    if not (np.all(at < len(keys)) and np.array_equal(keys[np.minimum(at, len(keys) - 1)], mine)):
+        raise RuntimeError("a rank's neighbour pair is not a pair of the whole set")  # the halo is one support deep
+    return w, wanted, w.a[at], monotonicity(w.a, rows, free, N)
 
 
 def monotonicity(a, rows, free, n) -> dict:
