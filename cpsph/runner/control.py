@@ -17,7 +17,7 @@ import logging
 import signal
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from . import checkpoint as _checkpoint
 
@@ -38,6 +38,7 @@ class LoopState:
     rho: float | None = None
     rank: int = 0
     ranks: int = 1
+    step_seconds: list = field(default_factory=list)  # each step's advance alone, this run's steps
 
 
 class Observer:

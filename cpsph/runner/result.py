@@ -37,6 +37,7 @@ class Result:
     unstable_at: float | None = None
     spectral_radius: float | None = None  # of the semi-discrete operator, where estimated (dt = "auto")
     first_step_s: float = 0.0  # the first step alone: it includes loading or compiling the numba kernels
+    step_s: float | None = None  # the median of the steps after the first (the slowest rank's), outputs excluded
     ranks: int = 1
     reference_s: float = 0.0  # building and evaluating the exact or reference solution (not in setup_s, wall_s)
     signal: int = 0  # the signal (SIGINT 2, SIGTERM 15) that interrupted the run (status "interrupted")
@@ -69,6 +70,7 @@ class Result:
             "unstable_at": self.unstable_at,
             "spectral_radius": self.spectral_radius,
             "first_step_s": round(self.first_step_s, 4),
+            "step_s": None if self.step_s is None else round(self.step_s, 6),
             "reference_s": round(self.reference_s, 4),
             "ranks": self.ranks,
             "path": self.path,
@@ -162,6 +164,7 @@ def decode(case: Case, arrays) -> Result:
         unstable_at=s["unstable_at"],
         spectral_radius=s["spectral_radius"],
         first_step_s=s["first_step_s"],
+        step_s=s.get("step_s"),
         reference_s=s["reference_s"],
         ranks=s["ranks"],
         path=s.get("path", ""),

@@ -100,6 +100,8 @@ def run(case: Case, *, quiet: bool = True, particles=None, comm=None, observers=
             o.finish(state)
     result.wall_s = ctx.max(time.perf_counter() - t_loop - loop_reference_s)
     result.first_step_s = ctx.max(result.first_step_s)
+    later = state.step_seconds[1:]
+    result.step_s = ctx.max(float(np.median(later)) if len(later) else 0.0) if s.solver.marches else None
     result.reference_s = s.reference_s + loop_reference_s
     return result
 
@@ -112,13 +114,16 @@ def march(case, s, ctx, observers, state, plan, start, t_loop) -> float:
     result, T, n, N = state.result, s.T, s.system.n_rows, s.particles.N
     first_segment, first_k = start
     loop_reference_s = 0.0
+    seconds = state.step_seconds  # each step's advance alone (the step-time median of `cpsph scaling`)
     for i in range(first_segment, len(plan)):
         t_seg, m, h = plan[i]
         k0 = first_k if i == first_segment else 0
         state.t = t_seg + k0 * h if k0 > 0 else t_seg
         for k in range(k0 + 1, m + 1):
+            t_step = time.perf_counter()
             try:
                 s.advance(T, state.t, h)
+                seconds.append(time.perf_counter() - t_step)
             except StepError as exc:  # an implicit step that did not solve: no field past the last output
                 result.status = "unconverged"
                 log.warning(f"step {state.step + 1} at t = {state.t:.6g}: {exc}")

@@ -2,7 +2,8 @@
 
 A benchmark, not a test: it runs ``mpiexec -n R cpsph run CASE --n N`` for every (n, R) as a subprocess,
 with ``--threads`` numba threads per rank (default 1, so that ranks, not threads, are measured), and
-reads the JSON summary. Seconds per step exclude the first step (which loads the compiled kernels);
+reads the JSON summary. Seconds per step are the median of the steps after the first (which loads the compiled
+kernels), each step's advance alone, the slowest rank's: one slow step on a shared machine does not move it;
 the set-up column is neighbours + weights + that first step, the paper's "num = 1" column.
 """
 
@@ -30,10 +31,14 @@ def add_arguments(parser):
     parser.add_argument("--n", default="41,61,81", help="comma-separated lattice sizes")
     parser.add_argument("--ranks", default="1,2,4", help="comma-separated MPI rank counts")
     parser.add_argument(
-        "--steps", type=positive_int, default=10, help="steps per run (the first is excluded from s/step)"
+        "--steps", type=positive_int, default=40, help="steps per run (the first is excluded from s/step)"
     )
     parser.add_argument("--case", default="dirichlet-constant", help="built-in case or TOML path")
     parser.add_argument("--threads", type=positive_int, default=1, help="numba threads per rank")
+    parser.add_argument(
+        "--bind", choices=("core", "none"), default="core",
+        help="bind each rank to a core (mpiexec -bind-to; default core: unbound ranks migrate and share cores)",
+    )  # fmt: skip
     parser.add_argument(
         "--oversubscribe", action="store_true", help="allow more ranks x threads than this machine has cores"
     )
@@ -44,7 +49,7 @@ def mpiexec_path():
     return shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
 
 
-def measure(case: str, n: int, ranks: int, steps: int, threads: int) -> dict:
+def measure(case: str, n: int, ranks: int, steps: int, threads: int, bind: str = "core") -> dict:
     """One run of ``steps`` steps of dt = 1e-4 on ``ranks`` ranks; its summary plus the derived timings."""
     mpiexec = mpiexec_path()
     if mpiexec is None:
@@ -52,6 +57,8 @@ def measure(case: str, n: int, ranks: int, steps: int, threads: int) -> dict:
     t_end = steps * 1e-4
     cmd = [
         mpiexec,
+        "-bind-to",
+        bind,
         "-n",
         str(ranks),
         sys.executable,
@@ -77,7 +84,7 @@ def measure(case: str, n: int, ranks: int, steps: int, threads: int) -> dict:
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed: {proc.stderr.strip().splitlines()[-1:]}")
     s = json.loads(proc.stdout.strip().splitlines()[-1])
-    per_step = (s["wall_s"] - s["first_step_s"]) / max(1, s["steps"] - 1)
+    per_step = s["step_s"]  # the median of the steps after the first, the slowest rank's
     return {
         "case": s["case"],
         "n": n,
@@ -118,7 +125,7 @@ def run(args) -> int:
         base = None
         for r in ranks:
             try:
-                row = measure(args.case, n, r, args.steps, args.threads)
+                row = measure(args.case, n, r, args.steps, args.threads, args.bind)
             except (RuntimeError, subprocess.TimeoutExpired) as exc:
                 logging.getLogger("cpsph").error(f"error: scaling: {exc}")
                 return 1
@@ -151,6 +158,6 @@ def _table(rows):
             f" {paper if paper is not None else '-':>12} {ratio:>10}"
         )
     print(
-        "s/step: mean of the steps after the first; set-up: neighbours, weights and the first step "
+        "s/step: median of the steps after the first (the slowest rank's); set-up: neighbours, weights and the first step "
         "(the paper's num = 1 column: 3182 s on 1 CPU at n = 81). Paper: Jiang et al. 2017, Tables 2-3."
     )
