@@ -67,11 +67,13 @@ def run(case: Case, *, quiet: bool = True, particles=None, comm=None, observers=
     unextended = int(ctx.sum(itf.unextended)) if itf is not None else 0  # a collective: on every rank
     if itf is not None and (itf.off_plane or unextended):
         log.warning(
-            f"material interfaces: {itf.off_plane} lattice segments cut between particles (a where region's edge "
-            f"off the lattice planes; box regions put their faces on them), {unextended} pairs "
-            "across materials with no lattice path (corners, off-lattice particles): there the interface is not "
-            "sharp (docs/materials.md)"
+            f"material interfaces: {itf.off_plane} lattice segments with a layer thinner than a segment inside "
+            f"them (not resolved), {unextended} pairs across materials with no lattice path (corners, off-lattice "
+            "particles): there the interface is not sharp (docs/materials.md)"
         )
+    if itf is not None and itf.cuts:
+        log.info(f"material interfaces: {itf.cuts} lattice segments cut between particles, each crossed with its "
+                 "two pieces' k in series")  # fmt: skip
     plan = segments(case.outputs, s.dt)
     state = LoopState(result, sum(m for _, m, _ in plan), dt=s.dt, rho=s.rho, rank=ctx.rank, ranks=ctx.size)
     first_segment, first_k = 0, 0
