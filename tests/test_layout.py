@@ -12,7 +12,15 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "cpsph"
 # lowest first; a module may import its own layer and the layers below, never one above
 LAYERS = [
-    {"cpsph.config", "cpsph.errors", "cpsph.schemes", "cpsph.solve.registry", "cpsph.sums", "cpsph.paper", "cpsph.version"},
+    {
+        "cpsph.config",
+        "cpsph.errors",
+        "cpsph.schemes",
+        "cpsph.solve.registry",
+        "cpsph.sums",
+        "cpsph.paper",
+        "cpsph.version",
+    },
     {"cpsph.problem"},
     {"cpsph.discretise"},
     {"cpsph.system"},

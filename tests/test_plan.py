@@ -5,8 +5,8 @@ import pytest
 import cpsph
 from cpsph.errors import CaseError
 from cpsph.runner.plan import plan
-from cpsph.system import memory_bytes
 from cpsph.solve.registry import NAMES, SOLVERS
+from cpsph.system import memory_bytes
 
 
 def test_plan_of_a_lattice_case():

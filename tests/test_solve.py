@@ -36,7 +36,9 @@ def test_every_record_says_what_it_is_and_builds():
         assert record.mpi == (record.one_process == "")
     steady = SOLVERS["steady"]
     assert not steady.marches and steady.selected_by == "run.steady" and not steady.wants_radius("auto")
-    assert SOLVERS["rkc"].wants_radius(0.1) and not SOLVERS["pc"].wants_radius(0.1) and SOLVERS["pc"].wants_radius("auto")
+    assert (
+        SOLVERS["rkc"].wants_radius(0.1) and not SOLVERS["pc"].wants_radius(0.1) and SOLVERS["pc"].wants_radius("auto")
+    )
     assert of_case(cpsph.load_case("steady-block", n=5)) is steady
     assert of_case(cpsph.load_case("dirichlet-constant", n=5, integrator="cn")) is SOLVERS["cn"]
 

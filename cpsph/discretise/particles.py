@@ -99,7 +99,12 @@ def surface_layout(case: Case) -> Particles:
         dx[made.n_interior :] = 0.0
         x = x + dx
     n = int(round(float(np.max(np.array(d.upper) - np.array(d.lower))) / d0)) + 1
-    patch = (made.patch_particle.astype(np.int64), made.patch_normal, made.patch_area, made.patch_group.astype(np.int64))
+    patch = (
+        made.patch_particle.astype(np.int64),
+        made.patch_normal,
+        made.patch_area,
+        made.patch_group.astype(np.int64),
+    )
     return Particles(x, d0, faces, n, patch_data=patch, volumes=made.volume)
 
 

@@ -69,9 +69,7 @@ class Preview:
             "nearest_median": float(np.median(nearest) / self.d0),
             "faces": {n: float(pt["area"][pt["face"] == f].sum()) for f, n in enumerate(self.face_names)},
             "regions": {n: float(pt["area"][pt["region"] == r].sum()) for r, n in enumerate(self.region_names)},
-            "materials": {
-                n: float(self.volume[self.material == m].sum()) for m, n in enumerate(self.material_names)
-            },
+            "materials": {n: float(self.volume[self.material == m].sum()) for m, n in enumerate(self.material_names)},
             "seconds": float(self.seconds),
             "region_names": list(self.region_names),
             "face_names": list(self.face_names),

@@ -21,10 +21,10 @@ from ..discretise.particles import Particles, make_particles
 from ..errors import CaseError
 from ..problem.case import Case
 from ..problem.reference import reference_fn
-from ..system import make_system
-from ..system.boundary import coefficient
 from ..solve.registry import Solver
 from ..solve.spectrum import choose_dt, spectral_radius
+from ..system import make_system
+from ..system.boundary import coefficient
 from .guards import checked_plan, guard_steps
 from .plan import Plan
 

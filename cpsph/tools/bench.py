@@ -130,8 +130,8 @@ def _child(spec):
         return
 
     from ..discretise.particles import make_particles
-    from ..solve.explicit import predictor_corrector
     from ..problem.case import load_case
+    from ..solve.explicit import predictor_corrector
     from ..system import make_system
 
     numba.set_num_threads(spec["threads"])

@@ -18,8 +18,8 @@ import numpy as np
 from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
 from ..discretise.particles import make_particles
-from ..solve.explicit import amplification
 from ..problem.case import Case
+from ..solve.explicit import amplification
 from ..system import make_system
 
 DENSE_MAX = 4000
