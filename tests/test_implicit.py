@@ -114,3 +114,39 @@ def test_bdf2_through_a_run_matches_the_exact_solution_and_reports_a_balance():
     assert abs(r.errors[-1]["e2"] - pc.errors[-1]["e2"]) < 0.1 * pc.errors[-1]["e2"]  # the time error is small
     balance = r.summary()["boundary"][-1]["balance"]
     assert abs(balance["defect"]) < 1e-10 * max(1.0, abs(balance["boundary_flow"]))
+
+
+def test_time_tol_picks_the_step_from_the_accuracy_asked_for():
+    """run.time_tol: dt = "auto" of bdf2 by step doubling at the start, so that the time error at t_end, against a
+    time-converged run on the same particles, is within the tolerance, where the stability-based auto step (20
+    times the explicit limit) misses the tighter one."""
+    from cpsph.runner.solver import run
+
+    base = load_case("dirichlet-constant", n=9, method="conservative", integrator="bdf2")
+    base = base.replace(t_end=0.1, outputs=(0.1,))
+    ref = run(base.replace(dt=0.1 / 1600)).fields[-1]
+    steps = {}
+    for tol in (1e-3, 1e-4, 1e-5, 1e-6):
+        r = run(base.replace(time_tol=tol))
+        assert r.status == "ok"
+        error = float(np.max(np.abs(r.fields[-1] - ref)))
+        assert error <= tol, (tol, error, r.dt)
+        steps[tol] = r.dt
+    assert steps[1e-3] > 3 * steps[1e-5]  # a looser tolerance, a longer step (dt ~ sqrt(tol))
+    plain = run(base)
+    assert float(np.max(np.abs(plain.fields[-1] - ref))) > 1e-5 and plain.dt > steps[1e-5]
+
+
+@pytest.mark.parametrize(
+    "run_table,reason",
+    [({"integrator": "pc"}, "implicit integrator"), ({"integrator": "bdf2", "dt": 0.01}, "dt"),
+     ({"integrator": "bdf2", "time_tol": -1}, "must be")],
+)  # fmt: skip
+def test_time_tol_is_refused_where_it_does_not_apply(run_table, reason):
+    from cpsph.errors import CaseError
+
+    doc = {"name": "t", "particles": {"n": 5}, "boundary": {"default": {"type": "dirichlet", "T": "0"}},
+           "run": {"time_tol": 1e-3, **run_table}}  # fmt: skip
+    with pytest.raises(CaseError) as err:
+        from_dict(doc)
+    assert err.value.field == "run.time_tol" and reason in err.value.reason

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..errors import CaseError
 from ..schemes import METHODS, SCHEMES
-from ..solve.registry import NAMES
+from ..solve.registry import NAMES, SOLVERS
 from . import expr as _expr
 from .builtins import builtin_names, builtin_text
 from .domain import DOMAIN_KEYS, Domain
@@ -81,7 +81,19 @@ KNOWN = {
     "initial": ("T",),
     "boundary": BOUNDARY_KEYS,
     "exact": ("T",),
-    "run": ("method", "upwind", "dt", "t_end", "outputs", "safety", "path", "sigma", "integrator", "steady"),
+    "run": (
+        "method",
+        "upwind",
+        "dt",
+        "t_end",
+        "outputs",
+        "safety",
+        "path",
+        "sigma",
+        "integrator",
+        "steady",
+        "time_tol",  # an implicit integrator's dt = "auto": the time-integration error allowed at t_end (K)
+    ),  # fmt: skip
     "report": REPORT_KEYS,  # the quantities of interest (cpsph.problem.quantities): not in the fingerprint
 }
 
@@ -113,6 +125,7 @@ class Case:
     sigma: float = 0.0  # stabilising blend: (1 - sigma) L_twopass + sigma L_compact (cpsph.discretise.compact)
     integrator: str = "pc"
     steady: bool = False  # solve the steady problem F(T) = 0 directly (cpsph.solve.steady) instead of marching
+    time_tol: float | None = None  # cn, bdf2 with dt = "auto": the step from this error at t_end (cpsph.solve.accuracy)
     description: str = ""
     materials: tuple = ()  # Material regions ([material.<name>]), first match wins; rho, c, k: the default's
     material_name: str = "default"  # the default material's name (what no region takes)
@@ -354,6 +367,7 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
         sigma=run.get("sigma", _DEFAULT["sigma"]),
         integrator=run.get("integrator", _DEFAULT["integrator"]),
         steady=run.get("steady", _DEFAULT["steady"]),
+        time_tol=run.get("time_tol", _DEFAULT["time_tol"]),
         source=source,
         report=report,
     )
@@ -418,6 +432,15 @@ def validate(case: Case) -> Case:
             "run.safety", f"must be in (0, 1] (a fraction of the explicit stability limit), got {_show(case.safety)}"
         )
     changes["safety"] = safety
+    if case.time_tol is not None:
+        implicit = tuple(name for name, r in SOLVERS.items() if r.marches and not r.explicit)
+        if case.steady or case.integrator not in implicit or case.dt != "auto":
+            raise CaseError(
+                "run.time_tol",
+                f'sets dt = "auto" of an implicit integrator ({", ".join(implicit)}); this run has integrator '
+                f"{case.integrator!r}, dt {_show(case.dt)}" + (", steady" if case.steady else ""),
+            )
+        changes["time_tol"] = float(_number(case.time_tol, "run.time_tol", positive=True))
     if "dt" in changes and t_end / changes["dt"] > MAX_STEPS:
         raise CaseError("run.dt", f"t_end / dt = {t_end / changes['dt']:.3g} steps; at most {MAX_STEPS:.0e}")
     if not isinstance(case.outputs, (list, tuple)):
@@ -556,6 +579,9 @@ def dump_summary(case: Case) -> dict:
             if value is None:  # an isotropic k: the description (and fingerprint) of the cases before tensors
                 continue
             value = tensor_text(value)
+        elif f.name == "time_tol":
+            if value is None:  # no accuracy asked of dt: the description (and fingerprint) of the cases before it
+                continue
         elif isinstance(value, _expr.Expr):
             value = str(value)
         elif isinstance(value, Domain):

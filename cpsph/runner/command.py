@@ -25,7 +25,9 @@ from ..errors import CaseError
 EXIT_OK, EXIT_BAD_INPUT, EXIT_UNSTABLE, EXIT_UNCONVERGED = 0, 2, 3, 5
 STATUS_CODES = {"ok": EXIT_OK, "unstable": EXIT_UNSTABLE, "unconverged": EXIT_UNCONVERGED}
 # the Case fields a command may override (None: the case's own value); a checkpoint stores those given
-OVERRIDES = ("n", "spacing", "method", "upwind", "dt", "t_end", "outputs", "path", "sigma", "integrator", "steady")
+OVERRIDES = (
+    "n", "spacing", "method", "upwind", "dt", "t_end", "outputs", "path", "sigma", "integrator", "steady", "time_tol",
+)  # fmt: skip
 log = logging.getLogger("cpsph")
 
 

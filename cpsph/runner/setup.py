@@ -9,6 +9,7 @@ estimates the spectral radius where the plan's solver needs it, picks ``dt`` and
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 
@@ -27,6 +28,8 @@ from ..system import make_system
 from ..system.boundary import coefficient
 from .guards import checked_plan, guard_steps
 from .plan import Plan
+
+log = logging.getLogger("cpsph")
 
 BLOWUP_FACTOR = 10.0  # times the maximum-principle bound
 
@@ -164,6 +167,18 @@ def prepare(case: Case, ctx, *, particles: Particles | None = None, resume=None,
     if rho is None and solver.wants_radius(case.dt):
         rho = spectral_radius(system, ctx, particles.N, about=about)
     dt = resume["dt"] if resumed and case.dt == "auto" else choose_dt(case, rho)  # t_end where it does not march
+    if case.time_tol is not None and not resumed:  # an implicit integrator's step from the accuracy asked for
+        from ..solve.accuracy import accurate_dt
+
+        def build(system):
+            return solver.build(system, rho=rho, case=case, particles=particles, about=about)
+
+        dt, trials = accurate_dt(build, system, T, case.time_tol, case.t_end, dt)
+        log.info(
+            f"dt = {dt:.4g} for a time error of {case.time_tol:g} at t_end (step doubling: "
+            + ", ".join(f"{r * case.t_end:.3g} at dt {h:.3g}" for h, r in trials)
+            + ")"
+        )
     if solver.marches:
         guard_steps(case.t_end, dt, rho)
     else:
