@@ -73,9 +73,7 @@ def _run_arguments(r):
     r.add_argument("--outputs", type=times, help="comma-separated output times t1,t2,... (<= t_end)")
     r.add_argument("--sigma", type=number, help="stabilising blend: fraction of the compact Laplacian (0 = none)")
     r.add_argument("--integrator", choices=INTEGRATORS, help="pc (the paper's, default), rkc, cn, bdf2")
-    r.add_argument(
-        "--time-tol", type=number, help="cn, bdf2 with dt auto: the step from this time error at t_end (K)"
-    )
+    r.add_argument("--time-tol", type=number, help="cn, bdf2 with dt auto: the step from this time error at t_end (K)")
     r.add_argument(
         "--steady", action="store_const", const=True, default=None, help="solve for the steady state ([run] steady)"
     )
