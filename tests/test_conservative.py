@@ -362,3 +362,56 @@ def test_the_least_norm_weighted_by_a0_squared_makes_fewer_couplings_negative(mo
                         "boundary": held_or_flux("flux", {"faces": ["xmin"]})})  # fmt: skip
     assert s.conservative.order == "second"
     assert patch_residual(case, p, s) < 1e-11
+
+
+# ------------------------------------------------------------------------------------------ the bracket
+
+
+def bracket(boundary, n=11, **run):
+    from test_geometry import BRACKET
+
+    return from_dict({"name": "bracket", "domain": BRACKET, "particles": {"n": n}, "initial": {"T": "20 + 30*x*z"},
+                      "boundary": boundary, "run": {"method": "conservative", **run}})  # fmt: skip
+
+
+@pytest.mark.parametrize("integrator", ["pc", "bdf2"])
+def test_an_insulated_bracket_keeps_its_heat_explicit_and_implicit(integrator):
+    """The README's bracket (a union with a hole), zero flux, no source: 1,000 steps, explicit (under its
+    limit) or bdf2 (CG-AMG, a step 100 times that), the heat constant to 1e-12 of itself."""
+    from cpsph.solve.bdf2 import bdf2
+
+    case = bracket({"default": {"type": "neumann"}})
+    p = make_particles(case)
+    s = make_system(case, p)
+    T0 = case.T0.fn(p.x[:, 0], p.x[:, 1], p.x[:, 2]) + np.zeros(p.N)
+    dt = 0.2 * p.d0**2 / 3.0
+    if integrator == "pc":
+        T = march(s, T0.copy(), 1000, dt)
+    else:
+        T, advance = T0.copy(), bdf2(s)
+        for m in range(1000):
+            advance(T, m * 100 * dt, 100 * dt)
+        assert "hierarchies" in advance.stats
+    E0, E = heat(case, p, s, T0), heat(case, p, s, T)
+    assert np.abs(T - T0).max() > 1.0
+    assert abs(E - E0) <= 1e-12 * abs(E0), (E0, E)
+
+
+def test_the_held_and_cooled_bracket_stays_within_its_data():
+    """Steady, the bolt hole held at 80 C, the air at 20 C: no particle outside [20, 80] (a discrete maximum
+    principle this operator does not guarantee: its negative couplings are counted in the summary), and the
+    flows balance with no defect."""
+    case = bracket(
+        {"bolt": {"faces": ["hole"], "type": "dirichlet", "T": "80"},
+         "air": {"faces": ["foot", "web"], "where": "nz > -0.9", "type": "convection", "h": "10", "T_inf": "20"},
+         "default": {"type": "neumann"}},
+        n=15, steady=True,
+    )  # fmt: skip
+    r = cpsph.run(case)
+    T = r.fields[-1]
+    assert r.status == "ok" and T.min() >= 20.0 and T.max() <= 80.0 + 1e-9, (T.min(), T.max())
+    report = r.reports[-1]
+    assert report["monotonicity"]["negative_couplings"] > 0  # so the bound above is measured, not guaranteed
+    flows = {g["region"]: g["flow"] for g in report["regions"]}
+    assert abs(report["balance"]["defect"]) < 1e-10 * abs(flows["bolt"])
+    assert flows["bolt"] == pytest.approx(-flows["air"], rel=1e-10)
