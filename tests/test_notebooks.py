@@ -118,14 +118,7 @@ def run_script(path, env, timeout=600):
 # each with its own checks; the others (50-140 s each at tiny on a loaded 2-core machine) run in `make test-all`
 # and, at the quick size, in `make gallery`
 QUICK_NOTEBOOKS = ("01_dirichlet_constant",)
-# A finding, kept failing where it shows: since interfaces between lattice planes are crossed in series
-# (c0569cf), notebook 08 at tiny (0.02 m, the insulation's faces at x = 0.15 and 0.27 between planes) puts
-# cpsph's coldest inside point 1.39 K below FEM Q2's (12.50 against 13.89 C; 0.46 K before), past the notebook's
-# own 1 K check, while its inside flow came from +7.9 % to -1.5 % of FEM Q2's. At quick (0.01 m, every plane on
-# the lattice) the notebook passes its checks (13.28 C). Not understood yet: the cold bridge's rows beside a cut.
-KNOWN_FAILING = {
-    "08_bracket_wall": "coldest inside point 1.39 K below FEM Q2 at 0.02 m since the cut interfaces (c0569cf)"
-}
+KNOWN_FAILING: dict = {}  # notebook -> the reason its run fails, kept as a strict xfail (none now)
 EXECUTED = [
     p
     if p.stem in QUICK_NOTEBOOKS

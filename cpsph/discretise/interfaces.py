@@ -256,16 +256,19 @@ def one_sided(itf: Interfaces, indptr, indices, local=None, n_rows=None) -> np.n
     keep = np.ones(len(indices), dtype=bool)
     lattice = (itf.ijk, itf.grid, itf.step, itf.seg_mat, itf.seg_k)
     plane = itf.on_plane if itf.plane is None else itf.plane
-    _one_sided(indptr, indices, keep, local, itf.ids, itf.k_own, *lattice, itf.on_plane, plane, n_rows)
+    cut_row = np.zeros(len(itf.ids), dtype=bool) if itf.cut_row is None else itf.cut_row
+    _one_sided(indptr, indices, keep, local, itf.ids, itf.k_own, *lattice, itf.on_plane, plane, cut_row, n_rows)
     return keep
 
 
 @njit(parallel=True)
-def _one_sided(indptr, indices, keep, local, ids, k_own, ijk, grid, step, seg_mat, seg_k, rows, plane, n_rows):
+def _one_sided(indptr, indices, keep, local, ids, k_own, ijk, grid, step, seg_mat, seg_k, rows, plane, cut_row, n_rows):
     for i in prange(n_rows):
         gi = local[i]
         if ijk[gi, 0] < 0:
             continue
+        if not cut_row[gi] and (plane[gi] or _thin(step, plane, gi)):
+            continue  # a row on an interface plane (or one interval from it) with no cut beside it: every pair
         whole = rows[gi] or _thin(step, rows, gi)
         M = ids[gi]
         pts = np.empty(64, dtype=np.int64)
