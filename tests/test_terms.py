@@ -43,7 +43,7 @@ def _field(p):
 
 KINDS = [
     ("cpsph", "general", 0.0, [TwoPass, Source]),
-    ("cpsph", "general", 0.2, [TwoPass, PairSum, FluxMap, Source]),
+    ("cpsph", "general", 0.2, [TwoPass, Source]),  # the blend's PairSum and FluxMap inside TwoPass
     ("taylor2", "general", 0.0, [PairSum, FluxMap, Source]),
     ("sph", "general", 0.0, [PairSum, FluxMap, Source]),
     ("fo-ssph", "general", 0.0, [TwoPass, Source]),
@@ -55,6 +55,8 @@ def test_the_system_is_a_tuple_of_terms_and_rhs_is_their_sum(method, path, sigma
     """The terms are those the scheme has, frozen; rhs is their sum term by term (each applied on its own)."""
     _, p, system = _system(method, path, sigma=sigma)
     assert isinstance(system.terms, tuple) and [type(t) for t in system.terms] == kinds
+    if sigma:  # the blend's compact Laplacian and its flux map, weighed inside the two-pass term's kc
+        assert [type(t) for t in system.terms[0].blend_terms] == [PairSum, FluxMap]
     with pytest.raises(dataclasses.FrozenInstanceError):
         system.terms[0].n = 3
     T = _field(p)

@@ -98,8 +98,8 @@ class System(Semidiscrete):
 
 def _terms(system: System) -> tuple:
     """The operator of an assembled system as terms (:mod:`cpsph.system.terms`), in the order ``rhs`` adds
-    them: the interior pass or passes (their boundary closures inside, for two-pass schemes), the flux
-    faces' map (one-pass schemes), the blend's compact Laplacian and its flux map, the source."""
+    them: the interior pass or passes (for two-pass schemes their boundary closures and the blend's compact
+    Laplacian and its flux map inside), the flux faces' map (one-pass schemes), the source."""
     n = system.n_rows
     closure = None if system.flux is None else NormalGradient(system.flux)
     if system.e is not None:
@@ -107,6 +107,12 @@ def _terms(system: System) -> tuple:
         if closure is not None:
             terms.append(FluxMap(system.flux_matrix, closure, n))
     else:
+        blend = ()
+        if system.compact is not None:  # the blend's compact Laplacian and its flux map, weighed by sigma inside
+            cp, ci, cw = system.compact
+            blend = (PairSum(cp, ci, cw, n),)
+            if closure is not None and system.compact_flux is not None:
+                blend += (FluxMap(system.compact_flux, closure, n),)
         terms = [
             TwoPass(
                 system.indptr,
@@ -125,17 +131,10 @@ def _terms(system: System) -> tuple:
                 neumann_P=system.neumann_P,
                 closure=closure,
                 blend=system.sigma,
+                blend_terms=blend,
                 exchange=system.exchange,
-            )  # fmt: skip
+            )
         ]
-    if system.compact is not None:
-        cp, ci, cw = system.compact
-        scale = system.sigma * system.kc
-        terms.append(PairSum(cp, ci, cw, n, scale))
-        if closure is not None and system.compact_flux is not None:
-            from scipy import sparse
-
-            terms.append(FluxMap(sparse.diags(scale) @ system.compact_flux, closure, n))
     if system.source_fn is not None:
         terms.append(Source(system.source_fn, n))
     return tuple(terms)

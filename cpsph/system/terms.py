@@ -8,9 +8,10 @@ term                          what it adds to ``F_i``
 ============================  =====================================================================
 :class:`PairSum`              ``s_i sum_j e_ij (T_j - T_i)``: a one-pass interior (sph, taylor2,
                               taylor4, conservative, convection folded into ``e``), or the blend's
-                              compact Laplacian (``s = sigma kc``)
+                              compact Laplacian (a term of the two-pass term's blend)
 :class:`TwoPass`              ``s_i [D (P G T + N g)]_i + (C T)_i``: the two-pass interior (cpsph,
-                              fo-ssph, a tensor k) with its boundary closures on the gradient
+                              fo-ssph, a tensor k) with its boundary closures on the gradient and
+                              the blend's terms
 :class:`FluxMap`              ``(Z g)_i``: the flux faces' closure of a one-pass interior (or of the
                               blend's compact Laplacian), ``g`` the patches' normal gradients
 :class:`Source`               ``f_i / (rho c)_i``
@@ -213,9 +214,11 @@ class TwoPass(Term):
     with ``G`` the corrected gradient, ``K`` a tensor k (None: scalar), ``P`` the zero-flux projections of
     the boundary rows, ``N g`` the flux patches' normals times their normal gradients (times k for a tensor
     k: the conormal flux ``n . K grad T = q_in``), ``D`` the divergence pass (``w_div``, or the gradient's
-    weights) with the material interfaces' diagonal term ``b`` (``div_b``), ``s`` ``kc (1 - sigma)`` for a
-    scalar k (the blend's share) or ``1 / (rho c)`` for a tensor k, and ``C`` the convection weights (in the
-    gradient's pass over the pairs). On an MPI rank ``exchange`` fills the halo's q between the passes.
+    weights) with the material interfaces' diagonal term ``b`` (``div_b``), ``s`` ``kc`` for a scalar k or
+    ``1 / (rho c)`` for a tensor k, and ``C`` the convection weights (in the gradient's pass over the pairs).
+    With the blend, ``F_i = kc_i [(1 - sigma) (D q)_i + sigma (B T)_i] + (C T)_i``: ``B`` the sum of
+    ``blend_terms`` (the compact Laplacian, :class:`PairSum`, and its flux map, :class:`FluxMap`), evaluated
+    inside the scaling by kc as the blend is defined (docs/method.md section 5). On an MPI rank ``exchange`` fills the halo's q between the passes.
     """
 
     indptr: np.ndarray
@@ -233,7 +236,8 @@ class TwoPass(Term):
     neumann_idx: np.ndarray | None = None
     neumann_P: np.ndarray | None = None
     closure: NormalGradient | None = None
-    blend: float = 0.0  # sigma: the interior weighs (1 - sigma)
+    blend: float = 0.0  # sigma: the interior weighs (1 - sigma), the blend's terms sigma
+    blend_terms: tuple = ()  # the blend's compact Laplacian and its flux map, inside the scaling by kc
     exchange: object = None
 
     def assign(self, T, t, out):
@@ -264,13 +268,23 @@ class TwoPass(Term):
         else:
             if self.blend:
                 rows *= 1.0 - self.blend
+                rows += self.blend * evaluate(self.blend_terms, T, t, self._blend_buffer())[:n]
             rows *= self.kc
         if self.c is not None:
             rows += self.s
         return out
 
+    def _blend_buffer(self):
+        buf = getattr(self, "_lc", None)
+        if buf is None:
+            buf = np.zeros(self.n)
+            object.__setattr__(self, "_lc", buf)
+        return buf
+
     def linearise(self, about=None):
-        return self if self.closure is None else replace(self, closure=self.closure.linearise(about))
+        if self.closure is None:
+            return self
+        return replace(self, closure=self.closure.linearise(about), blend_terms=linearised(self.blend_terms, about))
 
     def matrix(self, about=None, N=None):
         """``s (D (P K G + N Lambda S)) + C`` from the stored weights, block by block (``G_a``, ``D_a`` the
@@ -307,7 +321,9 @@ class TwoPass(Term):
         if self.K is not None:
             M = sparse.diags(1.0 / self.rho_c) @ D
         else:
-            M = sparse.diags(self.kc * (1.0 - self.blend)) @ D
+            if self.blend:
+                D = (1.0 - self.blend) * D + self.blend * assembled(self.blend_terms, about, N)
+            M = sparse.diags(self.kc) @ D
         if self.c is not None:
             M = M + difference(ip, ix, self.c, n, N)
         return M.tocsr()
