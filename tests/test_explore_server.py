@@ -34,6 +34,8 @@ def hook(event, args):
     if event == "open" and args and marker in str(args[0]):
         os.write(2, ("OPENED " + str(args[0]) + "\\n").encode())
 sys.addaudithook(hook)
+import secrets
+secrets.token_urlsafe = lambda nbytes=None: "-" + "x" * 31  # a token starting with "-" (1 in 64 do): still served
 from cpsph.tools.cli import main
 sys.exit(main(sys.argv[2:]))
 """

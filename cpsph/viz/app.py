@@ -257,7 +257,9 @@ def case_explorer(cases=None, *, port: int = DEFAULT_PORT, host: str = HOST, tok
 
     server.controller.on_server_bind.add(bind)
     server.controller.on_server_ready.add(ready)
-    argv, sys.argv = sys.argv, [sys.argv[0], "--authKey", token]  # trame parses sys.argv: only wslink's secret
+    # trame parses sys.argv: only wslink's secret, as one "--authKey=..." (a token_urlsafe token may begin with
+    # "-", which argparse takes for an option after a separate "--authKey": 1 start in 64 failed so)
+    argv, sys.argv = sys.argv, [sys.argv[0], f"--authKey={token}"]
     try:
         return server.start(port=port, host=host, open_browser=False, show_connection_info=False, timeout=0,
                             exec_mode=exec_mode)  # fmt: skip
