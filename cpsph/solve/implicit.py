@@ -23,7 +23,7 @@ def linear_solver(system, rtol: float = 1e-10, name: str = "an implicit step"):
     (:mod:`cpsph.solve.symmetric`), any other by matrix-free GMRES (restart 60, 200 restarts at most)."""
     free = np.flatnonzero(system.free[: system.n_rows])
     if symmetric_form(system) is not None:
-        steps = SymmetricSteps(system, rtol=min(rtol, 1e-12))
+        steps = SymmetricSteps(system, rtol=rtol)
 
         def solve(a, r, t, about, x0):
             return steps.solve(a, r, about, x0)

@@ -13,7 +13,9 @@ conductances, and the flux faces' ``-h A`` on the diagonal), has implicit steps 
 
     A = C - \\theta\\, dt\\, K \\qquad (\\theta = 1/2 \\text{ Crank-Nicolson}, \\ \\theta = 2/3 \\text{ BDF2})
 
-are symmetric positive definite, so conjugate gradients solve them, preconditioned by one V-cycle of
+are symmetric positive definite, so conjugate gradients solve them (from the last step's solution, the
+result shifted by a constant so that the residual sums to zero: the step's heat balance exact to round-off
+at any tolerance), preconditioned by one V-cycle of
 smoothed-aggregation AMG (pyamg). The hierarchy is built from the first step's matrix and reused while
 ``theta dt`` stays the same; where a face radiates ``K`` is linearised about each step's start and the
 hierarchy of the first matrix still preconditions the later ones (they differ on the radiating faces' rows
@@ -45,7 +47,7 @@ def symmetric_form(system):
 class SymmetricSteps:
     """Solves ``(C - theta dt K) x = C r`` on the free particles by CG-AMG (:func:`solve`)."""
 
-    def __init__(self, system, rtol: float = 1e-12, maxiter: int = 500):
+    def __init__(self, system, rtol: float = 1e-10, maxiter: int = 500):
         from ..system.general import operator_matrix
 
         form = symmetric_form(system)
@@ -58,6 +60,7 @@ class SymmetricSteps:
         self._K = None
         self._hierarchy = None  # (theta dt, pyamg preconditioner)
         self._matrix = None  # (theta dt, C - theta dt K): kept while K and theta dt are
+        self._last = None  # the last solve's x: the next one starts there (the steps' increments vary slowly)
         self.stats = {"iterations": 0, "hierarchies": 0, "asymmetry": 0.0}
 
     def stiffness(self, about=None):
@@ -80,8 +83,9 @@ class SymmetricSteps:
 
         K = self.stiffness(about)
         if self.radiates or self._matrix is None or self._matrix[0] != theta_dt:
-            self._matrix = (theta_dt, (sparse.diags(self.c) - theta_dt * K).tocsr())
-        A = self._matrix[1]
+            A = (sparse.diags(self.c) - theta_dt * K).tocsr()
+            self._matrix = (theta_dt, A, float(A.sum()))  # with 1^T A 1, the residual's shift's denominator
+        _, A, total = self._matrix
         if self._hierarchy is None or self._hierarchy[0] != theta_dt:
             import pyamg
 
@@ -94,9 +98,15 @@ class SymmetricSteps:
             count[0] += 1
 
         b = self.c * r
-        x, info = cg(A, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=self._hierarchy[1],
+        start = x0 if self._last is None or len(self._last) != len(b) else self._last
+        x, info = cg(A, b, x0=start, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=self._hierarchy[1],
                      callback=callback)  # fmt: skip
         self.stats["iterations"] += count[0]
         if info != 0:
             raise StepError(f"CG-AMG did not reach rtol {self.rtol:g} in {self.maxiter} iterations (info {info})")
+        # the residual's sum to zero by a uniform shift: sum_i (b - A x)_i is the heat the step's balance would
+        # miss (the sum of the rows of A is C's where no face or held particle takes heat), so the balance
+        # holds to round-off whatever the tolerance
+        x = x + float(np.sum(b - A @ x)) / total
+        self._last = x
         return x
