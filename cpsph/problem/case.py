@@ -52,6 +52,8 @@ _TOO_DEEP = f"tables and arrays nested deeper than {MAX_NESTING} levels"
 _NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}")  # a file stem: cpsph.runner.files.safe_stem keeps it
 
 # Known keys per table, each with what it means (the comment is the documentation of the schema).
+RUN_KEYS = ("method", "upwind", "dt", "t_end", "outputs", "safety", "path", "sigma", "integrator", "steady",
+            "time_tol")  # fmt: skip
 KNOWN = {
     "": (
         "name",
@@ -81,19 +83,7 @@ KNOWN = {
     "initial": ("T",),
     "boundary": BOUNDARY_KEYS,
     "exact": ("T",),
-    "run": (
-        "method",
-        "upwind",
-        "dt",
-        "t_end",
-        "outputs",
-        "safety",
-        "path",
-        "sigma",
-        "integrator",
-        "steady",
-        "time_tol",  # an implicit integrator's dt = "auto": the time-integration error allowed at t_end (K)
-    ),  # fmt: skip
+    "run": RUN_KEYS,  # time_tol: an implicit integrator's dt = "auto" from the time error allowed at t_end (K)
     "report": REPORT_KEYS,  # the quantities of interest (cpsph.problem.quantities): not in the fingerprint
 }
 
