@@ -64,6 +64,8 @@ class Weights:
     pairs: int  # the pairs with a free particle
     negative_rows: int  # free particles with at least one negative coupling
     order: str = "second"  # the moments imposed: "second" (first and second), "trace" or "first"
+    crossings: int = 0  # segments' crossings of material interfaces (cpsph.discretise.crossings)
+    unresolved: int = 0  # of them, those whose interface normal could not be fitted
 
 
 @njit(parallel=True)
@@ -93,26 +95,31 @@ SECOND = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))  # the second-moment r
 ROWS = {"first": 3, "trace": 4, "second": 9}  # conditions per free particle of each order
 
 
-def conditions(I, J, x, free, d0, order: str):
+def conditions(I, J, x, free, d0, order: str, cross=None, shifts=None):
     """The condition matrix B (scaled by d0: rows x_ji / d0; trace row |x_ji|^2 / (2 d0^2); second-moment
     rows x_ji,a x_ji,b / (2 d0^2)) over the pairs (I, J), ``ROWS[order]`` rows per free particle, and the
-    row block of each particle (-1: held). Stored (scipy CSR): the reference that :class:`Conditions`, which
+    row block of each particle (-1: held); across an interface (``cross``, ``shifts``: :func:`_seen`) each
+    end's displacement as it sees it. Stored (scipy CSR): the reference that :class:`Conditions`, which
     the solve uses, is tested against."""
     from scipy import sparse
 
     m = ROWS[order]
     row_of = np.full(len(free), -1, dtype=np.int64)
     row_of[free] = np.arange(int(free.sum()))
-    dx = (x[J] - x[I]) / d0  # x_ji for the pair (i, j), i = I
     rows, cols, vals = [], [], []
     p = np.arange(len(I))
-    for end, sign in ((I, 1.0), (J, -1.0)):
-        f = row_of[end]
+    for end, (a_end, b_end) in enumerate(((I, J), (J, I))):
+        dx = x[b_end] - x[a_end]
+        if cross is not None and len(cross):
+            on_c = cross >= 0
+            dx[on_c] += shifts[cross[on_c], end]
+        dx = dx / d0
+        f = row_of[a_end]
         on = f >= 0
         for a in range(3):
             rows.append(m * f[on] + a)
             cols.append(p[on])
-            vals.append(sign * dx[on, a])
+            vals.append(dx[on, a])
         if order == "trace":
             rows.append(m * f[on] + 3)
             cols.append(p[on])
@@ -151,25 +158,42 @@ def _row(d0, d1, d2, m, c):
         c[6], c[7], c[8] = 0.5 * d0 * d1, 0.5 * d0 * d2, 0.5 * d1 * d2
 
 
+@njit(inline="always")
+def _seen(x, i, j, p, cross, shifts, d0):
+    """The displacement x_j - x_i that i's conditions see (/ d0) in the pair p: with a material interface
+    between them (``cross[p] >= 0``) the one of :mod:`cpsph.discretise.crossings`, ``shifts[c, 0]`` at the
+    pair's lower end, ``shifts[c, 1]`` at its upper; ``cross`` empty: no interfaces."""
+    e0, e1, e2 = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+    if len(cross):
+        c = cross[p]
+        if c >= 0:
+            end = 0 if i < j else 1
+            e0 += shifts[c, end, 0]
+            e1 += shifts[c, end, 1]
+            e2 += shifts[c, end, 2]
+    return e0 / d0, e1 / d0, e2 / d0
+
+
 @njit(parallel=True)
-def pair_values(I, J, x, row_of, d0, m, y):
+def pair_values(I, J, x, row_of, d0, m, y, cross, shifts):
     """``B^T y`` without B: per pair (i, j), the rows of both free ends (those of x_ji at i, of x_ij at j)
     dotted with their particles' blocks of y."""
     out = np.zeros(len(I))
     for p in prange(len(I)):
         i, j = I[p], J[p]
-        e0, e1, e2 = (x[j, 0] - x[i, 0]) / d0, (x[j, 1] - x[i, 1]) / d0, (x[j, 2] - x[i, 2]) / d0
         s = 0.0
         if row_of[i] >= 0:
+            e0, e1, e2 = _seen(x, i, j, p, cross, shifts, d0)
             s += _row_dot(e0, e1, e2, y, m * row_of[i], m)
         if row_of[j] >= 0:
-            s += _row_dot(-e0, -e1, -e2, y, m * row_of[j], m)
+            e0, e1, e2 = _seen(x, j, i, p, cross, shifts, d0)
+            s += _row_dot(e0, e1, e2, y, m * row_of[j], m)
         out[p] = s
     return out
 
 
 @njit(parallel=True)
-def row_sums(indptr, indices, pair, x, rows, d0, m, g):
+def row_sums(indptr, indices, pair, x, rows, d0, m, g, cross, shifts):
     """``B g`` without B: per free particle i (``rows``), ``sum_j g_(ij) c(x_ji)`` over its CSR entries, c
     the condition row (:func:`_row`), g one value per unordered pair."""
     out = np.zeros(m * len(rows))
@@ -178,7 +202,8 @@ def row_sums(indptr, indices, pair, x, rows, d0, m, g):
         c = np.empty(9)
         for e in range(indptr[i], indptr[i + 1]):
             j = indices[e]
-            _row((x[j, 0] - x[i, 0]) / d0, (x[j, 1] - x[i, 1]) / d0, (x[j, 2] - x[i, 2]) / d0, m, c)
+            e0, e1, e2 = _seen(x, i, j, pair[e], cross, shifts, d0)
+            _row(e0, e1, e2, m, c)
             w = g[pair[e]]
             for a in range(m):
                 out[m * f + a] += w * c[a]
@@ -186,7 +211,7 @@ def row_sums(indptr, indices, pair, x, rows, d0, m, g):
 
 
 @njit(parallel=True)
-def normal_product(indptr, indices, De, x, rows, row_of, d0, m, v):
+def normal_product(indptr, indices, pair, De, x, rows, row_of, d0, m, v, cross, shifts):
     """``B diag(D) B^T v`` in one pass over the free rows' CSR entries: per entry (i, j) the pair's value
     ``D_(ij) (c(x_ji) . v_i + c(x_ij) . v_j)`` (``De``: D per entry), added to i's rows times ``c(x_ji)``.
     Each pair is evaluated from both ends, which costs fewer passes over memory than :func:`pair_values`
@@ -194,15 +219,15 @@ def normal_product(indptr, indices, De, x, rows, row_of, d0, m, v):
     out = np.zeros(m * len(rows))
     for f in prange(len(rows)):
         i = rows[f]
-        xi0, xi1, xi2 = x[i, 0], x[i, 1], x[i, 2]
         c = np.zeros(9)
         acc = np.zeros(9)
         for e in range(indptr[i], indptr[i + 1]):
             j = indices[e]
-            e0, e1, e2 = (x[j, 0] - xi0) / d0, (x[j, 1] - xi1) / d0, (x[j, 2] - xi2) / d0
+            e0, e1, e2 = _seen(x, i, j, pair[e], cross, shifts, d0)
             s = _row_dot(e0, e1, e2, v, m * f, m)
             if row_of[j] >= 0:
-                s += _row_dot(-e0, -e1, -e2, v, m * row_of[j], m)
+                f0, f1, f2 = _seen(x, j, i, pair[e], cross, shifts, d0)
+                s += _row_dot(f0, f1, f2, v, m * row_of[j], m)
             s *= De[e]
             _row(e0, e1, e2, m, c)
             for a in range(m):
@@ -213,7 +238,7 @@ def normal_product(indptr, indices, De, x, rows, row_of, d0, m, v):
 
 
 @njit(parallel=True)
-def diagonal_blocks(indptr, indices, pair, x, rows, d0, m, D):
+def diagonal_blocks(indptr, indices, pair, x, rows, d0, m, D, cross, shifts):
     """The m x m diagonal blocks of ``B diag(D) B^T``: per free particle, ``sum_j D_(ij) c c^T``."""
     out = np.zeros((len(rows), m, m))
     for f in prange(len(rows)):
@@ -221,7 +246,8 @@ def diagonal_blocks(indptr, indices, pair, x, rows, d0, m, D):
         c = np.empty(9)
         for e in range(indptr[i], indptr[i + 1]):
             j = indices[e]
-            _row((x[j, 0] - x[i, 0]) / d0, (x[j, 1] - x[i, 1]) / d0, (x[j, 2] - x[i, 2]) / d0, m, c)
+            e0, e1, e2 = _seen(x, i, j, pair[e], cross, shifts, d0)
+            _row(e0, e1, e2, m, c)
             w = D[pair[e]]
             for a in range(m):
                 for b in range(m):
@@ -233,9 +259,10 @@ class Conditions:
     """The condition matrix B of :func:`conditions` as operators on the CSR lists, never stored: ``B g``
     (:func:`row_sums`), ``B^T y`` (:func:`pair_values`) and ``B diag(D) B^T`` (:func:`normal_product`),
     each one pass over the pairs (B's rank-one blocks make the stored ``B D B^T`` about nine times the work
-    per product)."""
+    per product). ``crossings`` (:class:`cpsph.discretise.crossings.Crossings`): the displacements each end
+    of a pair across a material interface sees; None: one material."""
 
-    def __init__(self, indptr, indices, pair, I, J, x, free, d0, order):
+    def __init__(self, indptr, indices, pair, I, J, x, free, d0, order, crossings=None, ids=None):
         self.m = ROWS[order]
         self.row_of = np.full(len(free), -1, dtype=np.int64)
         self.rows = np.flatnonzero(free).astype(np.int64)
@@ -243,31 +270,40 @@ class Conditions:
         self.args = (indptr, np.asarray(indices, dtype=np.int64), pair, np.ascontiguousarray(x, dtype=float))
         self.I, self.J, self.d0 = I, J, float(d0)
         self.shape = (self.m * len(self.rows), len(I))
+        self.ids = ids  # the particles' materials (the null space's candidates), None: one material
+        if crossings is None or not len(crossings.pairs):
+            self.cross, self.shifts = np.zeros(0, dtype=np.int64), np.zeros((0, 2, 3))
+        else:
+            self.cross = np.full(len(I), -1, dtype=np.int64)
+            self.cross[crossings.pairs] = np.arange(len(crossings.pairs))
+            self.shifts = np.ascontiguousarray(crossings.shift, dtype=float)
 
     def times(self, g):
         """B g: (m n_free,)."""
         indptr, indices, pair, x = self.args
-        return row_sums(indptr, indices, pair, x, self.rows, self.d0, self.m, np.ascontiguousarray(g, dtype=float))
+        g = np.ascontiguousarray(g, dtype=float)
+        return row_sums(indptr, indices, pair, x, self.rows, self.d0, self.m, g, self.cross, self.shifts)
 
     def transpose_times(self, y):
         """B^T y: (pairs,)."""
         x = self.args[3]
-        return pair_values(self.I, self.J, x, self.row_of, self.d0, self.m, np.ascontiguousarray(y, dtype=float))
+        y = np.ascontiguousarray(y, dtype=float)
+        return pair_values(self.I, self.J, x, self.row_of, self.d0, self.m, y, self.cross, self.shifts)
 
     def normal(self, D):
         """``v -> B diag(D) B^T v`` (:func:`normal_product`), D per pair."""
         indptr, indices, pair, x = self.args
         De = np.ascontiguousarray(np.asarray(D, dtype=float)[pair])
         return lambda v: normal_product(
-            indptr, indices, De, x, self.rows, self.row_of, self.d0, self.m, np.ascontiguousarray(v, dtype=float)
-        )
+            indptr, indices, pair, De, x, self.rows, self.row_of, self.d0, self.m,
+            np.ascontiguousarray(v, dtype=float), self.cross, self.shifts,
+        )  # fmt: skip
 
     def blocks(self, D):
         """The m x m diagonal blocks of B diag(D) B^T, (n_free, m, m)."""
         indptr, indices, pair, x = self.args
-        return diagonal_blocks(
-            indptr, indices, pair, x, self.rows, self.d0, self.m, np.ascontiguousarray(D, dtype=float)
-        )
+        D = np.ascontiguousarray(D, dtype=float)
+        return diagonal_blocks(indptr, indices, pair, x, self.rows, self.d0, self.m, D, self.cross, self.shifts)
 
     def column_norm(self):
         """max over pairs of sum |B_(:, p)| (the scale of B^T)."""
@@ -316,8 +352,10 @@ def _null_space(B, x_free, d0, order):
             y[:, :3] = c
             y[:, 3] = 1.0
             cands.append(y)
-    Y = np.column_stack([y.ravel() for y in cands])
     norm_bt = B.column_norm()
+    if B.ids is not None and len(B.cross):
+        return _piecewise_null_space(B, cands, norm_bt)
+    Y = np.column_stack([y.ravel() for y in cands])
     keep = [
         q for q in range(Y.shape[1])
         if np.abs(B.transpose_times(Y[:, q])).max() <= 1e-9 * norm_bt * np.abs(Y[:, q]).max()
@@ -325,6 +363,33 @@ def _null_space(B, x_free, d0, order):
     if not keep:
         return np.zeros((B.shape[0], 0))
     Q, _ = np.linalg.qr(Y[:, keep])
+    return Q
+
+
+def _piecewise_null_space(B, cands, norm_bt, tol=1e-9):
+    """The null space of B^T across material interfaces: the combinations of the motions of
+    :func:`_null_space` taken on each material alone (the piecewise-linear fields of continuous flux: on
+    parallel planar interfaces the translations of each layer combine into three) that B^T maps to 0, from
+    the eigenvectors of the candidates' Gram matrix ``C^T C`` (``C = B^T Y``, columns scaled to 1) with
+    eigenvalues below ``tol^2``, each kept where ``|B^T y|`` is below ``tol`` of B^T's scale as before."""
+    ids = B.ids[B.rows]
+    Y = []
+    for mat in np.unique(ids):
+        on = (ids == mat)[:, None]
+        Y += [(y * on).ravel() for y in cands]
+    Y = np.column_stack(Y)
+    C = np.column_stack([B.transpose_times(Y[:, q]) for q in range(Y.shape[1])])
+    scale = np.linalg.norm(C, axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    lam, vec = np.linalg.eigh((C / scale).T @ (C / scale))
+    keep = []
+    for q in np.flatnonzero(lam <= 1e-12 * len(lam)):  # the Gram matrix squares: its round-off is 1e-16
+        y = Y @ (vec[:, q] / scale)
+        if np.abs(B.transpose_times(y)).max() <= tol * norm_bt * np.abs(y).max():
+            keep.append(y)
+    if not keep:
+        return np.zeros((B.shape[0], 0))
+    Q, _ = np.linalg.qr(np.column_stack(keep))
     return Q
 
 
@@ -418,16 +483,20 @@ def correct(B, a0, x, free, target, d0, second=None, weighted=True, power=1.0):
     """a = a0 + delta on the pairs of ``B`` (:class:`Conditions`, its order): the least-norm (weighted by
     ``a0^power`` where ``weighted``: ``min sum delta^2 / a0^power``) symmetric correction meeting ``target`` ((n_free, 3): the first moments) and, for
     the orders "trace" or "second", the second moments ``sum_j a_ij x_ji x_ji^T / 2 = second_i I``
-    ((n_free,); "trace": their trace only). Returns (a, residual, inconsistency) (relative to max |r|)."""
+    ((n_free,), or ``= second_i`` as (n_free, 6) tensor components; "trace": their trace only). Returns (a, residual, inconsistency) (relative to max |r|)."""
     m = B.m
     active = free[B.I] | free[B.J]  # pairs between two held particles carry nothing
     a0 = np.where(active, a0, 0.0)
     r = np.zeros((int(free.sum()), m))
     r[:, :3] = target / d0
+    second = None if second is None else np.asarray(second, dtype=float)
+    tensor = second is not None and second.ndim == 2  # (n_free, 6): V K (xx, yy, zz, xy, xz, yz)
     if m == 4:
-        r[:, 3] = 3.0 * second / d0**2
+        r[:, 3] = (second[:, :3].sum(axis=1) if tensor else 3.0 * second) / d0**2
     elif m == 9:
-        r[:, 3:6] = second[:, None] / d0**2
+        r[:, 3:6] = (second[:, :3] if tensor else second[:, None]) / d0**2
+        if tensor:
+            r[:, 6:9] = second[:, 3:6] / d0**2
     r = r.ravel()
     Ba0 = B.times(a0)
     scale = max(float(np.abs(r).max()), float(np.abs(Ba0).max()), 1e-300)
@@ -450,25 +519,45 @@ def correct(B, a0, x, free, target, d0, second=None, weighted=True, power=1.0):
 
 
 def conservative_weights(
-    indptr, indices, x, V, k, h, d0, free, S, grad_k=None, order="second", weighted=True, power=1.0
-):
+    indptr, indices, x, V, k, h, d0, free, S, grad_k=None, order="second", weighted=True, power=1.0,
+    K=None, ids=None, crossings=None,
+):  # fmt: skip
     """The conservative weights on symmetric CSR lists (one process): :class:`Weights`.
 
     ``V`` the particles' volumes (the quadrature of the heat), ``k`` their conductivity, ``free`` (N,) not
     Dirichlet, ``S`` (N, 3) their patches' area vectors on non-Dirichlet faces, ``grad_k`` (N, 3) or None
-    (constant k), ``order``: the moments imposed ("first", "trace" or "second"), ``power``: the least norm
-    weighted by ``a0^power`` (1: the scheme's; 2 leaves the kernel's tail nearly as it is and moves the near
-    pairs, which makes far fewer couplings negative: docs/method.md 8a)."""
+    (constant k; a tensor: ``div K``), ``order``: the moments imposed ("first", "trace" or "second"),
+    ``power``: the least norm weighted by ``a0^power`` (1: the scheme's; 2 leaves the kernel's tail nearly
+    as it is and moves the near pairs, which makes far fewer couplings negative: docs/method.md 8a).
+
+    A tensor k (``K`` (N, 6): xx, yy, zz, xy, xz, yz) asks for the first moments ``-K_i S_i + V_i div K_i``
+    and the second ``sum_j a_ij x_ji x_ji^T / 2 = V_i K_i``, and starts from the directional conductivity
+    ``x^T K x / |x|^2`` of each end. Material interfaces (``ids`` the particles' materials, ``crossings``
+    the function ``(I, J) -> Crossings`` of :mod:`cpsph.discretise.crossings`) give the pairs across them
+    the displacements each end sees and their pieces' conductance in series."""
     I, J, pair = pairs_of(indptr, indices)
     a0 = kernel_couplings(I, J, x, V, k, h)
-    target = -k[free, None] * S[free]
+    if K is not None:
+        d = x[J] - x[I]
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        ki, kj = _directional(K[I], d), _directional(K[J], d)
+        a0 *= (2.0 * ki * kj / (ki + kj)) / (2.0 * k[I] * k[J] / (k[I] + k[J]))
+        target = -np.einsum("nab,nb->na", _full(K[free]), S[free])
+        second = V[free, None] * K[free]
+    else:
+        target = -k[free, None] * S[free]
+        second = k[free] * V[free]
     if grad_k is not None:
         target = target + V[free, None] * grad_k[free]
-    B = Conditions(indptr, indices, pair, I, J, x, free, d0, order)
-    a, residual, inconsistency = correct(B, a0, x, free, target, d0, k[free] * V[free], weighted, power)
+    cross = crossings(I, J) if crossings is not None else None
+    if cross is not None and len(cross.pairs):
+        p = cross.pairs
+        a0[p] *= cross.k_series / (2.0 * k[I[p]] * k[J[p]] / (k[I[p]] + k[J[p]]))
+    B = Conditions(indptr, indices, pair, I, J, x, free, d0, order, cross, ids)
+    a, residual, inconsistency = correct(B, a0, x, free, target, d0, second, weighted, power)
     if residual > FALLBACK and order != "first":  # the CG did not converge in MAXITER: first moments only
         order = "first"
-        B = Conditions(indptr, indices, pair, I, J, x, free, d0, order)
+        B = Conditions(indptr, indices, pair, I, J, x, free, d0, order, cross, ids)
         a, residual, inconsistency = correct(B, a0, x, free, target, d0, None, weighted, power)
     active = free[I] | free[J]
     neg = active & (a < 0)
@@ -484,4 +573,17 @@ def conservative_weights(
         pairs=int(active.sum()),
         negative_rows=int((bad_rows & free).sum()),
         order=order,
+        crossings=0 if cross is None else cross.crossings,
+        unresolved=0 if cross is None else cross.unresolved,
     )
+
+
+def _full(K):
+    """(n, 3, 3) from the (n, 6) components xx, yy, zz, xy, xz, yz."""
+    idx = ((0, 3, 4), (3, 1, 5), (4, 5, 2))
+    return K[:, np.array(idx)]
+
+
+def _directional(K, d):
+    """d^T K d per row (unit d)."""
+    return np.einsum("na,nab,nb->n", d, _full(K), d)

@@ -17,10 +17,13 @@ import logging
 import numpy as np
 
 from ..discretise.conservative import conservative_weights
+from ..discretise.crossings import crossings
+from ..discretise.interfaces import material_ids
 from ..discretise.patches import quadrature_volumes
 from ..errors import CaseError
 from ..schemes import scheme
-from .boundary import coefficient
+from ..problem.materials import all_materials
+from .boundary import coefficient, conductivity
 from .flux import surface_matrix
 
 ORDER = "second"  # the moments imposed: "first", "trace" or "second" (measured in docs/method.md)
@@ -41,10 +44,6 @@ def refuse(case, ranks: int = 1) -> None:
         raise CaseError("run.path", '"stencil" has no conservative scheme; use "general" or "auto"')
     if case.sigma > 0:
         raise CaseError("run.sigma", '"conservative" takes no blend')
-    if case.k_tensor is not None:
-        raise CaseError("material.k", '"conservative" takes a scalar k (no tensor yet)')
-    if case.layered:
-        raise CaseError("material", '"conservative" takes one material (no material regions yet)')
 
 
 def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=True, power=None):
@@ -103,21 +102,56 @@ def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=T
 
 def _weights(case, particles, indptr, indices, x, V, k, free, pt, lp, h, order, weighted, power):
     """(Weights, the moments asked for) on the CSR lists ``indptr, indices`` over the points ``x`` (``lp``: each
-    patch's point, -1 off them)."""
-    grad_k = None
-    if not case.k.is_constant:
-        grad_k = np.column_stack([case.k.diff(axis).fn(x[:, 0], x[:, 1], x[:, 2]) for axis in "xyz"])
-        grad_k = np.broadcast_to(grad_k, (len(x), 3)).astype(float)
+    patch's point, -1 off them). ``k``: each particle's own material's (isotropic part of a tensor)."""
     closed = ~pt.is_type("dirichlet") & (lp >= 0)
     closed[closed] &= free[lp[closed]]
     S = np.zeros((len(x), 3))
     np.add.at(S, lp[closed], pt.area[closed, None] * pt.normal[closed])
     wanted = (ORDER if (~free).any() else UNHELD_ORDER) if order is None else order
+    ids = cross = None
+    if case.layered:
+        ids = material_ids(case, particles)
+        d0 = particles.d0
+        cross = lambda I, J: crossings(case, x, I, J, ids, k, d0)  # noqa: E731
     w = conservative_weights(
-        indptr, indices, x, V, k, h, particles.d0, free, S, grad_k, order=wanted, weighted=weighted,
-        power=POWER if power is None else power,
+        indptr, indices, x, V, k, h, particles.d0, free, S, _k_gradient(case, x, ids), order=wanted,
+        weighted=weighted, power=POWER if power is None else power, K=conductivity(case, x), ids=ids,
+        crossings=cross,
     )  # fmt: skip
+    if w.crossings:
+        log.info(
+            f"conservative: {w.crossings} crossings of material interfaces by neighbour pairs"
+            + (f", {w.unresolved} with the pair's direction for the interface's normal" if w.unresolved else "")
+        )
     return w, wanted
+
+
+def _k_gradient(case, x, ids):
+    """grad k of each particle's own material (a tensor: div K, its rows' divergence), (N, 3); None where k
+    is constant everywhere."""
+    if case.k_tensor is not None:
+        from ..problem.materials import TENSOR_INDEX
+
+        comps = case.k_tensor
+        if all(c.is_constant for c in comps):
+            return None
+        out = np.zeros((len(x), 3))
+        for a in range(3):
+            for b, axis in enumerate("xyz"):
+                out[:, a] += comps[TENSOR_INDEX[a][b]].diff(axis).fn(x[:, 0], x[:, 1], x[:, 2])
+        return out
+    materials = all_materials(case)
+    if all(m.k.is_constant for m in materials):
+        return None
+    ids = np.zeros(len(x), dtype=np.int64) if ids is None else ids
+    out = np.zeros((len(x), 3))
+    for m, mat in enumerate(materials):
+        on = ids == m
+        if on.any() and not mat.k.is_constant:
+            out[on] = np.column_stack(
+                [np.broadcast_to(mat.k.diff(a).fn(x[on, 0], x[on, 1], x[on, 2]), (int(on.sum()),)) for a in "xyz"]
+            )
+    return out
 
 
 def _global_weights(case, particles, system, layout, V, order, weighted, power):

@@ -212,8 +212,8 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
         _blend(system, case, particles, x, local)
         if system.flux is not None:
             system.compact_flux = _affine(system, system.compact, x, None, particles.d0)
-    if case.layered:  # after the flux maps, which the fit's closure sets for the row's own material's field
-        _sharp_interfaces(system, case, particles, local)
+    if case.layered and sch.weights != "conservative":  # after the flux maps, which the fit's closure sets
+        _sharp_interfaces(system, case, particles, local)  # for the row's own material's field
     source(system, case, x_rows, rho_c, octants(case, particles, local, n_rows) if case.layered else None)
     system.rho_c = rho_c
     if len(x) < 2**31:  # the passes then stream half the index bytes
