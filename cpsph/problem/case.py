@@ -463,10 +463,11 @@ def validate(case: Case) -> Case:
 
 def _check_tensor(case: Case, sigma: float):
     """Where a tensor k applies: the flux form ``div(K grad T)`` of the two-pass schemes (the corrected
-    weights: ``q = G T``, ``F = K q``, ``div F``) without the blend, on one material, without the 1-D
+    weights: ``q = G T``, ``F = K q``, ``div F``) and the conservative scheme (second moments ``V K``)
+    without the blend, on one material, without the 1-D
     and series references (they assume an isotropic k)."""
-    takes = ", ".join(name for name, s in SCHEMES.items() if s.weights == "corrected")
-    if SCHEMES[case.method].weights != "corrected":
+    takes = ", ".join(name for name, s in SCHEMES.items() if s.weights in ("corrected", "conservative"))
+    if SCHEMES[case.method].weights not in ("corrected", "conservative"):
         raise CaseError(
             "material.k", f"a tensor k is taken by the two-pass schemes {takes} (run.sigma = 0), not {case.method}"
         )

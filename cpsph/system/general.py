@@ -170,7 +170,7 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
     )
     sch = scheme(case.method)
     if case.k_tensor is not None:
-        if sch.weights != "corrected" or case.sigma > 0 or case.layered:  # validate refuses these first
+        if sch.weights not in ("corrected", "conservative") or case.sigma > 0 or case.layered:  # validate first
             raise CaseError(
                 "material.k", "a tensor k is taken by the two-pass schemes, without the blend, on one material"
             )
