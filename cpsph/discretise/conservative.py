@@ -151,7 +151,10 @@ def _row_dot(d0, d1, d2, y, b, m):
 def _row(d0, d1, d2, m, c):
     """c[:m] = the condition row of displacement (d0, d1, d2) (already / d0): the rows of :func:`conditions`."""
     c[0], c[1], c[2] = d0, d1, d2
-    if m == 4:
+    if m == 3:  # also a row block of 9 that imposes the first moments only (a row beside an interface)
+        for a in range(3, 9):
+            c[a] = 0.0
+    elif m == 4:
         c[3] = 0.5 * (d0 * d0 + d1 * d1 + d2 * d2)
     elif m == 9:
         c[3], c[4], c[5] = 0.5 * d0 * d0, 0.5 * d1 * d1, 0.5 * d2 * d2
@@ -174,8 +177,17 @@ def _seen(x, i, j, p, cross, shifts, d0):
     return e0 / d0, e1 / d0, e2 / d0
 
 
+@njit(inline="always")
+def _rows_of(low, i, m):
+    """The condition rows that particle i's block of m imposes: 3 (the first moments) where ``low[i]``
+    (a row beside a material interface), else m; ``low`` empty: m everywhere."""
+    if len(low) and low[i]:
+        return 3
+    return m
+
+
 @njit(parallel=True)
-def pair_values(I, J, x, row_of, d0, m, y, cross, shifts):
+def pair_values(I, J, x, row_of, d0, m, y, cross, shifts, low):
     """``B^T y`` without B: per pair (i, j), the rows of both free ends (those of x_ji at i, of x_ij at j)
     dotted with their particles' blocks of y."""
     out = np.zeros(len(I))
@@ -184,16 +196,16 @@ def pair_values(I, J, x, row_of, d0, m, y, cross, shifts):
         s = 0.0
         if row_of[i] >= 0:
             e0, e1, e2 = _seen(x, i, j, p, cross, shifts, d0)
-            s += _row_dot(e0, e1, e2, y, m * row_of[i], m)
+            s += _row_dot(e0, e1, e2, y, m * row_of[i], _rows_of(low, i, m))
         if row_of[j] >= 0:
             e0, e1, e2 = _seen(x, j, i, p, cross, shifts, d0)
-            s += _row_dot(e0, e1, e2, y, m * row_of[j], m)
+            s += _row_dot(e0, e1, e2, y, m * row_of[j], _rows_of(low, j, m))
         out[p] = s
     return out
 
 
 @njit(parallel=True)
-def row_sums(indptr, indices, pair, x, rows, d0, m, g, cross, shifts):
+def row_sums(indptr, indices, pair, x, rows, d0, m, g, cross, shifts, low):
     """``B g`` without B: per free particle i (``rows``), ``sum_j g_(ij) c(x_ji)`` over its CSR entries, c
     the condition row (:func:`_row`), g one value per unordered pair."""
     out = np.zeros(m * len(rows))
@@ -203,7 +215,7 @@ def row_sums(indptr, indices, pair, x, rows, d0, m, g, cross, shifts):
         for e in range(indptr[i], indptr[i + 1]):
             j = indices[e]
             e0, e1, e2 = _seen(x, i, j, pair[e], cross, shifts, d0)
-            _row(e0, e1, e2, m, c)
+            _row(e0, e1, e2, _rows_of(low, i, m), c)
             w = g[pair[e]]
             for a in range(m):
                 out[m * f + a] += w * c[a]
@@ -211,7 +223,7 @@ def row_sums(indptr, indices, pair, x, rows, d0, m, g, cross, shifts):
 
 
 @njit(parallel=True)
-def normal_product(indptr, indices, pair, De, x, rows, row_of, d0, m, v, cross, shifts):
+def normal_product(indptr, indices, pair, De, x, rows, row_of, d0, m, v, cross, shifts, low):
     """``B diag(D) B^T v`` in one pass over the free rows' CSR entries: per entry (i, j) the pair's value
     ``D_(ij) (c(x_ji) . v_i + c(x_ij) . v_j)`` (``De``: D per entry), added to i's rows times ``c(x_ji)``.
     Each pair is evaluated from both ends, which costs fewer passes over memory than :func:`pair_values`
@@ -221,24 +233,27 @@ def normal_product(indptr, indices, pair, De, x, rows, row_of, d0, m, v, cross, 
         i = rows[f]
         c = np.zeros(9)
         acc = np.zeros(9)
+        mi = _rows_of(low, i, m)
         for e in range(indptr[i], indptr[i + 1]):
             j = indices[e]
             e0, e1, e2 = _seen(x, i, j, pair[e], cross, shifts, d0)
-            s = _row_dot(e0, e1, e2, v, m * f, m)
+            s = _row_dot(e0, e1, e2, v, m * f, mi)
             if row_of[j] >= 0:
                 f0, f1, f2 = _seen(x, j, i, pair[e], cross, shifts, d0)
-                s += _row_dot(f0, f1, f2, v, m * row_of[j], m)
+                s += _row_dot(f0, f1, f2, v, m * row_of[j], _rows_of(low, j, m))
             s *= De[e]
-            _row(e0, e1, e2, m, c)
+            _row(e0, e1, e2, mi, c)
             for a in range(m):
                 acc[a] += s * c[a]
         for a in range(m):
             out[m * f + a] = acc[a]
+        for a in range(mi, m):  # the rows not imposed: the identity (their unknowns decouple, at 0)
+            out[m * f + a] = v[m * f + a]
     return out
 
 
 @njit(parallel=True)
-def diagonal_blocks(indptr, indices, pair, x, rows, d0, m, D, cross, shifts):
+def diagonal_blocks(indptr, indices, pair, x, rows, d0, m, D, cross, shifts, low):
     """The m x m diagonal blocks of ``B diag(D) B^T``: per free particle, ``sum_j D_(ij) c c^T``."""
     out = np.zeros((len(rows), m, m))
     for f in prange(len(rows)):
@@ -247,11 +262,13 @@ def diagonal_blocks(indptr, indices, pair, x, rows, d0, m, D, cross, shifts):
         for e in range(indptr[i], indptr[i + 1]):
             j = indices[e]
             e0, e1, e2 = _seen(x, i, j, pair[e], cross, shifts, d0)
-            _row(e0, e1, e2, m, c)
+            _row(e0, e1, e2, _rows_of(low, i, m), c)
             w = D[pair[e]]
             for a in range(m):
                 for b in range(m):
                     out[f, a, b] += w * c[a] * c[b]
+        for a in range(_rows_of(low, i, m), m):
+            out[f, a, a] = 1.0
     return out
 
 
@@ -271,24 +288,29 @@ class Conditions:
         self.I, self.J, self.d0 = I, J, float(d0)
         self.shape = (self.m * len(self.rows), len(I))
         self.ids = ids  # the particles' materials (the null space's candidates), None: one material
+        self.low = np.zeros(0, dtype=np.bool_)  # the rows beside an interface: first moments only
         if crossings is None or not len(crossings.pairs):
             self.cross, self.shifts = np.zeros(0, dtype=np.int64), np.zeros((0, 2, 3))
         else:
             self.cross = np.full(len(I), -1, dtype=np.int64)
             self.cross[crossings.pairs] = np.arange(len(crossings.pairs))
             self.shifts = np.ascontiguousarray(crossings.shift, dtype=float)
+            if self.m > 3 and not INTERFACE_SECOND:
+                self.low = np.zeros(len(free), dtype=np.bool_)
+                self.low[I[crossings.pairs]] = True
+                self.low[J[crossings.pairs]] = True
 
     def times(self, g):
         """B g: (m n_free,)."""
         indptr, indices, pair, x = self.args
         g = np.ascontiguousarray(g, dtype=float)
-        return row_sums(indptr, indices, pair, x, self.rows, self.d0, self.m, g, self.cross, self.shifts)
+        return row_sums(indptr, indices, pair, x, self.rows, self.d0, self.m, g, self.cross, self.shifts, self.low)
 
     def transpose_times(self, y):
         """B^T y: (pairs,)."""
         x = self.args[3]
         y = np.ascontiguousarray(y, dtype=float)
-        return pair_values(self.I, self.J, x, self.row_of, self.d0, self.m, y, self.cross, self.shifts)
+        return pair_values(self.I, self.J, x, self.row_of, self.d0, self.m, y, self.cross, self.shifts, self.low)
 
     def normal(self, D):
         """``v -> B diag(D) B^T v`` (:func:`normal_product`), D per pair."""
@@ -296,14 +318,16 @@ class Conditions:
         De = np.ascontiguousarray(np.asarray(D, dtype=float)[pair])
         return lambda v: normal_product(
             indptr, indices, pair, De, x, self.rows, self.row_of, self.d0, self.m,
-            np.ascontiguousarray(v, dtype=float), self.cross, self.shifts,
+            np.ascontiguousarray(v, dtype=float), self.cross, self.shifts, self.low,
         )  # fmt: skip
 
     def blocks(self, D):
         """The m x m diagonal blocks of B diag(D) B^T, (n_free, m, m)."""
         indptr, indices, pair, x = self.args
         D = np.ascontiguousarray(D, dtype=float)
-        return diagonal_blocks(indptr, indices, pair, x, self.rows, self.d0, self.m, D, self.cross, self.shifts)
+        return diagonal_blocks(
+            indptr, indices, pair, x, self.rows, self.d0, self.m, D, self.cross, self.shifts, self.low
+        )
 
     def column_norm(self):
         """max over pairs of sum |B_(:, p)| (the scale of B^T)."""
@@ -393,6 +417,7 @@ def _piecewise_null_space(B, cands, norm_bt, tol=1e-9):
     return Q
 
 
+INTERFACE_SECOND = True  # rows beside an interface impose the second moments too, in the displacements they see
 ITERATIONS = [0]
 MAXITER = 1500  # CG iterations per refinement; the second moments beside flux faces can need far more (then: "first")
 FALLBACK = 1e-10  # a fit whose residual stays above this falls back to the first moments (Weights.order says)
@@ -497,6 +522,8 @@ def correct(B, a0, x, free, target, d0, second=None, weighted=True, power=1.0):
         r[:, 3:6] = (second[:, :3] if tensor else second[:, None]) / d0**2
         if tensor:
             r[:, 6:9] = second[:, 3:6] / d0**2
+    if len(B.low):  # the rows beside an interface impose the first moments only
+        r[B.low[B.rows], 3:] = 0.0
     r = r.ravel()
     Ba0 = B.times(a0)
     scale = max(float(np.abs(r).max()), float(np.abs(Ba0).max()), 1e-300)

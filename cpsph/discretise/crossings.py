@@ -18,10 +18,11 @@ interface patch test). The pair's conductance is its pieces' in series, ``k_s = 
 
 Crossings are found by sampling each candidate segment (the pairs with an end beside another material) at
 :data:`SAMPLES` points and bisecting between samples of different materials; a layer thinner than a
-sample's interval is missed. The normal at a crossing is fitted from four more crossings, on lines parallel
-to the segment :data:`OFFSET` d0 to its sides (central differences: exact on planes); where one of them is
-not found (an edge of a region, a segment nearly in the interface), the segment's own direction is taken
-and the crossing counted in ``unresolved``.
+sample's interval is missed. The normal at a crossing on a box region's face is the face's; elsewhere (a
+``where`` region) it is fitted from four more crossings, on lines parallel to the segment :data:`OFFSET` d0
+to its sides (central differences: exact on planes); where one of them is not found (an edge of a region,
+a segment nearly in the interface), the segment's own direction is taken and the crossing counted in
+``unresolved``.
 """
 
 from __future__ import annotations
@@ -86,6 +87,23 @@ def _normals(case, xs, u, before, after, d0):
     return n, ok
 
 
+def _box_normals(materials, xs, before, after, n, ok):
+    """The normals at crossings on a box region's face, exactly: a change between two materials lies on the
+    boundary of the one listed first (the later one holds only what it leaves; the default material is
+    last), and where that region is a box alone, on the face whose plane is nearest the crossing."""
+    owner = np.where(before == 0, after, np.where(after == 0, before, np.minimum(before, after)))
+    for q, mat in enumerate(materials):
+        on = np.flatnonzero(owner == q)
+        if q == 0 or not len(on) or mat.box is None or mat.where is not None:
+            continue
+        lo, hi = np.asarray(mat.box[0], dtype=float), np.asarray(mat.box[1], dtype=float)
+        gap = np.concatenate([np.abs(xs[on] - lo), np.abs(xs[on] - hi)], axis=1)  # (c, 6): the six planes
+        axis = np.argmin(gap, axis=1) % 3
+        n[on] = np.eye(3)[axis]
+        ok[on] = True
+    return n, ok
+
+
 def crossings(case, x, I, J, ids, k_own, d0) -> Crossings:
     """The crossings of the segments (I, J) (unordered pairs, ``I < J``) over the points ``x`` of material
     ``ids`` and own conductivity ``k_own``: the candidates are the pairs with an end that has a neighbour
@@ -119,7 +137,9 @@ def crossings(case, x, I, J, ids, k_own, d0) -> Crossings:
     d = xj[rows] - xi[rows]
     length = np.linalg.norm(d, axis=1)
     u = d / length[:, None]
-    n, ok = _normals(case, xi[rows] + frac[:, None] * d, u, before, after, d0)
+    xs = xi[rows] + frac[:, None] * d
+    n, ok = _normals(case, xs, u, before, after, d0)
+    n, ok = _box_normals(materials, xs, before, after, n, ok)
     # the pieces between crossings: piece q of a segment runs from crossing q-1 (or the I end) to crossing q
     # (or the J end); its material is the one after crossing q-1 (or I's)
     C = len(cand)
