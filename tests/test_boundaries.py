@@ -345,7 +345,9 @@ type = "neumann"
     names = list(pt.names)
     low = pt.region == names.index("low")
     assert set(pt.face[low]) == {0, 1} and np.all(pt.normal[low, 0] != 0)
-    assert pt.area[low].sum() == pytest.approx(2 * 0.5 * 1.0 * (3.5 / 8) / 0.5)  # z in [0, 0.4375] on each face
+    # z in [0, 0.5] on each face: the row z = 0.5 (a lattice plane) is split in half (its particles' position alone
+    # gave it wholly to default: z in [0, 0.4375])
+    assert pt.area[low].sum() == pytest.approx(2 * 0.5 * 1.0)
     top = pt.region == names.index("top")
     assert set(pt.face[top]) == {5} and pt.area[top].sum() == pytest.approx(1.0)
 

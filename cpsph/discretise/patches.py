@@ -22,6 +22,23 @@ exactly one region (``default`` takes what no other region takes). A particle wi
 region is a Dirichlet particle (its value is prescribed; on its other patches the flux is reported, not
 imposed). A particle's own region (what the export shows) is that of its first Dirichlet patch, or else of
 its largest patch.
+
+A region's edge through a patch splits it (box lattices; the cylinder and surface layouts keep one patch per
+particle and face, their regions taken at the particle). Each region's selection (its faces and ``where``,
+with x, y, z at the points and nx, ny, nz the patch's normal) is tested at the centres of an ``S x S`` grid
+(``SPLIT = 4``) of equal sub-rectangles of the patch's rectangle (along each tangent axis, from the
+midpoint to the previous lattice plane to the midpoint to the next, or the face's rim: the trapezoidal
+weight). Where all the sub-points fall to one region the patch is kept as it is, its region that at the
+particle (so a case with no edge inside a patch has the patches it had before, bit for bit); where they
+differ the patch is replaced by one patch per region (same particle, face and normal, ``parent`` the
+unsplit patch's number) with the sub-rectangles' total area. An edge on a sub-grid line is exact, so an
+edge through the particle (a lattice plane) halves its patch; any other edge is placed to within one
+sub-rectangle, ``1 / S`` of the patch's width (a straight edge along a lattice axis to half that), where
+the particle's position alone gave the whole patch to one side. Two regions that claim one sub-point, or a sub-point of a split patch that no region
+takes (no ``default``), are refused as for patches. A particle with a Dirichlet piece is a Dirichlet
+particle (as at edges). The operators that need one condition per particle and face (the projections,
+the normal-gradient closures) take the pieces' area-weighted combination (:meth:`Patches.face_share`);
+areas and flows add up per piece.
 """
 
 from __future__ import annotations
@@ -47,10 +64,37 @@ class Patches:
     names: tuple  # region names, in the case's order
     types: tuple  # region types, aligned with names
     faces: tuple  # the domain's face names
+    parent: np.ndarray | None = None  # (P,) int64 the unsplit patch of each (non-decreasing; None: arange(P))
 
     @property
     def P(self) -> int:
         return len(self.particle)
+
+    @property
+    def pieces(self) -> np.ndarray:
+        """(P,) int64: the unsplit patch each patch is a piece of (itself where no region's edge split it)."""
+        return np.arange(self.P, dtype=np.int64) if self.parent is None else self.parent
+
+    @property
+    def split(self) -> bool:
+        """Whether a region's edge split some patch (then a particle has several patches on one face)."""
+        return self.parent is not None and len(self.parent) > 0 and bool(np.any(self.parent[1:] == self.parent[:-1]))
+
+    def face_share(self) -> np.ndarray:
+        """(P,) each patch's share of the area of its unsplit patch: 1.0 exactly where unsplit. The weight of
+        the area-weighted combination of the pieces' conditions where a closure takes one per particle and face."""
+        if not self.split:
+            return np.ones(self.P)
+        total = np.bincount(self.parent, self.area)
+        return self.area / total[self.parent]
+
+    def first_piece(self) -> np.ndarray:
+        """(P,) bool: the first piece of each unsplit patch (all True where nothing was split): one normal per
+        particle and face, for the projections and the mirror planes."""
+        out = np.ones(self.P, dtype=bool)
+        if self.split:
+            out[1:] = self.parent[1:] != self.parent[:-1]
+        return out
 
     def dirichlet_particles(self, N: int) -> np.ndarray:
         """(N,) bool: the particles with a patch in a Dirichlet region."""
@@ -172,10 +216,7 @@ def make_patches(case: Case, particles: Particles) -> Patches:
         b = case.boundary[name]
         if name == "default":
             continue
-        sel = np.isin(face, [faces.index(f) for f in b.faces]) if b.faces else np.ones(len(particle), bool)
-        if b.where is not None:
-            values = dict(x=x[:, 0], y=x[:, 1], z=x[:, 2], nx=normal[:, 0], ny=normal[:, 1], nz=normal[:, 2])
-            sel &= b.where.test(values)
+        sel = _selects(b, faces, face, x, normal)
         twice = sel & (region >= 0)
         if twice.any():
             p = int(np.argmax(twice))
@@ -184,9 +225,16 @@ def make_patches(case: Case, particles: Particles) -> Patches:
                 f"claims {int(twice.sum())} patches that boundary.{names[region[p]]} also claims, the first at "
                 f"{_at(x[p])} on face {faces[face[p]]}; narrow one of them with where",
             )
-        if not sel.any():
-            raise CaseError(f"boundary.{name}", "selects no boundary particle; check its faces and where")
         region[sel] = r
+    parent = None
+    if particles.patch_data is None and case.domain.generator == "box":
+        split = _split(case, names, faces, particle, face, normal, area, x, region)
+        if split is not None:
+            particle, face, normal, area, region, parent = split
+            x = particles.x[particle]
+    for r, name in enumerate(names):
+        if name != "default" and not (region == r).any():
+            raise CaseError(f"boundary.{name}", "selects no boundary particle; check its faces and where")
     left = region < 0
     if left.any():
         if "default" in names:
@@ -201,7 +249,125 @@ def make_patches(case: Case, particles: Particles) -> Patches:
     if "default" in names and not (region == names.index("default")).any():
         raise CaseError("boundary.default", "selects no boundary particle: the other regions take every patch")
     types = tuple(case.boundary[n].type for n in names)
-    return Patches(particle, face, normal, area, region, names, types, faces)
+    return Patches(particle, face, normal, area, region, names, types, faces, parent)
+
+
+SPLIT = 4  # sub-rectangles per tangent axis where a region's edge may cross a patch (module docstring)
+SPLIT_CHUNK = 65_536  # patches whose sub-points are tested at once
+
+
+def _selects(b, faces, face, x, normal) -> np.ndarray:
+    """(n,) bool: the points ``x`` (on faces ``face``, with normals ``normal``) that region ``b`` selects."""
+    sel = np.isin(face, [faces.index(f) for f in b.faces]) if b.faces else np.ones(len(face), bool)
+    if b.where is not None:
+        values = dict(x=x[:, 0], y=x[:, 1], z=x[:, 2], nx=normal[:, 0], ny=normal[:, 1], nz=normal[:, 2])
+        sel &= b.where.test(values)
+    return sel
+
+
+def _split(case, names, faces, particle, face, normal, area, x, region):
+    """The box lattice's patches with those that a region's edge crosses split, one piece per region
+    (module docstring): ``(particle, face, normal, area, region, parent)``, or None where no patch is split
+    (then the patches stay as they are). ``region``: each patch's region at its particle (-1: none)."""
+    if not any(case.boundary[n].where is not None for n in names if n != "default"):
+        return None  # faces alone select whole faces: no edge inside a face
+    S = SPLIT
+    axes = box_axes(case)[0]
+    P = len(particle)
+    sub = np.empty((P, S * S), dtype=np.int32)  # each sub-point's region (-1: none, -2: two)
+    for lo in range(0, P, SPLIT_CHUNK):  # bounded memory: S^2 points per patch
+        on = slice(lo, min(lo + SPLIT_CHUNK, P))
+        pts = _sub_points(axes, faces, x[on], face[on])
+        sub[on] = _sub_regions(case, names, faces, pts, face[on], normal[on])
+    mixed = np.flatnonzero(np.any(sub != sub[:, :1], axis=1))
+    if not len(mixed):
+        return None
+    bad = sub[mixed] < 0
+    if bad.any():
+        m, k = np.unravel_index(int(np.argmax(bad)), bad.shape)
+        p = mixed[m]
+        pts = _sub_points(axes, faces, x[p : p + 1], face[p : p + 1])[0]
+        where = _at(pts[k])
+        if sub[p, k] == -2:
+            claimants = [n for n in names if n != "default" and _selects(case.boundary[n], faces, face[p : p + 1],
+                                                                        pts[k : k + 1], normal[p : p + 1])[0]]  # fmt: skip
+            raise CaseError(
+                f"boundary.{claimants[-1]}",
+                f"claims a part of the patch of the particle at {_at(x[p])} on face {faces[face[p]]} (at {where}) that "
+                f"boundary.{claimants[0]} also claims; narrow one of them with where",
+            )
+        raise CaseError(
+            "boundary",
+            f"a part of the patch of the particle at {_at(x[p])} on face {faces[face[p]]} (at {where}) belongs to no "
+            "region; add [boundary.default] or widen a region's where",
+        )
+    # each patch becomes its pieces, in place (face order kept), a split one's in region order
+    R = len(names)
+    counts = np.zeros((len(mixed), R), dtype=np.int64)
+    for r in range(R):
+        counts[:, r] = (sub[mixed] == r).sum(axis=1)
+    pieces = np.ones(P, dtype=np.int64)
+    pieces[mixed] = (counts > 0).sum(axis=1)
+    parent = np.repeat(np.arange(P, dtype=np.int64), pieces)
+    new_region = region[parent].copy()
+    new_area = area[parent].copy()
+    start = np.concatenate([[0], np.cumsum(pieces)[:-1]])
+    for m, p in enumerate(mixed):
+        regions = np.flatnonzero(counts[m])
+        shares = area[p] * (counts[m, regions] / (S * S))
+        shares[-1] = area[p] - shares[:-1].sum()  # the pieces sum to the patch's area
+        new_region[start[p] : start[p] + len(regions)] = regions
+        new_area[start[p] : start[p] + len(regions)] = shares
+    return particle[parent], face[parent], normal[parent], new_area, new_region, parent
+
+
+def _sub_points(axes, faces, x, face) -> np.ndarray:
+    """(n, S^2, 3): the centres of the ``S x S`` equal sub-rectangles of each patch's rectangle (the
+    trapezoidal cell along its face's two tangent axes, :func:`_cell`; the face's own coordinate the
+    particle's), sub-point ``(a, b)`` of the tangent axes ``t1 < t2`` at index ``a S + b``."""
+    S = SPLIT
+    frac = (np.arange(S) + 0.5) / S
+    pts = np.repeat(x[:, None, :], S * S, axis=1)
+    normal_axis = np.array(["xyz".index(f[0]) for f in faces])[face]
+    first_tangent = np.array([1, 0, 0])[normal_axis]
+    for t in range(3):
+        on = np.flatnonzero(normal_axis != t)  # the patches for which axis t is tangent
+        if not len(on):
+            continue
+        lo, hi = _cell(axes[t], x[on, t])
+        u = lo[:, None] + (hi - lo)[:, None] * frac[None, :]  # (n, S)
+        grid = np.where((first_tangent[on] == t)[:, None, None], u[:, :, None], u[:, None, :])  # (n, S, S)
+        pts[on, :, t] = grid.reshape(len(on), S * S)
+    return pts
+
+
+def _sub_regions(case, names, faces, pts, face, normal) -> np.ndarray:
+    """(n, S^2) int32: the region of each sub-point ``pts`` (n, S^2, 3) of patches on ``face`` with
+    ``normal``: -1 where none takes it (and there is no ``default``), -2 where two do."""
+    m = pts.shape[1]
+    sub_x = pts.reshape(-1, 3)
+    sub_face = np.repeat(face, m)
+    sub_normal = np.repeat(normal, m, axis=0)
+    sub = np.full(len(sub_x), -1, dtype=np.int32)
+    for r, name in enumerate(names):
+        if name == "default":
+            continue
+        sel = _selects(case.boundary[name], faces, sub_face, sub_x, sub_normal)
+        sub[sel & (sub != -1)] = -2  # claimed twice: refused where it splits a patch
+        sub[sel & (sub == -1)] = r
+    if "default" in names:
+        sub[sub == -1] = names.index("default")
+    return sub.reshape(len(face), m)
+
+
+def _cell(coords, values):
+    """(lo, hi): the extent along one axis of the trapezoidal cell of the lattice plane nearest to each of
+    ``values`` (from the midpoint to the previous plane to that to the next; the face at the box's ends):
+    ``hi - lo`` is the plane's trapezoidal weight (:func:`_trapezoid_weights`)."""
+    mid = 0.5 * (coords[:-1] + coords[1:])
+    nearest = np.searchsorted(mid, values)
+    edges = np.concatenate([[coords[0]], mid, [coords[-1]]])
+    return edges[nearest], edges[nearest + 1]
 
 
 def _at(p) -> str:

@@ -97,9 +97,10 @@ def preview(case: Case) -> Preview:
     norm = np.linalg.norm(normal, axis=1)
     normal /= np.where(norm > 0, norm, 1.0)[:, None]
     area = np.bincount(pt.particle, weights=pt.area, minlength=N)
-    # each particle's face: that of its largest patch
+    # each particle's face: that of its largest patch (a split patch counts whole: its pieces' total)
     face = np.full(N, -1, dtype=np.int64)
-    order = np.lexsort((-pt.area, pt.particle))
+    whole = np.bincount(pt.pieces, pt.area)[pt.pieces] if pt.split else pt.area
+    order = np.lexsort((-whole, pt.particle))
     first = np.ones(len(order), dtype=bool)
     first[1:] = pt.particle[order[1:]] != pt.particle[order[:-1]]
     face[pt.particle[order[first]]] = pt.face[order[first]]

@@ -190,7 +190,7 @@ def lattice_laplacian(shape, d0, system, about=None):
     diag = np.zeros(len(W))
     flux = system.flux
     if flux is not None:
-        lam = flux.slope(about) / flux.k  # <= 0
+        lam = flux.slope(about) / flux.k * flux.share  # <= 0; a split patch's pieces by their share of its area
         np.add.at(diag, flux.rows, 2.0 * lam / d0)
     L = L + sparse.diags(diag)
     return (-(sparse.diags(W) @ L)).tocsr(), W
@@ -209,7 +209,7 @@ def _compact(case, system, particles, about):
     L = difference(cp, ci, cw, n, system.N)
     if system.flux is not None:
         flux = system.flux
-        lam = flux.slope(about) / flux.k
+        lam = flux.slope(about) / flux.k * flux.share  # a split patch's pieces by their share of its area
         diag = np.zeros(n)
         np.add.at(diag, flux.rows, 2.0 * lam / particles.d0)
         L = L + sparse.diags(diag)

@@ -152,8 +152,9 @@ def boundaries(system, case: Case, particles: Particles, local=None):
 
     A particle with a patch in a Dirichlet region is held at the value of its first one. On every other
     boundary row the normal components of ``q = grad T`` along the normals of its zero-flux and flux patches
-    are removed (``P = I - sum n n^T``, the patches of one particle lie on orthogonal faces); the flux
-    patches then put back ``n g`` with ``g = q_in / k`` (:class:`FluxTerms`). On an MPI rank whose flux faces
+    are removed (``P = I - sum n n^T``, the patches of one particle lie on orthogonal faces; the pieces of
+    a split patch count once); the flux patches then put back ``n g`` with ``g = q_in / k``
+    (:class:`FluxTerms`; the pieces of a split patch by their share of its area). On an MPI rank whose flux faces
     enter through the one-pass map, the flux terms hold the halo particles' flux patches after the rows'
     (:func:`halo_flux_patches`).
     """
@@ -187,8 +188,10 @@ def boundaries(system, case: Case, particles: Particles, local=None):
     rows = lp[closed]
     idx = np.unique(rows)
     P = np.zeros((len(idx), 3, 3))  # only those rows: the boundary, not the volume
-    n = pt.normal[closed]
-    np.add.at(P, np.searchsorted(idx, rows), n[:, :, None] * n[:, None, :])
+    # one normal per particle and face: the pieces of a patch a region's edge split share theirs
+    once = closed & pt.first_piece()
+    n = pt.normal[once]
+    np.add.at(P, np.searchsorted(idx, lp[once]), n[:, :, None] * n[:, None, :])
     system.neumann_idx = idx
     system.neumann_P = np.eye(3)[None] - P
     flux = closed & pt.is_type(*conditions.flux_types())

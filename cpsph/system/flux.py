@@ -53,6 +53,15 @@ class FluxTerms:
         self.normal = np.ascontiguousarray(pt.normal[sel])
         self.area = pt.area[sel]
         self.face = pt.face[sel]
+        # Where a region's edge split a patch, its pieces (one particle, one face, one normal) have each their
+        # own q_in (A_p q_in,p in the flows), but a closure takes one normal gradient per particle and face:
+        # the pieces' area-weighted combination sum_p (A_p / A) g_p, A the unsplit patch's area (a zero-flux
+        # piece adding 0). ``share`` is A_p / A (1.0 exactly where unsplit: the products below are then the
+        # unsplit ones bit for bit), ``parent`` the unsplit patch's number.
+        self.share = pt.face_share()[sel]
+        self.parent = pt.pieces[sel]
+        self.split = pt.split
+        self.closure_normal = self.normal * self.share[:, None]  # n_p A_p / A: the two-pass closure's add_flux
         xp = x_all[pt.particle[sel]]
         self.x = xp
         self.k = k  # at the patches' particles
@@ -125,7 +134,8 @@ def _coefficient_values(expr: Expr, xyz, n: int):
 
 @njit
 def add_flux(pidx, normal, g, q3):
-    """q_i += n_p g_p for every flux patch p of particle i (``q3`` as (3, n): serial, patches share rows)."""
+    """q_i += n_p g_p for every flux patch p of particle i (``q3`` as (3, n): serial, patches share rows). The
+    callers pass :attr:`FluxTerms.closure_normal` (the pieces of a split patch weighted by area)."""
     for m in range(len(pidx)):
         i = pidx[m]
         for a in range(3):
@@ -163,12 +173,31 @@ def affine_matrix(flux, S, exact, n_rows, free, x, reach):
             pick = _lowest_of_nearest(tree, xr[rows], bound, flux.sel[cols])
         cols_f = cols[pick]
         vals = np.einsum("ij,ij->i", defect[rows], flux.normal[cols_f])
+        if flux.split:  # the nearest particle's pieces on the face, each by its share (area-weighted g)
+            rows, cols_f, vals = _pieces(flux, cols, rows, cols_f, vals)
         keep = np.abs(vals) > 1e-10 * scale
         rows_out.append(rows[keep])
         cols_out.append(cols_f[keep])
         vals_out.append(vals[keep])
     r, c, v = (np.concatenate(a) if a else np.zeros(0) for a in (rows_out, cols_out, vals_out))
     return sparse.csr_matrix((v, (r.astype(np.int64), c.astype(np.int64))), shape=(n_rows, len(flux.rows)))
+
+
+def _pieces(flux, cols, rows, picked, vals):
+    """The entries of :func:`affine_matrix` on face columns ``cols`` with each row's picked patch replaced
+    by every flux piece of its unsplit patch (the pieces sit at one particle: the nearest-patch rule picks
+    one of them), each entry times the piece's share of the patch's area: the row takes the pieces'
+    area-weighted g, as the two-pass closure does."""
+    parent = flux.parent[cols]
+    order = np.argsort(parent, kind="stable")
+    start = np.searchsorted(parent[order], flux.parent[picked], side="left")
+    stop = np.searchsorted(parent[order], flux.parent[picked], side="right")
+    count = stop - start
+    at = np.repeat(start - np.cumsum(count) + count, count) + np.arange(count.sum())
+    out_cols = cols[order[at]]
+    out_rows = np.repeat(rows, count)
+    out_vals = np.repeat(vals, count) * flux.share[out_cols]
+    return out_rows, out_cols, out_vals
 
 
 def _lowest_of_nearest(tree, points, bound, number, k=TIES):

@@ -318,7 +318,7 @@ def closed_normals(system):
     count = np.zeros(n, dtype=np.int64)
     free = system.free[:n]
     pt, lp = system.patches
-    for p in np.flatnonzero(~pt.is_type("dirichlet") & (lp >= 0)):
+    for p in np.flatnonzero(~pt.is_type("dirichlet") & (lp >= 0) & pt.first_piece()):  # a split patch's once
         i = lp[p]
         if i < n and free[i] and count[i] < 3:
             normals[i, count[i]] = pt.normal[p]

@@ -256,7 +256,7 @@ class TwoPass(Term):
             g = self.closure(T, t)
             if self.K is not None:  # n . F = q_in (g = q_in / k, with k the flux terms' tr K / 3)
                 g = g * flux.k
-            add_flux(flux.rows, flux.normal, g, q.T)
+            add_flux(flux.rows, flux.closure_normal, g, q.T)
         if self.exchange is not None:
             self.exchange(q)
         op.divergence(ip, ix, self.w if self.w_div is None else self.w_div, q, out)
@@ -307,7 +307,7 @@ class TwoPass(Term):
             S = self.closure.matrix(about, N, tensor=self.K is not None)
             P_ = len(flux.rows)
             for a in range(3):
-                Na = sparse.csr_matrix((flux.normal[:, a], (flux.rows, np.arange(P_))), shape=(n, P_))
+                Na = sparse.csr_matrix((flux.closure_normal[:, a], (flux.rows, np.arange(P_))), shape=(n, P_))
                 Q[a] = Q[a] + Na @ S
         if self.w_div is None:
             D = sum(G[a] @ Q[a] for a in range(3))  # the divergence blocks are the gradient blocks

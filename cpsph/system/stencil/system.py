@@ -176,7 +176,7 @@ class StencilPasses(Term):
             if len(system.neumann_idx):
                 _project(w["neumann_pidx"], system.neumann_P, q)
             if closure is not None:
-                add_flux(w["flux_pidx"], system.flux.normal, closure(T, t), q)
+                add_flux(w["flux_pidx"], system.flux.closure_normal, closure(T, t), q)
             kc = system.kc
             div, div_t, div_z = (tb[k].divergence if k in tb else None for k in ("tab", "tab_t", "tab_z"))
             if ft is None:
