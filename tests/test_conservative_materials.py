@@ -190,19 +190,27 @@ def _wall(spacing, method):
     return from_dict(doc)
 
 
-def test_notebook_08s_wall_at_two_centimetres():
-    """Notebook 08's steel bar through the insulation (k 50 in k 0.035, convective faces only), 0.02 m: the
-    inside flow within 1% of FEM Q2's on the aligned mesh (measured 1.8621 W against 1.8584), no particle
-    outside the fluids' range [-5, 20] C (measured -4.431 to 14.026), the defect round-off. At 0.01 m the
-    inside flow is 1.9254 W against Q2's 1.8528 (+3.9%): with no held face the weights meet the first
-    moments only, and across a 1:1430 interface that is not enough (docs/materials.md)."""
+@pytest.mark.parametrize(
+    "spacing,inside_tol", [(0.02, 0.04), pytest.param(0.01, 0.01, marks=pytest.mark.slow)], ids=["2cm", "1cm"]
+)
+def test_notebook_08s_wall(spacing, inside_tol):
+    """Notebook 08's steel bar through the insulation (k 50 in k 0.035, convective faces only) against FEM Q2
+    on the aligned mesh. Measured, inside / sun / outside flows (W): at 0.02 m 1.7904, -0.4147, -1.3758
+    against Q2's 1.8584, -0.4045, -1.4539 (-3.7%: the bar is two spacings wide; FEM Q1 there +2.9%); at
+    0.01 m 1.8609, -0.4145, -1.4464 against 1.8528, -0.4050, -1.4478 (+0.4%, +2.3%, -0.1%; 61 s). No
+    particle outside the fluids' range [-5, 20] C (-4.082 to 14.252, -4.110 to 14.024; Q2 -4.069 to
+    14.043); the defect is round-off. Before the pairs along the bar's faces took the faces' mean
+    conductance (cpsph.discretise.crossings, ALONGSIDE) the 0.01 m flow was 1.9254 (+3.9%)."""
     pytest.importorskip("skfem")
     from cpsph.fem.case import solve_case_steady
 
-    r = cpsph.run(_wall(0.02, "conservative"))
+    r = cpsph.run(_wall(spacing, "conservative"))
     assert r.status == "ok"
     regions = {g["region"]: g for g in r.reports[-1]["regions"]}
-    q2 = solve_case_steady(_wall(0.02, "taylor2"), order=2, solver="direct").regions
-    assert abs(regions["inside"]["flow"] / q2["inside"].flow - 1) < 0.01
+    solver = "direct" if spacing >= 0.02 else "amg"
+    q2 = solve_case_steady(_wall(spacing, "taylor2"), order=2, solver=solver).regions
+    assert abs(regions["inside"]["flow"] / q2["inside"].flow - 1) < inside_tol
+    for name in ("sun", "outside"):
+        assert abs(regions[name]["flow"] / q2[name].flow - 1) < 0.06
     assert -5.0 <= r.fields[-1].min() and r.fields[-1].max() <= 20.0
     assert abs(r.reports[-1]["balance"]["defect"]) < 1e-10

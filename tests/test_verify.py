@@ -160,7 +160,6 @@ def cli(*args, timeout=300):
         (["verify", "steady-block", "--figure", "../x.pdf"], "--figure"),
         (["run", "steady-block", "--tol", "1e-3", "--quantity", "T(nowhere)"], "--quantity"),
         (["run", "steady-block", "--tol", "-1"], "--tol"),
-        (["run", "steady-block", "--method", "auto"], "--method"),
         (["run", "steady-block", "--quantity", "T(centre)"], "--quantity"),
         (["run", "steady-block", "--tol", "1e-3", "--n", "21"], "--n"),
     ],

@@ -279,7 +279,7 @@ class Conditions:
     per product). ``crossings`` (:class:`cpsph.discretise.crossings.Crossings`): the displacements each end
     of a pair across a material interface sees; None: one material."""
 
-    def __init__(self, indptr, indices, pair, I, J, x, free, d0, order, crossings=None, ids=None):
+    def __init__(self, indptr, indices, pair, I, J, x, free, d0, order, crossings=None, ids=None, first_only=None):
         self.m = ROWS[order]
         self.row_of = np.full(len(free), -1, dtype=np.int64)
         self.rows = np.flatnonzero(free).astype(np.int64)
@@ -299,6 +299,8 @@ class Conditions:
                 self.low = np.zeros(len(free), dtype=np.bool_)
                 self.low[I[crossings.pairs]] = True
                 self.low[J[crossings.pairs]] = True
+        if first_only is not None and self.m > 3 and first_only.any():
+            self.low = (self.low if len(self.low) else np.zeros(len(free), dtype=np.bool_)) | first_only
 
     def times(self, g):
         """B g: (m n_free,)."""
@@ -417,6 +419,7 @@ def _piecewise_null_space(B, cands, norm_bt, tol=1e-9):
     return Q
 
 
+BOUNDARY_FIRST = False  # the rows with flux patches impose the first moments only
 INTERFACE_SECOND = True  # rows beside an interface impose the second moments too, in the displacements they see
 ITERATIONS = [0]
 MAXITER = 1500  # CG iterations per refinement; the second moments beside flux faces can need far more (then: "first")
@@ -580,7 +583,8 @@ def conservative_weights(
     if cross is not None and len(cross.pairs):
         p = cross.pairs
         a0[p] *= cross.k_series / (2.0 * k[I[p]] * k[J[p]] / (k[I[p]] + k[J[p]]))
-    B = Conditions(indptr, indices, pair, I, J, x, free, d0, order, cross, ids)
+    first_only = (np.abs(S).sum(axis=1) > 0) if BOUNDARY_FIRST else None
+    B = Conditions(indptr, indices, pair, I, J, x, free, d0, order, cross, ids, first_only)
     a, residual, inconsistency = correct(B, a0, x, free, target, d0, second, weighted, power)
     if residual > FALLBACK and order != "first":  # the CG did not converge in MAXITER: first moments only
         order = "first"

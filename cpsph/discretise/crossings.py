@@ -36,6 +36,8 @@ from ..problem.materials import all_materials, assign
 SAMPLES = 8  # points per segment, ends included (a layer thinner than a 1/7 of a pair's length is missed)
 BISECTIONS = 52  # halvings of each bracket (a fraction 2e-16 of it)
 OFFSET = 1e-2  # the normal's side lines: this many d0 from the crossing
+AROUND = 8  # points about a segment that runs along an interface (its materials' shares)
+ALONGSIDE = True  # such segments take their materials' conductances in parallel
 REACH = 0.25  # and searched this many d0 along the segment on either side of it (angles up to 87.7 degrees)
 
 
@@ -127,7 +129,8 @@ def crossings(case, x, I, J, ids, k_own, d0) -> Crossings:
     rows, cols = np.nonzero(change)  # row-major: a segment's crossings in order along it
     keep = np.flatnonzero(change.any(axis=1))
     if not len(rows):
-        return Crossings(cand[:0], np.zeros((0, 2, 3)), np.zeros(0), 0, 0)
+        return _with_alongside(case, materials, x, I, J, k_own, d0, cand, change,
+                               Crossings(cand[:0], np.zeros((0, 2, 3)), np.zeros(0), 0, 0))  # fmt: skip
     before = mats[rows, cols]
     after = mats[rows, cols + 1]
     a = xi[rows] + t[cols, None] * (xj[rows] - xi[rows])
@@ -174,7 +177,50 @@ def crossings(case, x, I, J, ids, k_own, d0) -> Crossings:
     np.add.at(resistance, seg, (nxt - frac) / k_piece)
     resistance[keep] += frac[head] / k_i[keep]
     k_series = 1.0 / resistance[keep]
-    return Crossings(cand[keep], shift[keep], k_series, int(len(rows)), int((~ok).sum()))
+    found = Crossings(cand[keep], shift[keep], k_series, int(len(rows)), int((~ok).sum()))
+    return _with_alongside(case, materials, x, I, J, k_own, d0, cand, change, found)
+
+
+def _with_alongside(case, materials, x, I, J, k_own, d0, cand, change, found):
+    """``found`` and the pairs that run along an interface without crossing it (both ends of one material,
+    the segment on a material's face, edge or in its corner): their conductance is the mean of the
+    materials around the segment's midpoint (conductances in parallel, the dual cell's face shared as the
+    materials share it), from :data:`AROUND` points on a circle of :data:`OFFSET` d0 about the midpoint
+    square to the segment (at angles off the lattice directions: a face takes half, an edge a quarter)."""
+    if not ALONGSIDE:
+        return found
+    along = cand[~change.any(axis=1)]
+    if not len(along):
+        return found
+    a, b = x[I[along]], x[J[along]]
+    u = (b - a) / np.linalg.norm(b - a, axis=1)[:, None]
+    axis = np.argmin(np.abs(u), axis=1)
+    t1 = np.cross(u, np.eye(3)[axis])
+    t1 /= np.linalg.norm(t1, axis=1)[:, None]
+    t2 = np.cross(u, t1)
+    mid = 0.5 * (a + b)
+    own = assign(case, mid)
+    k_mid = _material_k(materials, own, mid)
+    total = np.zeros(len(along))
+    apart = np.zeros(len(along), dtype=bool)
+    for q in range(AROUND):
+        angle = 2 * np.pi * (q + 0.5) / AROUND
+        p = mid + OFFSET * d0 * (np.cos(angle) * t1 + np.sin(angle) * t2)
+        m = assign(case, p)
+        apart |= m != own
+        total += _material_k(materials, m, p)
+    k = total / AROUND
+    keep = np.flatnonzero(apart)
+    # the kernel coupling (the harmonic mean of the ends' k) times the mean about the midpoint over its own
+    ki, kj = k_own[I[along[keep]]], k_own[J[along[keep]]]
+    k_parallel = (2.0 * ki * kj / (ki + kj)) * k[keep] / k_mid[keep]
+    return Crossings(
+        np.concatenate([found.pairs, along[keep]]),
+        np.concatenate([found.shift, np.zeros((len(keep), 2, 3))]),
+        np.concatenate([found.k_series, k_parallel]),
+        found.crossings,
+        found.unresolved,
+    )
 
 
 def _material_k(materials, m, x):

@@ -31,6 +31,7 @@ from .fields import show as _show
 from .materials import MATERIAL_KEYS, Material, dump_material, parse_materials, tensor_text
 from .physical import check_absolute, check_capacities
 from .quantities import REPORT_KEYS, Report, check_time, dump_report, parse_report
+from .recommend import recommended
 from .regions import BOUNDARY_KEYS, dump_region, parse_regions
 
 UPWIND = ("consistent", "literal")
@@ -386,7 +387,9 @@ def validate(case: Case) -> Case:
     _number(case.seed, "particles.seed", integer=True)
     if not 0 <= case.seed <= MAX_SEED:
         raise CaseError("particles.seed", f"must be an integer from 0 to 2**63 - 1, got {_show(case.seed)}")
-    _choice(case.method, "run.method", METHODS)
+    if case.method == "auto":  # the scheme measured best on such parts (cpsph.problem.recommend)
+        case = dataclasses.replace(case, method=recommended(case))
+    _choice(case.method, "run.method", (*METHODS, "auto"))
     _choice(case.upwind, "run.upwind", UPWIND)
     _choice(case.path, "run.path", PATHS)
     _choice(case.integrator, "run.integrator", INTEGRATORS)

@@ -56,8 +56,6 @@ def run_case(case: str | None, overrides: dict, *, out=None, every: int | None =
     for flag, value in (("--checkpoint-every", every), ("--checkpoint-seconds", seconds)):
         if value is not None and not value > 0:
             raise CaseError(flag, f"must be > 0, got {value!r}")
-    if overrides.get("method") == "auto":
-        raise CaseError("--method", "auto (the scheme chosen for the cost) is taken with --tol or --rtol")
     overrides = {name: overrides.get(name) for name in OVERRIDES}
     state = None
     if restart is not None:

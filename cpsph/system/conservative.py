@@ -4,8 +4,10 @@ its flux patches as a surface source ``A_p q_in,p / (V_i rho_i c_i)`` on their o
 regions' flows as reactions: the sum of the pair fluxes into each Dirichlet particle, less what its own
 source and flux patches bring, plus the heat its prescribed change stores.
 
-What it does not take is refused here in one line naming the field (:func:`refuse`): the stencil path, the
-blend (validation refuses it first), a tensor k and material regions. The negative couplings (where
+Material regions give the pairs across an interface the displacements each end's material sees
+(:mod:`cpsph.discretise.crossings`, docs/materials.md); a tensor k asks for its own moments. What it does
+not take is refused here in one line naming the field (:func:`refuse`): the stencil path and the blend
+(validation refuses it first). The negative couplings (where
 the operator is not an M-matrix) are counted in ``system.monotonicity`` (:func:`monotonicity`), which every
 output's report carries.
 """

@@ -65,7 +65,8 @@ def _run_arguments(r):
     r.add_argument("--n", type=positive_int, help="particles along the longest edge (cylinder: across the diameter)")
     r.add_argument("--spacing", type=number, help="particle spacing d0 instead of --n")
     r.add_argument(
-        "--method", choices=(*METHODS, "auto"), help="scheme (default: the case's, else cpsph); auto: with --tol only"
+        "--method", choices=(*METHODS, "auto"), help="scheme (default: the case's, else cpsph); auto: the one measured best on such parts "
+        "(docs/method.md), with --tol the cheapest that meets it"
     )
     r.add_argument("--upwind", choices=UPWIND, help="upwind variant for cpsph (default consistent)")
     r.add_argument("--dt", type=time_step, help="time step, or 'auto' (from the operator's spectral radius)")

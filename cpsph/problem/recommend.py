@@ -1,0 +1,38 @@
+"""The scheme ``run.method = "auto"`` stands for: the one that won, measured, on parts like the case's
+(docs/method.md, "Which scheme: method = auto").
+
+- **A part** (a domain filled from a surface or a constructive shape), **material regions** or a
+  **tensor k**: ``conservative``, while the particle count (estimated from the domain's volume over
+  ``d0^3``) is at most :data:`CONSERVATIVE_MAX`. Its pair fluxes conserve heat, so the flows balance with
+  no defect and the levels are right: the heat sink's convective mean exact (59.633 C) where ``taylor2``
+  sits 3.4 K low, the bracket with no particle below the air's 20 C (``taylor2`` 19.82 C), notebook 08's
+  wall within 0.4% of FEM Q2's inside flow at 1 cm where ``taylor2`` loses a seventh of it to its defect;
+  and its symmetric operator takes implicit steps (the heat sink's warm-up 7.3 s against ``taylor2``'s
+  72 s of explicit steps). Its set-up grows about as N^2 (about 100 s at 30,000 particles), hence the cap;
+  above it ``taylor2`` (a tensor k: ``cpsph``, the two-pass scheme that takes one).
+- **A box or a cylinder of one isotropic material**: ``taylor2``, on the stencil path where it applies
+  (the paper's cases: its errors are a few times below ``cpsph``'s at the same spacing, and a step on the
+  stencil path costs what ``cpsph``'s does).
+- ``run.sigma > 0`` asks for the blend, which the two-pass schemes take: ``cpsph``.
+"""
+
+from __future__ import annotations
+
+CONSERVATIVE_MAX = 40_000  # particles: the conservative set-up's ~N^2 cost stays under about 3 minutes
+
+
+def recommended(case) -> str:
+    """The scheme for ``case`` (its n or spacing checked already), by the rules of the module."""
+    if isinstance(case.sigma, (int, float)) and case.sigma > 0:  # a bad sigma is refused after
+        return "cpsph"
+    tensor = case.k_tensor is not None
+    if not (case.domain.curved or case.materials or tensor):
+        return "taylor2"
+    return "conservative" if estimated_count(case) <= CONSERVATIVE_MAX else ("cpsph" if tensor else "taylor2")
+
+
+def estimated_count(case) -> float:
+    """The domain's volume over d0^3: about its particle count (boundary particles aside)."""
+    d0 = case.spacing if case.spacing is not None else case.domain.spacing(case.n)
+    volume = case.domain.volume
+    return float(volume() if callable(volume) else volume) / float(d0) ** 3

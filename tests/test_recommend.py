@@ -1,0 +1,65 @@
+"""``run.method = "auto"`` (cpsph.problem.recommend): the scheme measured best on such parts."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+import cpsph
+from cpsph.problem.case import from_dict
+from cpsph.problem.recommend import CONSERVATIVE_MAX, estimated_count
+
+SPHERE_PART = {"shape": "union", "parts": {"ball": {"shape": "sphere", "centre": [0, 0, 0], "radius": 1.0}}}
+
+
+def case(domain=None, n=13, **run):
+    doc = {"particles": {"n": n}, "boundary": {"default": {"type": "neumann"}}, "run": {"method": "auto", **run}}
+    if domain is not None:
+        doc["domain"] = domain
+    return doc
+
+
+def test_a_box_of_one_material_takes_taylor2():
+    assert from_dict(case()).method == "taylor2"
+    assert cpsph.load_case("cylinder-mixed", method="auto").method == "taylor2"
+
+
+def test_a_part_takes_the_conservative_scheme_while_its_set_up_is_affordable():
+    small = from_dict(case(SPHERE_PART, n=21))
+    assert small.method == "conservative" and estimated_count(small) <= CONSERVATIVE_MAX
+    large = from_dict(case(SPHERE_PART, n=61))
+    assert estimated_count(large) > CONSERVATIVE_MAX and large.method == "taylor2"
+
+
+def test_materials_and_a_tensor_take_the_conservative_scheme():
+    doc = case()
+    doc["material"] = {"k": "1", "core": {"where": "x < 0.5", "k": "10"}}
+    assert from_dict(doc).method == "conservative"
+    doc = case()
+    doc["material"] = {"k": ["3", "1", "1"]}
+    assert from_dict(doc).method == "conservative"
+    doc["particles"] = {"n": 61}  # 226,981 particles: the two-pass scheme that takes a tensor
+    assert from_dict(doc).method == "cpsph"
+
+
+def test_the_blend_takes_the_paper_s_scheme():
+    assert from_dict(case(sigma=0.1)).method == "cpsph"
+
+
+def test_the_command_line_runs_auto_and_says_which_scheme():
+    proc = subprocess.run(
+        [sys.executable, "-m", "cpsph", "run", "dirichlet-constant", "--n", "9", "--t-end", "0.01", "--method", "auto",
+         "--json"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert json.dumps(summary).count('"taylor2"') >= 1
+
+
+@pytest.mark.parametrize("bad", ["fast", 3])
+def test_an_unknown_method_is_refused_naming_auto_among_the_choices(bad):
+    with pytest.raises(cpsph.CaseError) as err:
+        from_dict(case(method=bad))
+    assert err.value.field == "run.method" and "auto" in str(err.value)
