@@ -322,3 +322,19 @@ def test_conservative_scheme_equals_serial_on_a_curved_part(tmp_path, ranks):
     the whole set's weights, so the field and the flows (the cap's reaction among them) are one process's to
     1e-12."""
     assert_equal_serial(tmp_path, "conservative", CONSERVATIVE_CASE, "conservative", n=9, ranks=ranks, flows_rtol=1e-12)
+
+
+CONSERVATIVE_MATERIALS_CASE = CONSERVATIVE_CASE.replace(
+    '[material]\nk = "1 + 0.2*z"', '[material]\nk = "1 + 0.2*z"\n[material.core]\nwhere = "x > 0.15"\nk = "20"\nc = "3"'
+)
+
+
+@needs_mpi
+def test_conservative_scheme_with_materials_equals_serial(tmp_path):
+    """The same sphere with a second material (k 20 where x > 0.15, between the lattice planes): the pairs
+    across the interface (cpsph.discretise.crossings) are the whole set's on every rank, the field and the
+    flows one process's to 1e-12."""
+    assert "[material.core]" in CONSERVATIVE_MATERIALS_CASE
+    assert_equal_serial(
+        tmp_path, "conservative-materials", CONSERVATIVE_MATERIALS_CASE, "conservative", n=9, ranks=2, flows_rtol=1e-12
+    )
