@@ -25,7 +25,8 @@
 # upper half (`where = "z > 0.1"`) an absorbed solar flux of 150 W/m² on top (a region's inward flux is
 # the sum of its terms). The four cut faces are insulated (symmetry: brackets every 0.2 m both ways).
 #
-# **Methods**: cpsph `taylor2` (the scheme recommended for several materials, docs/materials.md), steady
+# **Methods**: cpsph `taylor2` (the fast scheme for several materials) and `conservative` (no defect; its
+# steady state at each spacing, docs/materials.md), steady
 # (`run.steady`) and transient (`rkc`, dt auto) from $T_0 = 20$ °C everywhere when the cold snap starts;
 # scikit-fem Q1 and Q2 hexahedra on meshes aligned with the material planes (`cpsph.fem.case`: the
 # same case object, the same regions and reports), steady and Crank-Nicolson (dt = 300 s; tiny 600 s).
@@ -273,6 +274,29 @@ report = result.reports[-1]
 g = regions_of(report)
 
 # %% [markdown]
+# ## The conservative scheme on the same particles
+#
+# `conservative` (docs/method.md 8a; across interfaces docs/materials.md) builds symmetric pair conductances
+# exact for the piecewise-linear field of continuous flux: a pair across an interface sees its far end as
+# its own material's field would, with its pieces' conductances in series, and a pair along the bar's
+# faces takes the two materials in parallel. Its heat balance is exact, so the reported flows are the
+# surface fluxes and there is no defect to spread.
+
+# %%
+cons = {}
+for spacing in SPACINGS:
+    r = cons[spacing] = cached_run(wall(spacing, method="conservative"))
+    rep = r.reports[-1]
+    line = (f"conservative spacing {spacing:g}: set-up {r.setup_s:.2f} s + solve {r.wall_s:.2f} s, defect "
+            f"{defect_watts(rep):+.1e} W, T {r.fields[-1].min():.3f} .. {r.fields[-1].max():.3f} C, flows "
+            + ", ".join(f"{n} {regions_of(rep)[n]['flow']:+.4f}" for n in REGIONS))  # fmt: skip
+    if HAVE_FEM:
+        line += " W; FEM Q2 " + ", ".join(f"{n} {fems[spacing, 2]['regions'][n]['flow']:+.4f}" for n in REGIONS)
+    print(line + " W")
+result_c = cons[SPACING]
+g_c = regions_of(result_c.reports[-1])
+
+# %% [markdown]
 # ## The comparison table
 
 
@@ -287,10 +311,11 @@ def outer(temps):
 
 
 flux = surface_flux(report)
-columns = {"cpsph surface flux": {**flux}, "cpsph reported": {n: g[n]["flow"] for n in REGIONS}}
-temps = {"cpsph": lambda n: (g[n]["T_min"], g[n]["T_max"])}
-walls = {"cpsph": result.setup_s + result.wall_s}
-counts = {"cpsph": len(result.x)}
+columns = {"cpsph surface flux": {**flux}, "cpsph reported": {n: g[n]["flow"] for n in REGIONS},
+           "conservative": {n: g_c[n]["flow"] for n in REGIONS}}  # fmt: skip
+temps = {"cpsph": lambda n: (g[n]["T_min"], g[n]["T_max"]), "conservative": lambda n: (g_c[n]["T_min"], g_c[n]["T_max"])}
+walls = {"cpsph": result.setup_s + result.wall_s, "conservative": result_c.setup_s + result_c.wall_s}
+counts = {"cpsph": len(result.x), "conservative": len(result_c.x)}
 if HAVE_FEM:
     for order in (1, 2):
         f = fems[SPACING, order]
@@ -305,7 +330,7 @@ for what, pick in (("inside T min (C)", lambda t: t("inside")[0]), ("inside T ma
     rows.append((what, {c: pick(t) for c, t in temps.items()}))
 rows.append(("wall s (set-up + solve)", walls))
 rows.append(("particles / dofs", counts))
-names = ["cpsph surface flux", "cpsph reported"] + [f"FEM Q{o}" for o in (1, 2) if HAVE_FEM]
+names = ["cpsph surface flux", "cpsph reported", "conservative"] + [f"FEM Q{o}" for o in (1, 2) if HAVE_FEM]
 table = flows.table(rows, names)
 print(f"spacing {SPACING:g} m; the clear wall (1-D, no bracket, no sun): {U_CLEAR * 25 * 0.04:.4f} W inside, "
       f"inside surface {T_SI_CLEAR:.3f} C\n")  # fmt: skip
@@ -391,7 +416,8 @@ fig
 # %%
 fig = Figure(figsize=(13.0, 9.5), dpi=curves.DPI, layout="constrained")
 (ax_a, ax_b), (ax_c, ax_d) = fig.subplots(2, 2)
-colours = {"cpsph surface flux": "tab:blue", "cpsph reported": "tab:cyan", "FEM Q1": "0.55", "FEM Q2": "k"}
+colours = {"cpsph surface flux": "tab:blue", "cpsph reported": "tab:cyan", "conservative": "tab:green", "FEM Q1": "0.55",
+           "FEM Q2": "k"}  # fmt: skip
 flows.flow_bars(ax_a, columns, REGIONS, colours, title=f"(a) flow per region, spacing {SPACING:g} m")
 
 for key, axis, style in (("line_y", "y", "o"), ("line_z", "z", "s")):
@@ -411,7 +437,8 @@ for spacing in SPACINGS:
     rep = steady[spacing].reports[-1]
     entry = {"spacing": spacing, "particles": len(steady[spacing].x), "surface": surface_flux(rep)["inside"],
              "reported": regions_of(rep)["inside"]["flow"], "defect_W": defect_watts(rep),
-             "T_min": regions_of(rep)["inside"]["T_min"]}  # fmt: skip
+             "T_min": regions_of(rep)["inside"]["T_min"],
+             "conservative": regions_of(cons[spacing].reports[-1])["inside"]["flow"]}  # fmt: skip
     for order in (1, 2):
         if HAVE_FEM:
             entry[f"fem_q{order}"] = fems[spacing, order]["regions"]["inside"]["flow"]
@@ -424,6 +451,7 @@ for e in refine:
 sp = [e["spacing"] for e in refine]
 ax_c.plot(sp, [e["surface"] for e in refine], "o-", color="tab:blue", label="cpsph surface flux")
 ax_c.plot(sp, [e["reported"] for e in refine], "o--", color="tab:cyan", label="cpsph reported")
+ax_c.plot(sp, [e["conservative"] for e in refine], "^-", color="tab:green", label="conservative")
 for order, colour in ((1, "0.55"), (2, "k")):
     if HAVE_FEM:
         ax_c.plot(sp, [e[f"fem_q{order}"] for e in refine], "s-", color=colour, label=f"FEM Q{order}")
@@ -477,6 +505,10 @@ gallery.record(
         "particles_dofs": {slug(label): v for label, v in counts.items()},
         "fem_balance": {f"q{o}": fems[SPACING, o]["balance"] for o in (1, 2)} if HAVE_FEM else {},
         "refinement": refine,
+        "conservative": {
+            "defect_rel": cons[SPACING].reports[-1]["balance"]["defect"],
+            "T_range": [float(cons[SPACING].fields[-1].min()), float(cons[SPACING].fields[-1].max())],
+        },
         "fem": HAVE_FEM,
     },
 )
@@ -617,9 +649,14 @@ fig
 #   10-12 % below FEM's, and in the first hours of the cold snap it is negative, heat apparently leaving a
 #   wall that is as warm as the room. On a part like this, read cpsph's surface flux, with the defect as
 #   its error bar.
-# - **The sunlit half's area.** A region takes the patches whose particle satisfies its `where`: the row on
-#   z = 0.10 goes to `outside`, so cpsph's `sun` is 0.1 - d0/2 tall (0.019 m² at 0.01 m) against the
-#   finite elements' 0.020 m² (facets split at the plane), and 150 W/m² x 0.001 m² less sun goes in.
+# - **The conservative scheme loses no heat.** Its flows balance with no defect and every particle stays
+#   between the fluids' temperatures; its inside flow is 3.7% below FEM Q2's at 0.02 m (the bar two
+#   spacings wide; FEM Q1 is 2.9% above there) and 0.4% above it at 0.01 m, the sun and outside flows
+#   within 2.5% at 0.01 m. Its set-up (the corrected weights) is the slowest part at 0.01 m (about a
+#   minute). Across an interface it is exact for the piecewise-linear field but not yet cleanly second
+#   order (docs/materials.md).
+# - **The sunlit half's area.** A patch that the sun's edge z = 0.10 crosses is split between the two
+#   regions by area (docs/boundaries.md), as the finite elements' facets are: both regions are 0.020 m².
 # - **Cost.** The cpsph steady solve takes SuperLU on the general path up to 20,000 unknowns, which at
 #   13,671 particles of taylor2's wide stencil is the slowest part here (tens of seconds); FEM Q1 on the
 #   same nodes takes seconds.
@@ -647,4 +684,10 @@ if HAVE_FEM:
     assert abs(q1["regions"]["inside"]["flow"] / q2["regions"]["inside"]["flow"] - 1) < 0.05  # FEM converged
     assert abs(g["inside"]["T_min"] - q2["regions"]["inside"]["T_min"]) < 1.0, g["inside"]  # within 1 K
     assert abs(flux["inside"] / q2["regions"]["inside"]["flow"] - 1) < 0.15, flux  # surface flux within 15%
-print("checks passed:", {"defect_W": defect, "inside": flux["inside"], "T_min": g["inside"]["T_min"]})
+rep_c = result_c.reports[-1]
+assert abs(rep_c["balance"]["defect"]) < 1e-10, rep_c["balance"]  # conservative: no defect
+assert -5.0 <= result_c.fields[-1].min() and result_c.fields[-1].max() <= 20.0  # within the fluids' range
+if HAVE_FEM:
+    assert abs(g_c["inside"]["flow"] / q2["regions"]["inside"]["flow"] - 1) < 0.05, g_c["inside"]
+print("checks passed:", {"defect_W": defect, "inside": flux["inside"], "T_min": g["inside"]["T_min"],
+                         "conservative_inside": g_c["inside"]["flow"]})  # fmt: skip

@@ -40,6 +40,11 @@ BOUNDS = {
             and abs(n["flows"]["cpsph_surface_flux"]["inside"] / n["flows"]["fem_q2"]["inside"] - 1) < 0.15
             and abs(n["T_min_inside"]["cpsph"] - n["T_min_inside"]["fem_q2"]) < 1.0
             and n["T_min_inside"]["clear_wall"] - n["T_min_inside"]["cpsph"] > 4.0
+            # the conservative scheme: no defect, within the fluids' range, its inside flow near FEM Q2's
+            # (measured at tiny, 0.02 m: -3.7%, the bar two spacings wide)
+            and abs(n["conservative"]["defect_rel"]) < 1e-10
+            and -5.0 <= n["conservative"]["T_range"][0] <= n["conservative"]["T_range"][1] <= 20.0
+            and abs(n["flows"]["conservative"]["inside"] / n["flows"]["fem_q2"]["inside"] - 1) < 0.05
         ),
     ),
     # the heat sink read from its STL file: cpsph's reported steady flows balance; FEM P1 and P2 agree and their
