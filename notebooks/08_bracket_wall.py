@@ -650,10 +650,10 @@ fig
 #   wall that is as warm as the room. On a part like this, read cpsph's surface flux, with the defect as
 #   its error bar.
 # - **The conservative scheme loses no heat.** Its flows balance with no defect and every particle stays
-#   between the fluids' temperatures; its inside flow is 3.7% below FEM Q2's at 0.02 m (the bar two
-#   spacings wide; FEM Q1 is 2.9% above there) and 0.4% above it at 0.01 m, the sun and outside flows
-#   within 2.5% at 0.01 m. Its set-up (the corrected weights) is the slowest part at 0.01 m (about a
-#   minute). Across an interface it is exact for the piecewise-linear field but not yet cleanly second
+#   between the fluids' temperatures; its inside flow is 3.8% below FEM Q2's at 0.02 m (the bar two
+#   spacings wide; FEM Q1 is 2.9% above there) and 0.4% below it at 0.01 m, the sun and outside flows
+#   within 1.1% at 0.01 m. Its set-up (the corrected weights) is the slowest part at 0.01 m (about two
+#   minutes). Across an interface it is exact for the piecewise-linear field but not yet cleanly second
 #   order (docs/materials.md).
 # - **The sunlit half's area.** A patch that the sun's edge z = 0.10 crosses is split between the two
 #   regions by area (docs/boundaries.md), as the finite elements' facets are: both regions are 0.020 m².

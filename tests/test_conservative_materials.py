@@ -195,12 +195,14 @@ def _wall(spacing, method):
 )
 def test_notebook_08s_wall(spacing, inside_tol):
     """Notebook 08's steel bar through the insulation (k 50 in k 0.035, convective faces only) against FEM Q2
-    on the aligned mesh. Measured, inside / sun / outside flows (W): at 0.02 m 1.7904, -0.4147, -1.3758
-    against Q2's 1.8584, -0.4045, -1.4539 (-3.7%: the bar is two spacings wide; FEM Q1 there +2.9%); at
-    0.01 m 1.8609, -0.4145, -1.4464 against 1.8528, -0.4050, -1.4478 (+0.4%, +2.3%, -0.1%; 61 s). No
-    particle outside the fluids' range [-5, 20] C (-4.082 to 14.252, -4.110 to 14.024; Q2 -4.069 to
-    14.043); the defect is round-off. Before the pairs along the bar's faces took the faces' mean
-    conductance (cpsph.discretise.crossings, ALONGSIDE) the 0.01 m flow was 1.9254 (+3.9%)."""
+    on the aligned mesh. Measured, inside / sun / outside flows (W): at 0.02 m 1.7884, -0.4139, -1.3746
+    against Q2's 1.8584, -0.4045, -1.4539 (-3.8%, +2.3%, -5.5%: the bar is two spacings wide; FEM Q1's
+    inside +2.9% there); at 0.01 m 1.8458, -0.4094, -1.4364 against 1.8528, -0.4050, -1.4478 (-0.4%,
+    +1.1%, -0.8%; 143 s with other jobs running, 116 s of it the weights). No particle outside the fluids'
+    range [-5, 20] C (-4.082 to 14.259, -4.143 to 14.073; Q2 -4.069 to 14.043); the defect is round-off.
+    Before the pairs along the bar's faces took the faces' mean conductance (cpsph.discretise.crossings,
+    ALONGSIDE) the 0.01 m flow was 1.9254 (+3.9%); with the first moments on every row (no held face), 1.8609
+    (+0.4%), -0.4145, -1.4464."""
     pytest.importorskip("skfem")
     from cpsph.fem.case import solve_case_steady
 

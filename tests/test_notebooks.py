@@ -41,7 +41,7 @@ BOUNDS = {
             and abs(n["T_min_inside"]["cpsph"] - n["T_min_inside"]["fem_q2"]) < 1.0
             and n["T_min_inside"]["clear_wall"] - n["T_min_inside"]["cpsph"] > 4.0
             # the conservative scheme: no defect, within the fluids' range, its inside flow near FEM Q2's
-            # (measured at tiny, 0.02 m: -3.7%, the bar two spacings wide)
+            # (measured at tiny, 0.02 m: -3.8%, the bar two spacings wide)
             and abs(n["conservative"]["defect_rel"]) < 1e-10
             and -5.0 <= n["conservative"]["T_range"][0] <= n["conservative"]["T_range"][1] <= 20.0
             and abs(n["flows"]["conservative"]["inside"] / n["flows"]["fem_q2"]["inside"] - 1) < 0.05

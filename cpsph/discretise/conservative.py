@@ -386,9 +386,16 @@ def _null_space(B, x_free, d0, order):
         q for q in range(Y.shape[1])
         if np.abs(B.transpose_times(Y[:, q])).max() <= 1e-9 * norm_bt * np.abs(Y[:, q]).max()
     ]  # fmt: skip
-    if not keep:
+    rest = [q for q in range(Y.shape[1]) if q not in keep]
+    found = [Y[:, q] for q in keep]
+    if rest and len(B.low) and not (B.ids is not None and len(B.cross)):
+        # rows that impose fewer moments (B.low) break the G x candidates one by one but not the rotations,
+        # their antisymmetric combinations: found among the rest as in the piecewise case
+        extra = _combinations(B, Y[:, rest], norm_bt)
+        found += [extra[:, q] for q in range(extra.shape[1])]
+    if not found:
         return np.zeros((B.shape[0], 0))
-    Q, _ = np.linalg.qr(Y[:, keep])
+    Q, _ = np.linalg.qr(np.column_stack(found))
     return Q
 
 
@@ -403,7 +410,13 @@ def _piecewise_null_space(B, cands, norm_bt, tol=1e-9):
     for mat in np.unique(ids):
         on = (ids == mat)[:, None]
         Y += [(y * on).ravel() for y in cands]
-    Y = np.column_stack(Y)
+    return _combinations(B, np.column_stack(Y), norm_bt, tol)
+
+
+def _combinations(B, Y, norm_bt, tol=1e-9):
+    """The combinations of the candidate columns ``Y`` that B^T maps to 0 (orthonormal columns, possibly
+    none), from the eigenvectors of the Gram matrix of ``B^T Y`` (columns scaled to 1) at eigenvalues near
+    0, each kept where ``|B^T y|`` is below ``tol`` of B^T's scale."""
     C = np.column_stack([B.transpose_times(Y[:, q]) for q in range(Y.shape[1])])
     scale = np.linalg.norm(C, axis=0)
     scale = np.where(scale > 0, scale, 1.0)
@@ -419,8 +432,9 @@ def _piecewise_null_space(B, cands, norm_bt, tol=1e-9):
     return Q
 
 
-BOUNDARY_FIRST = False  # the rows with flux patches impose the first moments only
-INTERFACE_SECOND = True  # rows beside an interface impose the second moments too, in the displacements they see
+INTERFACE_SECOND = False  # True: the rows beside an interface impose the second moments too, in the
+# displacements they see (stretched by the contrast: a 1:1430 steel bar in insulation then gives -492..411 C
+# for data in [-5, 20]; a 1:1000 plane 4x lower errors than without): docs/materials.md
 ITERATIONS = [0]
 MAXITER = 1500  # CG iterations per refinement; the second moments beside flux faces can need far more (then: "first")
 FALLBACK = 1e-10  # a fit whose residual stays above this falls back to the first moments (Weights.order says)
@@ -447,6 +461,19 @@ def _block_solve(inv, v, m):
                 s += inv[f, a, b] * v[m * f + b]
             out[m * f + a] = s
     return out
+
+
+BLOCK_FLOOR = 1e-10  # a diagonal block's eigenvalues below this of its largest are raised to it
+
+
+def _spd_inverse(blocks):
+    """The inverses of the symmetric positive semidefinite blocks (n, m, m), their eigenvalues floored at
+    :data:`BLOCK_FLOOR` of each block's largest: a block whose rows its pairs barely span (a particle with
+    few neighbours in some direction) would otherwise make the preconditioner indefinite in round-off,
+    and CG diverge."""
+    lam, vec = np.linalg.eigh(blocks)
+    lam = np.maximum(lam, BLOCK_FLOOR * lam[:, -1:])
+    return np.einsum("nij,nj,nkj->nik", vec, 1.0 / lam, vec)
 
 
 def _project(Y, v):
@@ -485,11 +512,11 @@ def _solve(B, D, r, Y):
     ``REFINED`` of r (each refinement a CG on the residual)."""
     m = B.m
     blocks = B.blocks(D)
-    inv = np.linalg.inv(blocks)
+    inv = _spd_inverse(blocks)
     alpha = float(np.abs(blocks).max())
 
     def precondition(v):
-        return _project(Y, _block_solve(inv, v, m))
+        return _project(Y, _block_solve(inv, _project(Y, v), m))  # P B^-1 P: symmetric, as CG needs
 
     normal = B.normal(D)
 
@@ -550,7 +577,7 @@ def correct(B, a0, x, free, target, d0, second=None, weighted=True, power=1.0):
 
 def conservative_weights(
     indptr, indices, x, V, k, h, d0, free, S, grad_k=None, order="second", weighted=True, power=1.0,
-    K=None, ids=None, crossings=None,
+    K=None, ids=None, crossings=None, flux_rows_first=False,
 ):  # fmt: skip
     """The conservative weights on symmetric CSR lists (one process): :class:`Weights`.
 
@@ -564,7 +591,10 @@ def conservative_weights(
     and the second ``sum_j a_ij x_ji x_ji^T / 2 = V_i K_i``, and starts from the directional conductivity
     ``x^T K x / |x|^2`` of each end. Material interfaces (``ids`` the particles' materials, ``crossings``
     the function ``(I, J) -> Crossings`` of :mod:`cpsph.discretise.crossings`) give the pairs across them
-    the displacements each end sees and their pieces' conductance in series."""
+    the displacements each end sees and their pieces' conductance in series; those rows impose the first
+    moments only (:data:`INTERFACE_SECOND`). ``flux_rows_first``: the rows with flux patches (``S_i != 0``)
+    impose the first moments only, the others the ``order`` asked (with no held particle the second
+    moments' solve stalls at the flux faces otherwise)."""
     I, J, pair = pairs_of(indptr, indices)
     a0 = kernel_couplings(I, J, x, V, k, h)
     if K is not None:
@@ -583,10 +613,10 @@ def conservative_weights(
     if cross is not None and len(cross.pairs):
         p = cross.pairs
         a0[p] *= cross.k_series / (2.0 * k[I[p]] * k[J[p]] / (k[I[p]] + k[J[p]]))
-    first_only = (np.abs(S).sum(axis=1) > 0) if BOUNDARY_FIRST else None
+    first_only = (np.abs(S).sum(axis=1) > 0) if flux_rows_first else None
     B = Conditions(indptr, indices, pair, I, J, x, free, d0, order, cross, ids, first_only)
     a, residual, inconsistency = correct(B, a0, x, free, target, d0, second, weighted, power)
-    if residual > FALLBACK and order != "first":  # the CG did not converge in MAXITER: first moments only
+    if order != "first" and (residual > FALLBACK or _wild(a, I, J, free)):  # first moments only
         order = "first"
         B = Conditions(indptr, indices, pair, I, J, x, free, d0, order, cross, ids)
         a, residual, inconsistency = correct(B, a0, x, free, target, d0, None, weighted, power)
@@ -607,6 +637,24 @@ def conservative_weights(
         crossings=0 if cross is None else cross.crossings,
         unresolved=0 if cross is None else cross.unresolved,
     )
+
+
+WILD = -0.25  # second-moment weights with a coupling below this fraction of its row's diagonal are not kept
+
+
+def _wild(a, I, J, free) -> bool:
+    """Whether the pair weights ``a`` (per unordered pair) are too far from an M-matrix to keep: a free row
+    whose couplings sum to <= 0, or a coupling below :data:`WILD` of its row's sum. The second moments'
+    least-norm correction can meet its conditions with such weights where the conditions are nearly
+    dependent (the heat sink at 2 mm with no held face: a coupling -4.9 times its row's diagonal, the
+    hottest point 0.8 K off); the first moments' weights are then taken instead."""
+    on = free[I] | free[J]
+    diag = np.bincount(I[on], a[on], minlength=len(free)) + np.bincount(J[on], a[on], minlength=len(free))
+    if np.any(diag[free] <= 0):
+        return True
+    ratio = np.minimum(np.where(free[I], a / np.where(diag[I] > 0, diag[I], 1.0), 0.0),
+                       np.where(free[J], a / np.where(diag[J] > 0, diag[J], 1.0), 0.0))  # fmt: skip
+    return bool(ratio[on].min() < WILD) if on.any() else False
 
 
 def _full(K):

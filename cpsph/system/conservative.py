@@ -23,14 +23,17 @@ from ..discretise.crossings import crossings
 from ..discretise.interfaces import material_ids
 from ..discretise.patches import quadrature_volumes
 from ..errors import CaseError
-from ..schemes import scheme
 from ..problem.materials import all_materials
+from ..schemes import scheme
 from .boundary import coefficient, conductivity
 from .flux import surface_matrix
 
 ORDER = "second"  # the moments imposed: "first", "trace" or "second" (measured in docs/method.md)
 POWER = 1.0  # the correction's least norm weighted by a0^POWER (2: fewer negative couplings; docs/method.md 8a)
-UNHELD_ORDER = "first"  # with no held particle: the CG of the second moments stalls there (not understood yet)
+UNHELD_ORDER = "second"  # with no held particle: the second moments, on the rows without flux patches only
+# (with them too the CG stalls; first moments everywhere made neumann-cube first order: docs/method.md 8a).
+# On a part from a surface the first moments: there the second moments' solve took 4x to 7x the set-up and
+# gave wild weights or none (the heat sink at 2 mm, a sphere), for a hottest point 0.015 K nearer FEM P2's
 EXACT = 1e-8  # the first moments' relative residual above which the weights are not linearly exact: refused
 log = logging.getLogger("cpsph")
 
@@ -109,7 +112,9 @@ def _weights(case, particles, indptr, indices, x, V, k, free, pt, lp, h, order, 
     closed[closed] &= free[lp[closed]]
     S = np.zeros((len(x), 3))
     np.add.at(S, lp[closed], pt.area[closed, None] * pt.normal[closed])
-    wanted = (ORDER if (~free).any() else UNHELD_ORDER) if order is None else order
+    held = bool((~free).any())
+    unheld = UNHELD_ORDER if not case.domain.curved else "first"  # a part from a surface: see UNHELD_ORDER
+    wanted = (ORDER if held else unheld) if order is None else order
     ids = cross = None
     if case.layered:
         ids = material_ids(case, particles)
@@ -118,7 +123,7 @@ def _weights(case, particles, indptr, indices, x, V, k, free, pt, lp, h, order, 
     w = conservative_weights(
         indptr, indices, x, V, k, h, particles.d0, free, S, _k_gradient(case, x, ids), order=wanted,
         weighted=weighted, power=POWER if power is None else power, K=conductivity(case, x), ids=ids,
-        crossings=cross,
+        crossings=cross, flux_rows_first=not held,
     )  # fmt: skip
     if w.crossings:
         log.info(
