@@ -153,13 +153,13 @@ FIGURES = {
         ),
     },
     "fig16": {
-        "title": "bracket wall, steady heat flows and inside surface temperature: cpsph beside FEM Q1 and Q2",
+        "title": "bracket wall, steady heat flows and the inside surface: cpsph, conservative, FEM Q1 and Q2",
         "paper": "none (past the paper: cpsph against finite elements on a part of four materials)",
         "caption": (
             "(a) the steady heat flow per region (W, inward positive): cpsph's surface flux, cpsph as reported "
-            "(the defect spread over the convective regions), FEM Q1 and Q2. (b) the inside surface "
-            "temperature along y at z = 0.10 and along z at y = 0.10 through the bracket's footprint. (c) the "
-            "inside flow under refinement. (d) the comparison table."
+            "(the defect spread over the convective regions), the conservative scheme (no defect), FEM Q1 and "
+            "Q2. (b) the inside surface temperature along y at z = 0.10 and along z at y = 0.10 through the "
+            "bracket's footprint (cpsph taylor2). (c) the inside flow under refinement. (d) the comparison table."
         ),
     },
     "fig17": {
@@ -313,7 +313,10 @@ def outer(temps):
 flux = surface_flux(report)
 columns = {"cpsph surface flux": {**flux}, "cpsph reported": {n: g[n]["flow"] for n in REGIONS},
            "conservative": {n: g_c[n]["flow"] for n in REGIONS}}  # fmt: skip
-temps = {"cpsph": lambda n: (g[n]["T_min"], g[n]["T_max"]), "conservative": lambda n: (g_c[n]["T_min"], g_c[n]["T_max"])}
+temps = {
+    "cpsph": lambda n: (g[n]["T_min"], g[n]["T_max"]),
+    "conservative": lambda n: (g_c[n]["T_min"], g_c[n]["T_max"]),
+}
 walls = {"cpsph": result.setup_s + result.wall_s, "conservative": result_c.setup_s + result_c.wall_s}
 counts = {"cpsph": len(result.x), "conservative": len(result_c.x)}
 if HAVE_FEM:
@@ -489,7 +492,10 @@ gallery.record(
         + f"; cpsph's defect {defect:+.3f} W (the heat its operator loses at the bracket's edges, where three "
         "materials meet and no lattice walk makes the interface sharp) is "
         + ", ".join(f"{e['defect_W']:+.3f} W at {e['spacing']:g} m" for e in refine)
-        + "; the finite elements conserve heat to round-off."
+        + "; the finite elements conserve heat to round-off, and so does the conservative scheme: "
+        + f"{g_c['inside']['flow']:.3f} W inside with no defect"
+        + (f" ({g_c['inside']['flow'] / columns['FEM Q2']['inside'] - 1:+.1%} of Q2's)" if HAVE_FEM else "")
+        + "."
     ),
     numbers={
         "spacing": SPACING,
