@@ -32,12 +32,12 @@ machine at a load of 4 to 5, are in each test's docstring):
   (``UNHELD_ORDER``), max error 1.43, rms 2.12, every flow 1.89 to 2.12 (with the first moments everywhere,
   before: 1.06, 1.09, flows 0.29 to 1.65); the sphere from a surface takes the first moments (1.42, rms 1.97);
 - where two non-held regions meet at an edge (and on the sphere's free hemisphere from n = 17) the second
-  moments' CG stalls at MAXITER (set-up 15 to 100 s) and the weights fall back to the first moments
-  (logged): the box with every type 1.73 (rms 1.07), with a held xmin and the rest convective or radiating
-  0.99 (measured, not a test); the cylinder with a flux top and a convective side no order at all (the
-  error grows 3.6 times from n = 9, second moments, to 13, first); the bracket with every type hardly at
-  all (0.26, rms 0.44), its error 50 to 150 times the all-held bracket's; the sphere with a convective
-  south 12 times the error at n = 17 that it had at 13. Slow tests that assert what is reached.
+  moments' CG stalls at MAXITER and the weights take the second moments off the flux rows
+  (FLUX_ROWS_FALLBACK; before, the first moments everywhere): the box with every type 1.93 (rms 2.07; was
+  1.73, 1.07); the cylinder with a flux top and a convective side still no order over n = 9, 13, 17 (its
+  error 2.2 times higher at 13 than at 9, then falling at 1.9; was 3.6 times); the bracket with every type
+  1.47, rms 2.12 (was 0.26, 0.44); the sphere with a convective south 1.7e-3 at n = 17 against 1.03e-3 at
+  13 (was 1.22e-2). Slow tests that assert what is reached.
 
 Measured on the working tree of 2026-12-25 (cpsph/discretise/conservative.py and cpsph/system/
 conservative.py were being edited beside): ``python tests/test_conservative_orders.py [slow]`` prints the
@@ -585,51 +585,54 @@ NO_HELD_SPHERE_FLOOR = 1.3  # measured 1.42
 
 
 @pytest.mark.slow
-def test_every_face_type_on_the_box_falls_back_to_first_moments():
+def test_every_face_type_on_the_box_is_second_order_off_the_flux_rows():
     """xmin held, xmax and zmin flux, ymin and zmax convective, ymax radiating: the non-held faces meet at
-    edges, the second moments' CG stalls at MAXITER and the weights fall back to the first moments (logged)
-    at every level; the field's max error then falls at 1.73 and its rms at 1.07, not the 1.8 asked (asserted > 1.6
-    and > 0.95).
+    edges and the second moments' CG stalls there; the weights then take the second moments off the flux
+    rows (FLUX_ROWS_FALLBACK) rather than the first moments everywhere. The field's max error falls at 1.93
+    and its rms at 2.07, the flows at 2.0 to 2.1 (the radiating ymax's at 0.70, its errors 2e-5 of the
+    flows; zmin's flux exact). Asserted: the field > 1.8, rms > 1.9. With the first moments everywhere
+    (before): max 2.58e-3, 1.27e-3, 7.75e-4 (1.73), rms 1.07.
 
     Measured:
 
     box (xmin dirichlet, xmax flux, ymin convection, ymax radiation, zmin flux, zmax convection):
-    n = 9 (N 729, first, 17.2 s): max 0.00258, rms 0.000628; xmin 0.00376, xmax 0.000186, ymin 0.00152, ymax 0.000478,
-        zmin 5.55e-17, zmax 0.00196
-    n = 13 (N 2197, first, 24.0 s): max 0.00127, rms 0.000393; xmin 0.00174, xmax 8.24e-05, ymin 0.000744, ymax
-        0.000381, zmin 5.55e-17, zmax 0.00104
-    n = 17 (N 4913, first, 99.4 s): max 0.000775, rms 0.000301; xmin 0.00103, xmax 4.64e-05, ymin 0.000458, ymax
-        0.000299, zmin 5.55e-17, zmax 0.000682
-    slopes: field 1.73, rms 1.07, xmin 1.87, xmax 2.00, ymin 1.73, ymax 0.67, zmin 0.00, zmax 1.52
+    n = 9 (N 729, second, 9.5 s): max 0.00215, rms 0.000458; xmin 0.00321, xmax 0.000186, ymin 0.0011, ymax
+        2.37e-05, zmin 5.55e-17, zmax 0.00137
+    n = 13 (N 2197, second, 27.7 s): max 0.000997, rms 0.000198; xmin 0.00139, xmax 8.24e-05, ymin 0.00047, ymax
+        2e-05, zmin 5.55e-17, zmax 0.0006
+    n = 17 (N 4913, second, 76.8 s): max 0.000565, rms 0.000109; xmin 0.000767, xmax 4.64e-05, ymin 0.000258, ymax
+        1.44e-05, zmin 5.55e-17, zmax 0.000334
+    slopes: field 1.93, rms 2.07, xmin 2.06, xmax 2.00, ymin 2.09, ymax 0.70, zmin 0.00, zmax 2.04
     """
     kinds = ("dirichlet", "flux", "convection", "radiation", "flux", "convection")
     runs, slopes = study("box", kinds, (9, 13, 17))
-    assert all(m["order"] == "first" for m in runs)
-    assert slopes["field"] > 1.6 and slopes["rms"] > 0.95, table("box", kinds, (9, 13, 17))
+    assert all(m["order"] == "second" for m in runs)
+    assert slopes["field"] > 1.8 and slopes["rms"] > 1.9, table("box", kinds, (9, 13, 17))
 
 
 @pytest.mark.slow
 def test_the_cylinder_with_a_flux_top_and_a_convective_side_does_not_converge():
-    """Bottom held, top flux, side convective (the non-held top and side meet at the top rim): the weights
-    fall back to the first moments at n = 13 and 17 (at n = 9 the second moments are met), and the max error
-    goes UP from n = 9 to 13, 3.6 times, then falls at 1.70 between the two first-moment levels: no order
-    over the three (slope -1.27, rms 0.03). Asserted: the fallback, the max error under 6e-3 at every level
-    and 1.5 between n = 13 and 17; the 1.8 asked is not reached.
+    """Bottom held, top flux, side convective (the non-held top and side meet at the top rim): at n = 13
+    and 17 the second moments' CG stalls and the weights take them off the flux rows (FLUX_ROWS_FALLBACK;
+    at n = 9 they are met everywhere), and the max error goes UP from n = 9 to 13, 2.2 times, then falls at
+    about 1.9 between the two fallback levels: no order over the three (slope -0.44, rms 0.90). With the
+    first moments everywhere at 13 and 17 (before): 4.72e-3, 2.89e-3. Asserted: the max error under 3e-3
+    at every level and 1.5 between n = 13 and 17; the 1.8 asked is not reached over the three.
 
     Measured:
 
     cylinder (bottom dirichlet, top flux, side convection):
-    n = 9 (N 576, second, 4.9 s): max 0.00132, rms 0.000633; bottom 0.00648, top 2.22e-16, side 0.00019
-    n = 13 (N 1729, first, 27.8 s): max 0.00472, rms 0.000961; bottom 0.00462, top 2.22e-16, side 0.00184
-    n = 17 (N 3859, first, 76.0 s): max 0.00289, rms 0.000588; bottom 0.00313, top 2.22e-16, side 0.00157
-    slopes: field -1.27, rms 0.03, bottom 1.03, top -0.00, side -3.21
+    n = 9 (N 576, second, 3.9 s): max 0.00132, rms 0.000633; bottom 0.00648, top 2.22e-16, side 0.00019
+    n = 13 (N 1729, second, 22.7 s): max 0.00284, rms 0.000582; bottom 0.00216, top 2.22e-16, side 0.000625
+    n = 17 (N 3859, second, 59.7 s): max 0.00166, rms 0.000328; bottom 0.00123, top 2.22e-16, side 0.000338
+    slopes: field -0.44, rms 0.90, bottom 2.42, top -0.00, side -0.97
     """
     kinds = ("dirichlet", "flux", "convection")
     runs, slopes = study("cylinder", kinds, (9, 13, 17))
-    assert [m["order"] for m in runs][1:] == ["first", "first"]
-    assert max(m["max"] for m in runs) < 6e-3, table("cylinder", kinds, (9, 13, 17))
-    _, first = study("cylinder", kinds, (13, 17))
-    assert first["field"] > 1.5, table("cylinder", kinds, (13, 17))
+    assert all(m["order"] == "second" for m in runs), table("cylinder", kinds, (9, 13, 17))
+    assert max(m["max"] for m in runs) < 3e-3, table("cylinder", kinds, (9, 13, 17))
+    _, late = study("cylinder", kinds, (13, 17))
+    assert late["field"] > 1.5, table("cylinder", kinds, (13, 17))
 
 
 @pytest.mark.slow
@@ -656,52 +659,55 @@ def test_the_cylinder_with_held_caps_and_a_convective_side_is_second_order():
 @pytest.mark.slow
 def test_the_sphere_with_a_convective_hemisphere_loses_its_order_at_the_fallback():
     """North held, south convective: the second moments are met at n = 9 and 13 (max error slope 1.74
-    between them), not at n = 17, where the first-moment weights make the error about 12 times larger than
-    at n = 13. Asserted: the moments at each level, the slope 9 -> 13 above 1.7 (measured 1.74, under
-    the 1.8 asked) and the error at 17 over 5 times that at 13: a finding, not a goal.
+    between them), not at n = 17, where the weights take the second moments off the flux rows
+    (FLUX_ROWS_FALLBACK): the max error 1.7e-3 there, above n = 13's 1.03e-3 (with the first moments
+    everywhere, before: 1.22e-2), the flows at 1.90 and 2.14. Asserted: the slope 9 -> 13 above 1.7
+    (measured 1.74, under the 1.8 asked), the error at 17 under 2 times that at 13 and the flows above 1.8:
+    a finding, not a goal.
 
     Measured:
 
     sphere (north dirichlet, south convection):
-    n = 9 (N 366, second, 2.6 s): max 0.00209, rms 0.000673; north 0.0151, south 0.013
-    n = 13 (N 1187, second, 16.3 s): max 0.00103, rms 0.000345; north 0.00939, south 0.00519
-    n = 17 (N 2531, first, 45.8 s): max 0.0122, rms 0.0039; north 0.00469, south 0.00376
-    slopes: field -2.27, rms -2.26, north 1.65, south 1.82
+    n = 9 (N 366, second, 2.4 s): max 0.00209, rms 0.000673; north 0.0151, south 0.013
+    n = 13 (N 1187, second, 6.3 s): max 0.00103, rms 0.000345; north 0.00939, south 0.00519
+    n = 17 (N 2531, second, 31.8 s): max 0.0017, rms 0.000313; north 0.0039, south 0.00297
+    slopes: field 0.39, rms 1.14, north 1.90, south 2.14
     """
     kinds = ("dirichlet", "convection")
-    runs, _ = study("sphere", kinds, (9, 13, 17))
-    assert [m["order"] for m in runs] == ["second", "second", "first"], table("sphere", kinds, (9, 13, 17))
+    runs, slopes = study("sphere", kinds, (9, 13, 17))
+    assert all(m["order"] == "second" for m in runs), table("sphere", kinds, (9, 13, 17))
     _, early = study("sphere", kinds, (9, 13))
     assert early["field"] > 1.7, table("sphere", kinds, (9, 13))
-    assert runs[2]["max"] > 5 * runs[1]["max"], table("sphere", kinds, (9, 13, 17))
+    assert runs[2]["max"] < 2 * runs[1]["max"], table("sphere", kinds, (9, 13, 17))
+    assert min(slopes["north"], slopes["south"]) > 1.8, table("sphere", kinds, (9, 13, 17))
 
 
 @pytest.mark.slow
-def test_every_face_type_on_the_bracket_falls_back_to_first_moments():
+def test_every_face_type_on_the_bracket_is_second_order_in_rms():
     """The bracket with its hole held, bottom and top convective, front and xplus radiating, back and xmin
-    flux, n = 16, 21, 26: the first moments at every level, a max error 50 to 150 times the all-held
-    bracket's, and hardly any convergence: max 8.4e-4, 7.6e-4, 7.4e-4 (slope 0.26), rms 0.44, the flows of
-    the convective and radiating regions not falling (their errors about 2e-4 of flows of 0.02 to 0.5 W),
-    the hole's reaction 7e-4 to 9e-4 at every level. Asserted: the fallback, the max error under 1e-3 at
-    every level and falling (slope > 0.1, rms > 0.3); the 1.8 asked is far off.
+    flux, n = 16, 21, 26: the second moments stall where the non-held faces meet and the weights take them
+    off the flux rows (FLUX_ROWS_FALLBACK): max error 5.1e-4, 2.7e-4, 2.5e-4 (slope 1.47), rms slope 2.12,
+    the flows 1.7 to 3.8 but the hole's reaction at 0.38 and xplus's at 0.83. With the first moments
+    everywhere (before): max 8.4e-4, 7.6e-4, 7.4e-4 (0.26), rms 0.44. Asserted: rms > 1.9, the max error
+    under 6e-4 and falling (> 1.2); the 1.8 asked is not reached in the max error or the hole's flow.
 
     Measured:
 
     bracket (hole dirichlet, bottom convection, front radiation, back flux, xmin flux, top convection, xplus
         radiation):
-    n = 16 (N 1072, first, 8.6 s): max 0.00084, rms 0.000227; hole 0.000744, bottom 0.000162, front 0.000285, back
-        7.1e-06, xmin 1.19e-05, top 0.000173, xplus 0.000169
-    n = 21 (N 2314, first, 23.6 s): max 0.000755, rms 0.000191; hole 0.000877, bottom 0.000211, front 0.000235, back
-        6.58e-06, xmin 6.19e-06, top 0.000202, xplus 0.000157
-    n = 26 (N 4216, first, 48.8 s): max 0.000736, rms 0.000182; hole 0.000728, bottom 0.000233, front 0.000216, back
-        1.25e-06, xmin 1.84e-07, top 0.000253, xplus 0.000132
-    slopes: field 0.26, rms 0.44, hole 0.01, bottom -0.73, front 0.55, back 3.26, xmin 7.88, top -0.74, xplus 0.47
+    n = 16 (N 1072, second, 10.2 s): max 0.000512, rms 0.00011; hole 0.000155, bottom 0.000149, front 0.000109,
+        back 7.1e-06, xmin 1.19e-05, top 0.000102, xplus 3.09e-05
+    n = 21 (N 2314, second, 27.8 s): max 0.000266, rms 5.64e-05; hole 8.23e-05, bottom 6.05e-05, front 6.68e-05,
+        back 6.58e-06, xmin 6.19e-06, top 3.82e-05, xplus 4.27e-05
+    n = 26 (N 4216, second, 67.5 s): max 0.000247, rms 3.74e-05; hole 0.000133, bottom 6.57e-05, front 3.44e-05,
+        back 1.25e-06, xmin 1.84e-07, top 1.45e-05, xplus 1.92e-05
+    slopes: field 1.47, rms 2.12, hole 0.38, bottom 1.68, front 2.24, back 3.26, xmin 7.88, top 3.79, xplus 0.83
     """
     kinds = ("dirichlet", "convection", "radiation", "flux", "flux", "convection", "radiation")
     runs, slopes = study("bracket", kinds, (16, 21, 26))
-    assert all(m["order"] == "first" for m in runs)
-    assert max(m["max"] for m in runs) < 1e-3, table("bracket", kinds, (16, 21, 26))
-    assert slopes["field"] > 0.1 and slopes["rms"] > 0.3, table("bracket", kinds, (16, 21, 26))
+    assert all(m["order"] == "second" for m in runs)
+    assert max(m["max"] for m in runs) < 6e-4, table("bracket", kinds, (16, 21, 26))
+    assert slopes["field"] > 1.2 and slopes["rms"] > 1.9, table("bracket", kinds, (16, 21, 26))
 
 
 # ------------------------------------------------------------------------------------------ the tables

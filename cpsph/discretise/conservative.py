@@ -29,7 +29,7 @@ moment ``sum_j a_ij |x_ji|^2 / 2 = 3 k_i V_i`` (``Lap |x - x_i|^2 / 2 = 3``) too
 .. math:: B \\delta = r - B a^0, \\qquad \\delta = D B^T (B D B^T)^{-1} (r - B a^0), \\quad D = \\mathrm{diag}(a^0),
 
 with B the (3, 4 or 9 per free particle) x (pairs) matrix of the conditions, solved by CG on ``B D B^T``
-applied through the pairs (:class:`Conditions`: ``B D B^T`` is never formed; each of its off-diagonal
+(:mod:`cpsph.discretise.least_norm`) applied through the pairs (:class:`Conditions`: ``B D B^T`` is never formed; each of its off-diagonal
 blocks is the rank-one ``D_ij c(x_ji) c(x_ij)^T``, so the stored matrix is about nine times the work of
 the two passes), preconditioned by its per-particle diagonal blocks. Dirichlet particles hold their
 values; their pairs with free particles carry the flux into the held region, and the region's flow is the
@@ -50,6 +50,7 @@ from numba import prange
 
 from ..config import njit
 from .kernels import quintic_dwdr
+from .least_norm import solve
 
 
 @dataclass
@@ -435,103 +436,7 @@ def _combinations(B, Y, norm_bt, tol=1e-9):
 INTERFACE_SECOND = False  # True: the rows beside an interface impose the second moments too, in the
 # displacements they see (stretched by the contrast: a 1:1430 steel bar in insulation then gives -492..411 C
 # for data in [-5, 20]; a 1:1000 plane 4x lower errors than without): docs/materials.md
-ITERATIONS = [0]
-MAXITER = 1500  # CG iterations per refinement; the second moments beside flux faces can need far more (then: "first")
 FALLBACK = 1e-10  # a fit whose residual stays above this falls back to the first moments (Weights.order says)
-REFINED = 1e-12  # no refinement once max |M y - r| is below this times max |r| (one CG to 1e-13 gets ~5e-14)
-
-
-@njit
-def _inner(u, v):
-    """u . v (a loop, not BLAS: threaded BLAS dot products spin on a shared machine)."""
-    s = 0.0
-    for q in range(len(u)):
-        s += u[q] * v[q]
-    return s
-
-
-@njit(parallel=True)
-def _block_solve(inv, v, m):
-    """The block-Jacobi step: per free particle, its m x m inverse diagonal block times its part of v."""
-    out = np.empty(len(v))
-    for f in prange(len(inv)):
-        for a in range(m):
-            s = 0.0
-            for b in range(m):
-                s += inv[f, a, b] * v[m * f + b]
-            out[m * f + a] = s
-    return out
-
-
-BLOCK_FLOOR = 1e-10  # a diagonal block's eigenvalues below this of its largest are raised to it
-
-
-def _spd_inverse(blocks):
-    """The inverses of the symmetric positive semidefinite blocks (n, m, m), their eigenvalues floored at
-    :data:`BLOCK_FLOOR` of each block's largest: a block whose rows its pairs barely span (a particle with
-    few neighbours in some direction) would otherwise make the preconditioner indefinite in round-off,
-    and CG diverge."""
-    lam, vec = np.linalg.eigh(blocks)
-    lam = np.maximum(lam, BLOCK_FLOOR * lam[:, -1:])
-    return np.einsum("nij,nj,nkj->nik", vec, 1.0 / lam, vec)
-
-
-def _project(Y, v):
-    """v less its part in the (orthonormal) columns of Y."""
-    if not Y.shape[1]:
-        return v
-    return v - Y @ np.array([_inner(Y[:, q], v) for q in range(Y.shape[1])])
-
-
-def _cg(product, precondition, b, rtol, maxiter):
-    """Preconditioned conjugate gradients from 0 until ``||r|| <= rtol ||b||`` (2-norms) or ``maxiter``."""
-    y = np.zeros(len(b))
-    r = b.copy()
-    z = precondition(r)
-    p = z.copy()
-    rz = _inner(r, z)
-    stop = rtol * np.sqrt(_inner(b, b))
-    for _ in range(maxiter):
-        if np.sqrt(_inner(r, r)) <= stop:
-            break
-        q = product(p)
-        alpha = rz / _inner(p, q)
-        y += alpha * p
-        r -= alpha * q
-        z = precondition(r)
-        rz, previous = _inner(r, z), rz
-        p = z + (rz / previous) * p
-        ITERATIONS[0] += 1
-    return y
-
-
-def _solve(B, D, r, Y):
-    """y with (B D B^T) y = r, y orthogonal to the columns of Y (the null space; r is orthogonal to them): CG
-    on the product through the pairs (``B``: :class:`Conditions`, never the stored matrix), preconditioned by
-    its m x m diagonal blocks (one per free particle), then refinement while the true residual is above
-    ``REFINED`` of r (each refinement a CG on the residual)."""
-    m = B.m
-    blocks = B.blocks(D)
-    inv = _spd_inverse(blocks)
-    alpha = float(np.abs(blocks).max())
-
-    def precondition(v):
-        return _project(Y, _block_solve(inv, _project(Y, v), m))  # P B^-1 P: symmetric, as CG needs
-
-    normal = B.normal(D)
-
-    def product(v):  # M + alpha Y Y^T with a null space: nonsingular, the same solution for r orthogonal to Y
-        out = normal(v)
-        return out + alpha * (v - _project(Y, v)) if Y.shape[1] else out
-
-    y = np.zeros(len(r))
-    scale = max(float(np.abs(r).max()), 1e-300)
-    for _ in range(4):  # CG, then refinement: the attainable accuracy of one run is about eps cond(M)
-        res = _project(Y, r - product(y))
-        if np.abs(res).max() <= REFINED * scale:
-            break
-        y += _cg(product, precondition, res, 1e-13, MAXITER)
-    return _project(Y, y)
 
 
 def correct(B, a0, x, free, target, d0, second=None, weighted=True, power=1.0):
@@ -569,7 +474,7 @@ def correct(B, a0, x, free, target, d0, second=None, weighted=True, power=1.0):
         if weighted
         else active.astype(float)
     )
-    y = _solve(B, D, rhs, Y)
+    y = solve(B, D, rhs, Y)
     a = a0 + D * B.transpose_times(y)
     residual = float(np.abs(B.times(a) - r).max()) / scale
     return a, residual, inconsistency
@@ -616,6 +521,12 @@ def conservative_weights(
     first_only = (np.abs(S).sum(axis=1) > 0) if flux_rows_first else None
     B = Conditions(indptr, indices, pair, I, J, x, free, d0, order, cross, ids, first_only)
     a, residual, inconsistency = correct(B, a0, x, free, target, d0, second, weighted, power)
+    flux_rows = np.abs(S).sum(axis=1) > 0
+    if FLUX_ROWS_FALLBACK and order != "first" and not flux_rows_first and flux_rows.any() and (
+        residual > FALLBACK or _wild(a, I, J, free)
+    ):  # the second moments off the flux rows before none at all
+        B = Conditions(indptr, indices, pair, I, J, x, free, d0, order, cross, ids, flux_rows)
+        a, residual, inconsistency = correct(B, a0, x, free, target, d0, second, weighted, power)
     if order != "first" and (residual > FALLBACK or _wild(a, I, J, free)):  # first moments only
         order = "first"
         B = Conditions(indptr, indices, pair, I, J, x, free, d0, order, cross, ids)
@@ -639,6 +550,7 @@ def conservative_weights(
     )
 
 
+FLUX_ROWS_FALLBACK = True  # where the second moments fail, try them off the flux rows before the first only
 WILD = -0.25  # second-moment weights with a coupling below this fraction of its row's diagonal are not kept
 
 
