@@ -6,7 +6,7 @@
   ``d0^3``) is at most :data:`CONSERVATIVE_MAX`. Its pair fluxes conserve heat, so the flows balance with
   no defect and the levels are right: the heat sink's convective mean exact (59.633 C) where ``taylor2``
   sits 3.4 K low, the bracket with no particle below the air's 20 C (``taylor2`` 19.82 C), notebook 08's
-  wall within 0.4% of FEM Q2's inside flow at 1 cm where ``taylor2`` loses a seventh of it to its defect;
+  wall within 0.4% of FEM Q2's inside flow at 1 cm where ``taylor2`` loses a third of it to its defect;
   and its symmetric operator takes implicit steps (the heat sink's warm-up 7.3 s against ``taylor2``'s
   72 s of explicit steps). Its set-up grows about as N^2 (about 100 s at 30,000 particles), hence the cap;
   above it ``taylor2`` (a tensor k: ``cpsph``, the two-pass scheme that takes one).
