@@ -197,6 +197,14 @@ def test_order_on_dirichlet_constant():
     assert slope > 1.7, (slope, e2)
 
 
+def test_order_with_no_held_face_on_neumann_cube():
+    """No held particle (insulated): the second moments on the rows without flux patches, the first on
+    those (cpsph.system.conservative.UNHELD_ORDER), E2 at t = 0.1 measured 1.05e-2, 4.56e-3, 2.52e-3 at
+    n = 9, 13, 17 (slope 2.05); with the first moments everywhere it was 1.48e-2, 8.04e-3, 5.33e-3 (1.47)."""
+    slope, e2 = e2_slope("neumann-cube", (9, 13, 17), dt=5e-4)
+    assert slope > 1.9, (slope, e2)
+
+
 @pytest.mark.slow
 def test_order_on_dirichlet_constant_finer():
     """n = 11, 16, 21 measured 1.93 (E2 7.12e-4, 3.29e-4, 1.86e-4; about 10 s with the set-up's matrix-free

@@ -481,7 +481,10 @@ def test_held_caps_that_do_not_meet_report_second_order_flows():
     assert min(slopes["bottom"], slopes["top"], slopes["side"]) > 1.8, slopes
 
 
-@pytest.mark.parametrize("kind", ["flux", "convection", "radiation"])
+@pytest.mark.parametrize(
+    "kind",
+    [pytest.param("flux", marks=pytest.mark.slow), pytest.param("convection", marks=pytest.mark.slow), "radiation"],
+)  # two of the three under slow: make test's 12-minute budget
 def test_a_held_and_a_free_hemisphere_reach_1_7(kind):
     """The sphere from an STL, north held, south flux, convective or radiating, n = 9, 13: the second
     moments are met, the max error falls at 1.74 to 1.78 between them, under the 1.8 asked (asserted
@@ -532,6 +535,7 @@ def test_a_convective_bolt_hole_converges_unevenly():
 # ------------------------------------------------------------------------------------------ no held particle
 
 
+@pytest.mark.slow  # 22 s: make test's budget (the neumann-cube's order with no held face is in docs/method.md 8a)
 def test_with_no_held_particle_the_box_is_second_order_in_rms_and_flows():
     """Every face convective: no held particle, so the weights take the second moments on the rows without
     flux patches and the first moments on those (UNHELD_ORDER; with the second moments there too the CG
