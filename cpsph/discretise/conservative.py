@@ -65,6 +65,7 @@ class Weights:
     pairs: int  # the pairs with a free particle
     negative_rows: int  # free particles with at least one negative coupling
     order: str = "second"  # the moments imposed: "second" (first and second), "trace" or "first"
+    first_rows: int = 0  # free rows that impose the first moments only under that order (flux rows, interface rows)
     crossings: int = 0  # segments' crossings of material interfaces (cpsph.discretise.crossings)
     unresolved: int = 0  # of them, those whose interface normal could not be fitted
 
@@ -545,6 +546,7 @@ def conservative_weights(
         pairs=int(active.sum()),
         negative_rows=int((bad_rows & free).sum()),
         order=order,
+        first_rows=int((B.low[free]).sum()) if len(B.low) else 0,
         crossings=0 if cross is None else cross.crossings,
         unresolved=0 if cross is None else cross.unresolved,
     )

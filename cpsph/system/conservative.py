@@ -82,6 +82,7 @@ def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=T
     system.e = a / capacity[rows]
     system.capacity = capacity  # V rho c: diag(capacity) M is symmetric (cpsph.solve.symmetric)
     system.conservative = w
+    system.monotonicity = {**system.monotonicity, "moments": w.order, "first_moment_rows": w.first_rows}
     mono = system.monotonicity
     log.info(
         f"conservative: {mono['negative_rows']} of {mono['rows']} free particles have a negative coupling "
@@ -92,6 +93,11 @@ def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=T
             "run.method",
             f'"conservative": the moment conditions are not met on these particles (relative residual '
             f"{w.residual:.2g}); use taylor2, or another spacing",
+        )
+    if w.first_rows and w.order != "first":
+        log.info(
+            f"conservative: {w.first_rows} free rows (beside flux faces or interfaces) impose the first moments "
+            f"only, the others the {w.order}"
         )
     if w.order != wanted:
         log.warning(
