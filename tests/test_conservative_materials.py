@@ -70,7 +70,7 @@ def interface_doc(n, kA, kB, faces, region="where"):
 
 
 @pytest.mark.parametrize("faces", ["held", "flux"])
-@pytest.mark.parametrize("kA,kB", [(1.0, 1000.0), (1.0, 0.001), (1.0, 10.0)])
+@pytest.mark.parametrize("kA,kB", [(1.0, 1000.0), pytest.param(1.0, 0.001, marks=pytest.mark.slow), (1.0, 10.0)])
 def test_the_interface_patch_test_between_lattice_planes(kA, kB, faces):
     """The piecewise-linear field of continuous flux across x = 0.37 (0.7 of a spacing past the plane at 0.3,
     n = 11) is the steady state to round-off, at contrasts up to 1:1000 either way, held all round or with
@@ -139,7 +139,7 @@ from test_anisotropic import ALL_DIRICHLET, MIXED, ROTATED, SINES, _linear_doc, 
 
 
 @pytest.mark.parametrize("faces", [ALL_DIRICHLET, MIXED], ids=["dirichlet", "mixed"])
-@pytest.mark.parametrize("shape", ["diagonal", "full"])
+@pytest.mark.parametrize("shape", ["diagonal", "full"])  # full-mixed takes 6-9 s: still in the default suite
 def test_a_tensor_k_passes_the_patch_test(shape, faces):
     """F(T) = 0 for the linear field with the conormal data (measured 5e-17 to 6e-16 of T / d0^2)."""
     doc, a = _linear_doc(shape, faces, method="conservative")
@@ -191,8 +191,10 @@ def _wall(spacing, method):
 
 
 @pytest.mark.parametrize(
-    "spacing,inside_tol", [(0.02, 0.04), pytest.param(0.01, 0.01, marks=pytest.mark.slow)], ids=["2cm", "1cm"]
-)
+    "spacing,inside_tol",
+    [pytest.param(0.02, 0.04, marks=pytest.mark.slow), pytest.param(0.01, 0.01, marks=pytest.mark.slow)],
+    ids=["2cm", "1cm"],
+)  # 2 cm is also bounded in tests/test_notebooks.py (notebook 08 at tiny runs it), so both under slow
 def test_notebook_08s_wall(spacing, inside_tol):
     """Notebook 08's steel bar through the insulation (k 50 in k 0.035, convective faces only) against FEM Q2
     on the aligned mesh. Measured, inside / sun / outside flows (W): at 0.02 m 1.7884, -0.4139, -1.3746

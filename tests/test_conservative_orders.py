@@ -308,7 +308,15 @@ LEVELS = {"box": (9, 13, 17), "cylinder": (9, 13, 17), "sphere": (9, 13, 17), "b
 # fitted slopes. "python tests/test_conservative_orders.py [slow]" prints them anew.
 
 
-@pytest.mark.parametrize("part", ["box", "cylinder", "sphere", "bracket"])
+@pytest.mark.parametrize(
+    "part",
+    [
+        "box",
+        pytest.param("cylinder", marks=pytest.mark.slow),
+        pytest.param("sphere", marks=pytest.mark.slow),
+        "bracket",
+    ],
+)  # cylinder and sphere under slow: make test's 12-minute budget
 def test_the_field_is_second_order_with_every_face_held(part):
     """Every region dirichlet: the weights meet the second moments and the max error falls at 2.1 to 2.3
     (asserted > 1.9).
@@ -397,7 +405,13 @@ ONE_FREE = {  # (part, kinds, levels): non-held regions that meet no other non-h
 }
 
 
-@pytest.mark.parametrize("name", list(ONE_FREE))
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(k, marks=pytest.mark.slow) if k.endswith("radiation") and k != "box-radiation" else k
+        for k in ONE_FREE
+    ],
+)  # the cylinder's and the bracket's radiation under slow: make test's 12-minute budget
 def test_one_non_held_face_of_each_type_keeps_second_order(name):
     """One flux, convective or radiating region beside held ones (on the box zmax; on the cylinder the top or
     the side; on the bracket xmin or back), n = 9, 13 (the bracket 16, 21 (, 26)): the second moments are
@@ -563,6 +577,7 @@ def test_with_no_held_particle_the_box_is_second_order_in_rms_and_flows():
     )
 
 
+@pytest.mark.slow  # make test's 12-minute budget
 def test_with_no_held_particle_the_sphere_is_first_order():
     """A sphere from an STL, its north convective and its south radiating, n = 9, 13, 17: first moments
     only, the max error falls at 1.42 (asserted > 1.3), the rms at 1.97, the flows at 1.87 and 2.18
