@@ -254,7 +254,16 @@ def test_auto_takes_the_general_path_on_a_box_lattice():
     assert s.path == "general" and s.e is not None
 
 
-def test_weights_that_miss_the_moment_conditions_are_refused(monkeypatch):
+@pytest.fixture
+def least_norm_on_boxes(monkeypatch):
+    """The least-norm weights on a box lattice too, where the scheme takes the dual cells' two-point fluxes
+    (cpsph.system.conservative.on_cells): the tests of the least-norm machinery run on boxes."""
+    from cpsph.system import conservative as module
+
+    monkeypatch.setattr(module, "CELLS", False)
+
+
+def test_weights_that_miss_the_moment_conditions_are_refused(monkeypatch, least_norm_on_boxes):
     """A correction solve that did not meet the first moments (forced here) refuses the case in one line,
     naming run.method: a run on such weights would not be exact for linear fields."""
     import dataclasses
@@ -300,7 +309,7 @@ def test_the_pair_operators_are_the_stored_condition_matrix(order):
     assert op.column_norm() == pytest.approx(abs(stored).sum(axis=0).max(), rel=1e-14)
 
 
-def test_the_weights_are_the_least_norm_solution():
+def test_the_weights_are_the_least_norm_solution(least_norm_on_boxes):
     """The weights meet the conditions (B a = r to 1e-12 of r) and the correction a - a0 lies in the range of
     D B^T (the least-norm solution: unique), checked against a dense least-squares solve for y on n = 7."""
     from cpsph.discretise import conservative as C
@@ -328,7 +337,7 @@ def test_the_weights_are_the_least_norm_solution():
 # ------------------------------------------------------------------------------------------ monotonicity
 
 
-def test_the_negative_couplings_are_counted_and_reported():
+def test_the_negative_couplings_are_counted_and_reported(least_norm_on_boxes):
     """system.monotonicity against the assembled operator (the free rows' off-diagonal entries of V rho c L
     and their diagonal, held faces only so the diagonal is the pairs' alone), and the run's summary carries
     it in every output's report (dirichlet-constant n = 9: 236 of 343 free rows have a negative coupling,

@@ -338,3 +338,38 @@ def test_conservative_scheme_with_materials_equals_serial(tmp_path):
     assert_equal_serial(
         tmp_path, "conservative-materials", CONSERVATIVE_MATERIALS_CASE, "conservative", n=9, ranks=2, flows_rtol=1e-12
     )
+
+
+BOX_CELLS_CASE = """
+name = "box-cells"
+[domain]
+shape = "box"
+lower = [0.0, 0.0, 0.0]
+upper = [1.0, 1.0, 1.0]
+[particles]
+n = 9
+[material]
+k = "2"
+[initial]
+T = "300 + 10*x*y"
+[boundary.held]
+faces = ["xmin", "ymin"]
+type = "dirichlet"
+T = "310 + 5*z"
+[boundary.cooled]
+faces = ["xmax"]
+type = "convection"
+h = "20"
+T_inf = "290"
+[boundary.default]
+type = "neumann"
+"""
+
+
+@needs_mpi
+def test_conservative_cells_on_a_box_equal_serial(tmp_path):
+    """The conservative scheme's two-point fluxes on a box (cpsph.discretise.cell_fluxes) with two held faces
+    meeting at an edge: each rank's rows keep the axis pairs of the whole lattice, and the field and the
+    flows (the held faces' reactions, split at the edge by the inner faces' fluxes) are one process's to
+    1e-12."""
+    assert_equal_serial(tmp_path, "box-cells", BOX_CELLS_CASE, "conservative", n=9, ranks=2, flows_rtol=1e-12)

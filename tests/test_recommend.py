@@ -20,8 +20,20 @@ def case(domain=None, n=13, **run):
     return doc
 
 
-def test_a_box_of_one_material_takes_taylor2():
-    assert from_dict(case()).method == "taylor2"
+def test_a_box_lattice_of_one_constant_k_takes_the_conservative_cells():
+    """The two-point fluxes (cpsph.discretise.cell_fluxes): half taylor2's error in half its time on
+    dirichlet-constant at n = 41 (docs/method.md 8b)."""
+    assert from_dict(case()).method == "conservative"
+    doc = case()
+    doc["material"] = {"k": ["3", "1", "1"]}  # a constant diagonal tensor: the cells too, at any size
+    doc["particles"] = {"n": 61}
+    assert from_dict(doc).method == "conservative"
+
+
+def test_a_box_otherwise_and_the_cylinder_take_taylor2():
+    assert cpsph.load_case("dirichlet-variable", method="auto").method == "taylor2"  # k varies
+    assert from_dict({**case(), "particles": {"n": 13, "jitter": 0.1}}).method == "taylor2"
+    assert from_dict(case(path="stencil")).method == "taylor2"  # the cells live on the general path
     assert cpsph.load_case("cylinder-mixed", method="auto").method == "taylor2"
 
 
@@ -37,7 +49,7 @@ def test_materials_and_a_tensor_take_the_conservative_scheme():
     doc["material"] = {"k": "1", "core": {"where": "x < 0.5", "k": "10"}}
     assert from_dict(doc).method == "conservative"
     doc = case()
-    doc["material"] = {"k": ["3", "1", "1"]}
+    doc["material"] = {"k": ["3", "1", "1 + x"]}
     assert from_dict(doc).method == "conservative"
     doc["particles"] = {"n": 61}  # 226,981 particles: the two-pass scheme that takes a tensor
     assert from_dict(doc).method == "cpsph"
@@ -55,7 +67,7 @@ def test_the_command_line_runs_auto_and_says_which_scheme():
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert json.dumps(summary).count('"taylor2"') >= 1
+    assert json.dumps(summary).count('"conservative"') >= 1
 
 
 @pytest.mark.parametrize("bad", ["fast", 3])

@@ -142,6 +142,12 @@ def _box_areas(case: Case, particles: Particles) -> dict:
     return out
 
 
+def box_widths(case: Case, particles: Particles) -> np.ndarray:
+    """(N, 3) each box-lattice particle's trapezoidal width along each axis: the edges of its dual cell, whose
+    product is its quadrature volume (:mod:`cpsph.discretise.cell_fluxes`)."""
+    return np.column_stack([_trapezoid_weights(case, t, particles.x[:, t]) for t in range(3)])
+
+
 def _trapezoid_weights(case: Case, axis: int, values) -> np.ndarray:
     """The trapezoidal weight along ``axis`` of the box lattice's plane nearest to each coordinate (half
     the distance between its two neighbouring planes; half the one spacing at the box's faces): exact on

@@ -10,9 +10,15 @@
   and its symmetric operator takes implicit steps (the heat sink's warm-up 7.3 s against ``taylor2``'s
   72 s of explicit steps). Its set-up grows about as N^2 (about 100 s at 30,000 particles), hence the cap;
   above it ``taylor2`` (a tensor k: ``cpsph``, the two-pass scheme that takes one).
-- **A box or a cylinder of one isotropic material**: ``taylor2``, on the stencil path where it applies
-  (the paper's cases: its errors are a few times below ``cpsph``'s at the same spacing, and a step on the
-  stencil path costs what ``cpsph``'s does).
+- **A box lattice of one material with a constant k** (a tensor: constant and diagonal): ``conservative``,
+  whose weights there are the dual cells' two-point fluxes (:mod:`cpsph.discretise.cell_fluxes`), set up
+  with no solve: on dirichlet-constant at n = 41 half ``taylor2``'s error (E2 1.4e-4 against 2.8e-4) in
+  half its time (0.8 to 1.0 s against 1.6 to 2.1 s), on neumann-cube a sixth of its error, with every
+  coupling positive (the maximum principle) and the held faces' flows second order.
+- **A box or a cylinder of one isotropic material otherwise** (a k that varies, the cylinder's rings, a
+  jittered lattice): ``taylor2``, on the stencil path where it applies (the paper's cases: its errors are a
+  few times below ``cpsph``'s at the same spacing, and a step on the stencil path costs what ``cpsph``'s
+  does).
 - ``run.sigma > 0`` asks for the blend, which the two-pass schemes take: ``cpsph``.
 """
 
@@ -26,9 +32,22 @@ def recommended(case) -> str:
     if isinstance(case.sigma, (int, float)) and case.sigma > 0:  # a bad sigma is refused after
         return "cpsph"
     tensor = case.k_tensor is not None
+    if on_cells(case) and case.path != "stencil":
+        return "conservative"
     if not (case.domain.curved or case.materials or tensor):
         return "taylor2"
     return "conservative" if estimated_count(case) <= CONSERVATIVE_MAX else ("cpsph" if tensor else "taylor2")
+
+
+def on_cells(case) -> bool:
+    """Whether the conservative scheme takes the two-point fluxes on ``case``'s particles: an unperturbed box
+    lattice of one material whose k is constant (a tensor: constant and diagonal). The rule of
+    :func:`cpsph.system.conservative.on_cells`, read off the case before its particles exist."""
+    if case.domain.generator != "box" or float(case.jitter) != 0.0 or case.materials:
+        return False
+    if case.k_tensor is not None:
+        return all(c.is_constant for c in case.k_tensor) and all(float(c.sym) == 0.0 for c in case.k_tensor[3:])
+    return case.k.is_constant
 
 
 def estimated_count(case) -> float:

@@ -18,10 +18,11 @@ import logging
 
 import numpy as np
 
-from ..discretise.conservative import conservative_weights
+from ..discretise.cell_fluxes import cell_couplings, lattice_pairs, moment_residual
+from ..discretise.conservative import Weights, conservative_weights
 from ..discretise.crossings import crossings
 from ..discretise.interfaces import material_ids
-from ..discretise.patches import quadrature_volumes
+from ..discretise.patches import box_widths, quadrature_volumes
 from ..errors import CaseError
 from ..problem.materials import all_materials
 from ..schemes import scheme
@@ -34,6 +35,7 @@ UNHELD_ORDER = "second"  # with no held particle: the second moments, on the row
 # (with them too the CG stalls; first moments everywhere made neumann-cube first order: docs/method.md 8a).
 # On a part from a surface the first moments: there the second moments' solve took 4x to 7x the set-up and
 # gave wild weights or none (the heat sink at 2 mm, a sphere), for a hottest point 0.015 K nearer FEM P2's
+CELLS = True  # on a whole box lattice of one constant k: the dual cells' two-point fluxes (on_cells)
 EXACT = 1e-8  # the first moments' relative residual above which the weights are not linearly exact: refused
 log = logging.getLogger("cpsph")
 
@@ -51,6 +53,27 @@ def refuse(case, ranks: int = 1) -> None:
         raise CaseError("run.sigma", '"conservative" takes no blend')
 
 
+def on_cells(case, particles) -> bool:
+    """Whether the weights are the dual cells' two-point fluxes (:mod:`cpsph.discretise.cell_fluxes`): an
+    unperturbed box lattice of one material whose k is constant (a tensor: constant and diagonal). There
+    they meet every moment condition exactly with no solve and every coupling is positive; the least-norm
+    weights of the kernel's couplings need a global solve and have negative couplings (docs/method.md 8c).
+    Elsewhere (and with :data:`CELLS` off) the least-norm weights."""
+    if not CELLS or particles.lattice_shape is None or case.layered:
+        return False
+    if case.k_tensor is not None:
+        comps = case.k_tensor
+        return all(c.is_constant for c in comps) and all(float(c.sym) == 0.0 for c in comps[3:])
+    return case.k.is_constant
+
+
+def cell_neighbours(particles):
+    """The CSR lists of the two-point fluxes: each node's neighbours along the axes (:func:`on_cells`)."""
+    from ..discretise.operators import Neighbours
+
+    return Neighbours(*lattice_pairs(particles.lattice_shape))
+
+
 def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=True, power=None):
     """Set the conservative weights, the flux map and the reactions on ``system`` (after its boundaries).
 
@@ -66,8 +89,11 @@ def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=T
         free = system.free
         pt, lp = system.patches
         k = coefficient(case, "k", x)
-        w, wanted = _weights(case, particles, system.indptr, system.indices, x, V, k, free, pt, lp, system.h,
-                             order, weighted, power)  # fmt: skip
+        if on_cells(case, particles):
+            w, wanted = _cell_weights(case, particles, system.indptr, system.indices, x, V, k, free, pt, lp), "second"
+        else:
+            w, wanted = _weights(case, particles, system.indptr, system.indices, x, V, k, free, pt, lp, system.h,
+                                 order, weighted, power)  # fmt: skip
         a = w.a
         rows = np.repeat(np.arange(n), np.diff(system.indptr))
         capacity = V * rho_c
@@ -107,17 +133,47 @@ def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=T
     pt, lp = system.patches
     if system.flux is not None:
         system.flux_matrix = surface_matrix(system.flux, system.kc, V, n)
-    system.reactions = _reactions(system, a, rows, capacity, pt, lp)
+    inner = _inner_faces(system, x, pt, lp) if on_cells(case, particles) else None
+    system.reactions = _reactions(system, a, rows, capacity, pt, lp, inner)
     return system
+
+
+def _area_vectors(x, free, pt, lp):
+    """S (N, 3): each free particle's patches' area vectors on non-Dirichlet faces (``lp``: each patch's point)."""
+    closed = ~pt.is_type("dirichlet") & (lp >= 0)
+    closed[closed] &= free[lp[closed]]
+    S = np.zeros((len(x), 3))
+    np.add.at(S, lp[closed], pt.area[closed, None] * pt.normal[closed])
+    return S
+
+
+def _cell_weights(case, particles, indptr, indices, x, V, k, free, pt, lp):
+    """The dual cells' two-point fluxes (:func:`on_cells`) as :class:`Weights` on the CSR lists, with the
+    moment conditions' residual measured as the least-norm weights' is (round-off: they hold)."""
+    K = conductivity(case, x)
+    k_axes = np.ascontiguousarray(np.repeat(k[:, None], 3, axis=1) if K is None else K[:, :3], dtype=float)
+    a = cell_couplings(indptr, np.asarray(indices, dtype=np.int64), np.ascontiguousarray(x, dtype=float),
+                       box_widths(case, particles), k_axes, float(particles.d0))  # fmt: skip
+    S = _area_vectors(x, free, pt, lp)
+    second = np.zeros((len(x), 6))
+    second[:, :3] = V[:, None] * k_axes
+    residual = moment_residual(indptr, indices, x, a, free, -k_axes * S, second, particles.d0)
+    rows = np.repeat(np.arange(len(indptr) - 1, dtype=np.int64), np.diff(indptr))
+    cols = np.asarray(indices, dtype=np.int64)
+    axis = np.argmax(np.abs(x[cols] - x[rows]), axis=1)
+    pair = 3 * np.minimum(rows, cols) + axis  # an id per unordered pair along the axes (not compact)
+    active = free[rows] | free[cols]
+    neg = active & (a < 0)
+    return Weights(
+        a=a, pair=pair, residual=residual, inconsistency=0.0, negative=int(neg.sum()) // 2,
+        pairs=int(active.sum()) // 2, negative_rows=int(np.unique(rows[neg & free[rows]]).size), order="second",
+    )  # fmt: skip
 
 
 def _weights(case, particles, indptr, indices, x, V, k, free, pt, lp, h, order, weighted, power):
     """(Weights, the moments asked for) on the CSR lists ``indptr, indices`` over the points ``x`` (``lp``: each
     patch's point, -1 off them). ``k``: each particle's own material's (isotropic part of a tensor)."""
-    closed = ~pt.is_type("dirichlet") & (lp >= 0)
-    closed[closed] &= free[lp[closed]]
-    S = np.zeros((len(x), 3))
-    np.add.at(S, lp[closed], pt.area[closed, None] * pt.normal[closed])
+    S = _area_vectors(x, free, pt, lp)
     held = bool((~free).any())
     unheld = UNHELD_ORDER if not case.domain.curved else "first"  # a part from a surface: see UNHELD_ORDER
     wanted = (ORDER if held else unheld) if order is None else order
@@ -176,19 +232,26 @@ def _global_weights(case, particles, system, layout, V, order, weighted, power):
 
     N = particles.N
     x = particles.x
-    nb = op.find_neighbours(x, SUPPORT * system.h)
+    cells = on_cells(case, particles)
+    nb = cell_neighbours(particles) if cells else op.find_neighbours(x, SUPPORT * system.h)
     pt = patches_of(case, particles)
     free = ~pt.dirichlet_particles(N)
     k = coefficient(case, "k", x)
-    w, wanted = _weights(case, particles, nb.indptr, nb.indices, x, V, k, free, pt, pt.particle, system.h,
-                         order, weighted, power)  # fmt: skip
+    if cells:
+        w, wanted = _cell_weights(case, particles, nb.indptr, nb.indices, x, V, k, free, pt, pt.particle), "second"
+    else:
+        w, wanted = _weights(case, particles, nb.indptr, nb.indices, x, V, k, free, pt, pt.particle, system.h,
+                             order, weighted, power)  # fmt: skip
     rows = np.repeat(np.arange(N, dtype=np.int64), np.diff(nb.indptr))
     keys = rows * N + nb.indices.astype(np.int64)  # ascending: rows in order, columns ascending within a row
     n = system.n_rows
     local = np.asarray(layout.local, dtype=np.int64)
     mine = local[np.repeat(np.arange(n), np.diff(system.indptr))] * N + local[system.indices.astype(np.int64)]
-    at = np.searchsorted(keys, mine)
-    if not (np.all(at < len(keys)) and np.array_equal(keys[np.minimum(at, len(keys) - 1)], mine)):
+    at = np.minimum(np.searchsorted(keys, mine), len(keys) - 1)
+    found = keys[at] == mine
+    if cells:  # the rank's lists hold the kernel's support: the pairs off the axes carry nothing
+        return w, wanted, np.where(found, w.a[at], 0.0), monotonicity(w.a, rows, free, N)
+    if not found.all():
         raise RuntimeError("a rank's neighbour pair is not a pair of the whole set")  # the halo is one support deep
     return w, wanted, w.a[at], monotonicity(w.a, rows, free, N)
 
@@ -217,11 +280,48 @@ def monotonicity(a, rows, free, n) -> dict:
     }
 
 
-def _reactions(system, a, rows, capacity, pt, lp):
+def _inner_faces(system, x, pt, lp):
+    """Per patch, the CSR entry of its particle's pair along the patch's inward normal, the dual cell's face
+    opposite the patch (-1: none, or not a Dirichlet patch on a row), and the share of that face the patch
+    takes (its area over the particle's Dirichlet patches' with the same normal): the two-point fluxes'
+    reactions (:func:`_reactions`)."""
+    n = system.n_rows
+    entry = np.full(pt.P, -1, dtype=np.int64)
+    share = np.zeros(pt.P)
+    on = np.flatnonzero(pt.is_type("dirichlet") & (lp >= 0) & (lp < n))
+    if not len(on):
+        return entry, share
+    indptr, cols = system.indptr, np.asarray(system.indices, dtype=np.int64)
+    j = lp[on]
+    counts = indptr[j + 1] - indptr[j]
+    of = np.repeat(np.arange(len(on)), counts)  # each candidate entry's patch
+    e = indptr[j][of] + np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    d = x[cols[e]] - x[j[of]]
+    r = np.linalg.norm(d, axis=1)
+    hit = np.flatnonzero(np.einsum("ij,ij->i", d / r[:, None], pt.normal[on][of]) < -1.0 + 1e-9)  # inward
+    hit = hit[np.argsort(-r[hit], kind="stable")]  # the nearest last: it is the one kept (an MPI rank's lists
+    entry[on[of[hit]]] = e[hit]  # hold the kernel's support, the farther pairs along the normal too)
+    normal = pt.normal[on]
+    axis = np.argmax(np.abs(normal), axis=1)
+    code = 6 * j + 2 * axis + (normal[np.arange(len(on)), axis] > 0)  # the particle's face of that normal
+    _, group = np.unique(code, return_inverse=True)
+    share[on] = pt.area[on] / np.bincount(group, pt.area[on])[group]
+    return entry, share
+
+
+def _reactions(system, a, rows, capacity, pt, lp, inner=None):
     """``(T, t, rate, inflow) -> (P,)`` the flow into each Dirichlet patch (W, inward positive): per Dirichlet
-    particle j, ``V_j rho_j c_j dT_j/dt - V_j f_j - sum_i a_ji (T_i - T_j) - (its flux patches' A q_in)``,
+    particle j, ``R_j = V_j rho_j c_j dT_j/dt - V_j f_j - sum_i a_ji (T_i - T_j) - (its flux patches' A q_in)``,
     shared among its Dirichlet patches by area. ``rate``: dT/dt on the rows (0 off the Dirichlet ones),
-    ``inflow``: A_p q_in,p per patch (0 off the flux patches)."""
+    ``inflow``: A_p q_in,p per patch (0 off the flux patches).
+
+    With the two-point fluxes (``inner``: :func:`_inner_faces`) a particle on an edge or a corner of held
+    faces shares ``R_j`` otherwise: each patch first takes the flux through the face of the dual cell
+    opposite it, ``E_p = a_ji (T_j - T_i)`` (i the neighbour along its inward normal, times its share of
+    that face), and what is left, ``R_j - sum_p E_p`` (the cell's storage and source, O(V)), goes by area.
+    By area alone the heat that enters through one face and leaves through the other is split evenly, an
+    error of O(d0^2) per edge particle: the regions' flows first order. ``E_p`` holds that part, and the
+    flows are second order (docs/method.md 8c)."""
     n = system.n_rows
     held = ~system.free[:n]
     cols = system.indices
@@ -241,9 +341,16 @@ def _reactions(system, a, rows, capacity, pt, lp):
             R -= capacity * src
         R = np.where(held, R, 0.0)
         out = np.zeros(pt.P)
+        if inner is not None:
+            entry, part = inner
+            has = entry >= 0
+            E = np.zeros(pt.P)
+            E[has] = part[has] * a[entry[has]] * (T[rows[entry[has]]] - T[cols[entry[has]]])
+            R = R - np.bincount(lp[has], E[has], minlength=n)
+            out += E
         share = np.zeros(n)
         np.divide(R, dir_area, out=share, where=dir_area > 0)
-        out[dir_patch] = share[lp[dir_patch]] * pt.area[dir_patch]
+        out[dir_patch] += share[lp[dir_patch]] * pt.area[dir_patch]
         return out
 
     return reactions

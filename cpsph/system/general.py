@@ -151,7 +151,7 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
     if layout is None:
         local, n_rows = None, particles.N
         x = particles.x
-        nb = op.find_neighbours(x, SUPPORT * h)
+        nb = _conservative_cells(case, particles) or op.find_neighbours(x, SUPPORT * h)
     else:
         local, n_rows = layout.local, layout.n_rows
         x = particles.x[local]
@@ -221,6 +221,16 @@ def build_system(case: Case, particles: Particles, layout=None, exchange=None) -
         system.neighbours = op.Neighbours(system.indptr, system.indices)
     system.terms = _terms(system)
     return system
+
+
+def _conservative_cells(case, particles):
+    """The axis neighbours of the conservative scheme's two-point fluxes on a box lattice, or None
+    (:func:`cpsph.system.conservative.on_cells`)."""
+    if scheme(case.method).weights != "conservative":
+        return None
+    from .conservative import cell_neighbours, on_cells
+
+    return cell_neighbours(particles) if on_cells(case, particles) else None
 
 
 def _moment_fit(case, particles, x, nb, V, h, rows, local, n_rows):
