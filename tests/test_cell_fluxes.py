@@ -206,6 +206,9 @@ def test_which_cases_take_the_cells(material, cells):
     assert scheme_module.on_cells(case, make_particles(case)) is cells
     jittered = case.replace(jitter=0.1)
     assert not scheme_module.on_cells(jittered, make_particles(jittered))
+    if cells:  # run.weights = "least-norm" keeps the least-norm weights there
+        kept = case.replace(weights="least-norm")
+        assert not scheme_module.on_cells(kept, make_particles(kept))
 
 
 @pytest.mark.parametrize("faces", [ALL_DIRICHLET, ANISOTROPIC_MIXED], ids=["dirichlet", "mixed"])
@@ -226,3 +229,77 @@ if __name__ == "__main__":
         for n, m in zip((9, 13, 17), runs):
             print(f"n = {n}: max {m[1]:.3g}, rms {m[2]:.3g}; " + ", ".join(f"{f} {v:.3g}" for f, v in m[3].items()))
         print("slopes: " + ", ".join(f"{k} {v:.3g}" for k, v in s.items()))
+
+
+# ------------------------------------------------------------------------------------------ material boxes
+
+
+def test_material_boxes_pass_the_interface_patch_test():
+    """``run.weights = "cells"`` with a material box [0.37, 1] x [0, 1] x [0, 1] of k 1000 in k 1 (its face
+    x = 0.37 a lattice plane, the axis then uneven): the field linear on each side with the normal flux
+    continuous, plus a tangential gradient, held on every face: F = 0 to round-off on the free particles,
+    every coupling positive."""
+    kA, kB, x0 = 1.0, 1000.0, 0.37
+    field = f"where(x < {x0}, 2*x, 2*{x0} + 2*{kA / kB}*(x - {x0})) - y + 3*z"
+    doc = {"domain": BOX, "particles": {"n": 9}, "material": {"k": str(kA), "far": {"box": [[x0, 0, 0], [1, 1, 1]],
+           "k": str(kB)}}, "boundary": {"default": {"type": "dirichlet", "T": field}},
+           "run": {"method": "conservative", "weights": "cells"}}  # fmt: skip
+    case, p, s = build(doc)
+    assert scheme_module.on_cells(case, p) and np.any(np.isclose(p.x[:, 0], x0))
+    T = case.boundary["default"].T.fn(p.x[:, 0], p.x[:, 1], p.x[:, 2])
+    out = np.zeros(s.N)
+    s.rhs(T, 0.0, out)
+    assert np.abs(out[s.free]).max() < 1e-12 * np.abs(T).max() / p.d0**2
+    assert s.monotonicity["negative_rows"] == 0
+
+
+def test_a_bar_in_insulation_conserves_and_converges_from_above():
+    """Notebook 08's wall (a steel bar through insulation, convective faces) with ``weights = "cells"``: the
+    defect at round-off, every particle within the fluids' range, the inside flow converging to FEM Q2's
+    (1.8511 W at 0.005 m). Measured (inside, sun, outside W; FEM Q2 at 0.005 m 1.8511, -0.4049, -1.4461):
+
+    0.02 m: 1.9681, -0.3967, -1.5714 (0.5 s set-up; the least-norm weights 1.7884, -0.4139, -1.3746 in 7.8 s)
+    0.01 m: 1.8912, -0.4039, -1.4873 (0.1 s; least-norm 1.8458, -0.4094, -1.4364 in 63 s)
+    0.005 m: 1.8649, -0.4049, -1.4601 (1.9 s); 0.0025 m: 1.8554, -0.4050, -1.4504 (12 s)
+
+    The two-point fluxes are first order at the bar's edges (2.2 times FEM Q1's error, 1.870 W at 0.01 m),
+    so they are no nearer at a spacing, but a hundred times cheaper at an accuracy."""
+    import tomllib
+    from pathlib import Path
+
+    text = (Path(__file__).parent.parent / "notebooks" / "08_bracket_wall.py").read_text()
+    doc = tomllib.loads(text.split('CASE_TOML = """')[1].split('"""')[0])
+    flows = []
+    for spacing in (0.02, 0.01):
+        d = {**doc, "particles": {"spacing": spacing}, "run": {**doc["run"], "method": "conservative",
+                                                                "weights": "cells"}}  # fmt: skip
+        r = cpsph.run(from_dict(d))
+        rep = r.reports[-1]
+        assert abs(rep["balance"]["defect"]) < 1e-10
+        T = r.fields[-1]
+        assert T.min() >= -5.0 and T.max() <= 20.0
+        flows.append({g["region"]: g["flow"] for g in rep["regions"]}["inside"])
+    assert 1.8511 < flows[1] < flows[0]  # from above
+    assert abs(flows[1] / 1.8511 - 1) < 0.025
+
+
+@pytest.mark.parametrize(
+    "run, material, message",
+    [
+        ({"method": "taylor2", "weights": "cells"}, {"k": "1"}, "conservative"),
+        ({"method": "conservative", "weights": "cells"}, {"k": "1", "core": {"where": "x < 0.5", "k": "3"}}, "boxes"),
+        ({"method": "conservative", "weights": "cells"}, {"k": "1 + x"}, "constant"),
+        ({"method": "conservative", "weights": "tpfa"}, {"k": "1"}, "least-norm"),
+    ],
+)
+def test_weights_the_cells_cannot_take_are_refused(run, material, message):
+    from cpsph import CaseError
+    from cpsph.discretise.particles import make_particles
+    from cpsph.system import make_system
+
+    doc = {"domain": BOX, "particles": {"n": 5}, "material": material, "run": run,
+           "boundary": {"default": {"type": "dirichlet", "T": "0"}}}  # fmt: skip
+    with pytest.raises(CaseError) as info:
+        case = from_dict(doc)
+        make_system(case, make_particles(case))
+    assert info.value.field == "run.weights" and message in str(info.value)

@@ -110,3 +110,50 @@ def moment_residual(indptr, indices, x, a, free, target, second, d0) -> float:
     r = np.concatenate([target / d0, second / d0**2], axis=1)[free]
     scale = max(float(np.abs(r).max(initial=0.0)), 1e-300)
     return float(np.abs(mom[free] - r).max(initial=0.0)) / scale
+
+
+def quadrant_couplings(indptr, indices, x, planes, k_at, d0) -> np.ndarray:
+    """a per CSR entry where the materials differ from cell to cell of the lattice: the face between two axis
+    neighbours is four quadrants (fewer at the box's faces), each the end of one lattice cell, and
+
+    .. math:: a_{ij} = \\sum_q \\frac{k_q A_q}{|x_j - x_i|}, \\qquad A_q = \\frac{g_b}{2} \\frac{g_c}{2},
+
+    with ``g_b, g_c`` the gaps to the next planes on the quadrant's sides and ``k_q`` the conductivity
+    (``k_at``: points (m, 3) -> (m,)) at the quadrant's centre, inside its cell. Where every interface lies on
+    the lattice's planes (material boxes: :func:`cpsph.discretise.particles.box_axes` puts their faces on
+    them) each cell is one material, and the two-point fluxes are exact for the field that is linear in
+    each material with the normal flux continuous across the plane: across it, ``k_A g_A = k_B g_B``
+    balances; along it, the quadrants of both sides conduct in parallel. ``planes``: the lattice's
+    coordinates per axis. One material: :func:`cell_couplings` (the same weights)."""
+    n = len(indptr) - 1
+    rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
+    cols = np.asarray(indices, dtype=np.int64)
+    d = x[cols] - x[rows]
+    along = np.abs(d) > LATTICE_TOLERANCE * d0
+    axis = np.argmax(along, axis=1)
+    single = along.sum(axis=1) == 1
+    below, above = np.zeros((n, 3)), np.zeros((n, 3))  # each node's gaps to the planes below and above
+    for b in range(3):
+        c = np.asarray(planes[b], dtype=float)
+        idx = np.clip(np.searchsorted(0.5 * (c[:-1] + c[1:]), x[:, b]), 0, len(c) - 1)
+        below[:, b] = np.where(idx > 0, c[idx] - c[np.maximum(idx - 1, 0)], 0.0)
+        above[:, b] = np.where(idx < len(c) - 1, c[np.minimum(idx + 1, len(c) - 1)] - c[idx], 0.0)
+    out = np.zeros(len(rows))
+    mid = 0.5 * (x[rows] + x[cols])
+    gap = np.abs(d[np.arange(len(rows)), axis])
+    for a in range(3):
+        on = np.flatnonzero(single & (axis == a))
+        if not len(on):
+            continue
+        b, c = [q for q in range(3) if q != a]
+        for sb in (-1.0, 1.0):
+            for sc in (-1.0, 1.0):
+                gb = (below if sb < 0 else above)[rows[on], b]
+                gc = (below if sc < 0 else above)[rows[on], c]
+                area = 0.25 * gb * gc
+                has = area > 0
+                centre = mid[on[has]].copy()
+                centre[:, b] += sb * 0.25 * gb[has]
+                centre[:, c] += sc * 0.25 * gc[has]
+                out[on[has]] += k_at(centre) * area[has] / gap[on[has]]
+    return out

@@ -37,6 +37,7 @@ from .regions import BOUNDARY_KEYS, dump_region, parse_regions
 UPWIND = ("consistent", "literal")
 REFERENCES = ("cylinder-series", "fgm-1d", "layered-1d")
 VOLUMES = ("density", "lattice")
+WEIGHTS = ("auto", "cells", "least-norm")  # the conservative scheme's pair weights (cpsph.system.conservative)
 INTEGRATORS = NAMES  # the time integrators (cpsph.solve.registry): pc (the paper's), rkc, cn
 PATHS = ("auto", "stencil", "general")  # operator storage: one stencil per lattice class, or weights per pair
 
@@ -54,7 +55,7 @@ _NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,99}")  # a file stem: cpsph.r
 
 # Known keys per table, each with what it means (the comment is the documentation of the schema).
 RUN_KEYS = ("method", "upwind", "dt", "t_end", "outputs", "safety", "path", "sigma", "integrator", "steady",
-            "time_tol")  # fmt: skip
+            "time_tol", "weights")  # fmt: skip
 KNOWN = {
     "": (
         "name",
@@ -117,6 +118,7 @@ class Case:
     integrator: str = "pc"
     steady: bool = False  # solve the steady problem F(T) = 0 directly (cpsph.solve.steady) instead of marching
     time_tol: float | None = None  # cn, bdf2 with dt = "auto": the step from this error at t_end (cpsph.solve.accuracy)
+    weights: str = "auto"  # conservative: "cells" (box lattices' two-point fluxes), "least-norm", "auto" (on_cells)
     description: str = ""
     materials: tuple = ()  # Material regions ([material.<name>]), first match wins; rho, c, k: the default's
     material_name: str = "default"  # the default material's name (what no region takes)
@@ -359,6 +361,7 @@ def from_dict(doc: dict, source: str = "<dict>") -> Case:
         integrator=run.get("integrator", _DEFAULT["integrator"]),
         steady=run.get("steady", _DEFAULT["steady"]),
         time_tol=run.get("time_tol", _DEFAULT["time_tol"]),
+        weights=run.get("weights", _DEFAULT["weights"]),
         source=source,
         report=report,
     )
@@ -393,6 +396,9 @@ def validate(case: Case) -> Case:
     _choice(case.upwind, "run.upwind", UPWIND)
     _choice(case.path, "run.path", PATHS)
     _choice(case.integrator, "run.integrator", INTEGRATORS)
+    _choice(case.weights, "run.weights", WEIGHTS)
+    if case.weights != "auto" and case.method != "conservative":
+        raise CaseError("run.weights", f'chooses the conservative scheme\'s weights; method is "{case.method}"')
     if not isinstance(case.steady, bool):
         raise CaseError("run.steady", f"must be true or false, got {_show(case.steady)}")
     if case.steady:
@@ -573,8 +579,8 @@ def dump_summary(case: Case) -> dict:
             if value is None:  # an isotropic k: the description (and fingerprint) of the cases before tensors
                 continue
             value = tensor_text(value)
-        elif f.name == "time_tol":
-            if value is None:  # no accuracy asked of dt: the description (and fingerprint) of the cases before it
+        elif f.name == "time_tol" or f.name == "weights":
+            if value in (None, "auto"):  # the description (and fingerprint) of the cases before the key
                 continue
         elif isinstance(value, _expr.Expr):
             value = str(value)

@@ -32,7 +32,7 @@ def recommended(case) -> str:
     if isinstance(case.sigma, (int, float)) and case.sigma > 0:  # a bad sigma is refused after
         return "cpsph"
     tensor = case.k_tensor is not None
-    if on_cells(case) and case.path != "stencil":
+    if case.weights != "auto" or (on_cells(case) and case.path != "stencil"):  # run.weights: the conservative
         return "conservative"
     if not (case.domain.curved or case.materials or tensor):
         return "taylor2"
@@ -43,7 +43,7 @@ def on_cells(case) -> bool:
     """Whether the conservative scheme takes the two-point fluxes on ``case``'s particles: an unperturbed box
     lattice of one material whose k is constant (a tensor: constant and diagonal). The rule of
     :func:`cpsph.system.conservative.on_cells`, read off the case before its particles exist."""
-    if case.domain.generator != "box" or float(case.jitter) != 0.0 or case.materials:
+    if case.domain.generator != "box" or float(case.jitter) != 0.0 or case.materials:  # run.weights "auto"
         return False
     if case.k_tensor is not None:
         return all(c.is_constant for c in case.k_tensor) and all(float(c.sym) == 0.0 for c in case.k_tensor[3:])

@@ -18,10 +18,11 @@ import logging
 
 import numpy as np
 
-from ..discretise.cell_fluxes import cell_couplings, lattice_pairs, moment_residual
+from ..discretise.cell_fluxes import cell_couplings, lattice_pairs, moment_residual, quadrant_couplings
 from ..discretise.conservative import Weights, conservative_weights
 from ..discretise.crossings import crossings
 from ..discretise.interfaces import material_ids
+from ..discretise.particles import box_axes
 from ..discretise.patches import box_widths, quadrature_volumes
 from ..errors import CaseError
 from ..problem.materials import all_materials
@@ -58,20 +59,50 @@ def on_cells(case, particles) -> bool:
     unperturbed box lattice of one material whose k is constant (a tensor: constant and diagonal). There
     they meet every moment condition exactly with no solve and every coupling is positive; the least-norm
     weights of the kernel's couplings need a global solve and have negative couplings (docs/method.md 8c).
-    Elsewhere (and with :data:`CELLS` off) the least-norm weights."""
-    if not CELLS or particles.lattice_shape is None or case.layered:
+    Elsewhere (and with :data:`CELLS` off) the least-norm weights.
+
+    ``run.weights``: "auto" takes the cells on one material; "cells" also where the materials are boxes of
+    constant k (each lattice cell one material: exact across their faces, first order at the bars' edges
+    and corners where the least-norm weights are nearer at the same spacing, far cheaper at the same
+    accuracy: docs/materials.md), and refuses a case the cells cannot take; "least-norm" never."""
+    wanted = getattr(case, "weights", "auto")
+    if wanted == "least-norm" or not CELLS:
         return False
-    if case.k_tensor is not None:
+    fits = _nodes(case, particles) is not None
+    if fits and case.k_tensor is not None:
         comps = case.k_tensor
-        return all(c.is_constant for c in comps) and all(float(c.sym) == 0.0 for c in comps[3:])
-    return case.k.is_constant
+        fits = all(c.is_constant for c in comps) and all(float(c.sym) == 0.0 for c in comps[3:])
+    elif fits and case.layered:  # material boxes: their faces are lattice planes, each lattice cell one material
+        fits = wanted == "cells" and all(m.box is not None and m.where is None and m.k.is_constant
+                                         for m in case.materials) and case.k.is_constant  # fmt: skip
+    elif fits:
+        fits = case.k.is_constant
+    if wanted == "cells" and not fits:
+        raise CaseError(
+            "run.weights",
+            '"cells" takes an unjittered box lattice whose k is constant in each material, the materials boxes '
+            '(not where regions), a tensor diagonal; use "auto" or "least-norm"',
+        )
+    return fits
 
 
-def cell_neighbours(particles):
+def _nodes(case, particles):
+    """(nx, ny, nz) where every particle is a node of the box's rectilinear lattice, x fastest (uniform or
+    with material boxes' planes between, :func:`cpsph.discretise.particles.box_axes`; not jittered), else
+    None."""
+    if particles.lattice_shape is not None:
+        return particles.lattice_shape
+    if case.domain.generator != "box" or case.jitter != 0:
+        return None
+    shape = tuple(len(c) for c in box_axes(case)[0])
+    return shape if int(np.prod(shape)) == particles.N else None
+
+
+def cell_neighbours(case, particles):
     """The CSR lists of the two-point fluxes: each node's neighbours along the axes (:func:`on_cells`)."""
     from ..discretise.operators import Neighbours
 
-    return Neighbours(*lattice_pairs(particles.lattice_shape))
+    return Neighbours(*lattice_pairs(_nodes(case, particles)))
 
 
 def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=True, power=None):
@@ -152,12 +183,17 @@ def _cell_weights(case, particles, indptr, indices, x, V, k, free, pt, lp):
     moment conditions' residual measured as the least-norm weights' is (round-off: they hold)."""
     K = conductivity(case, x)
     k_axes = np.ascontiguousarray(np.repeat(k[:, None], 3, axis=1) if K is None else K[:, :3], dtype=float)
-    a = cell_couplings(indptr, np.asarray(indices, dtype=np.int64), np.ascontiguousarray(x, dtype=float),
-                       box_widths(case, particles), k_axes, float(particles.d0))  # fmt: skip
+    if case.layered:
+        a = quadrant_couplings(indptr, indices, x, box_axes(case)[0], lambda p: coefficient(case, "k", p),
+                               particles.d0)  # fmt: skip
+    else:
+        a = cell_couplings(indptr, np.asarray(indices, dtype=np.int64), np.ascontiguousarray(x, dtype=float),
+                           box_widths(case, particles), k_axes, float(particles.d0))  # fmt: skip
     S = _area_vectors(x, free, pt, lp)
     second = np.zeros((len(x), 6))
     second[:, :3] = V[:, None] * k_axes
-    residual = moment_residual(indptr, indices, x, a, free, -k_axes * S, second, particles.d0)
+    one = free & _one_material(case, particles) if case.layered else free  # an interface row's k is its cell's
+    residual = moment_residual(indptr, indices, x, a, one, -k_axes * S, second, particles.d0)
     rows = np.repeat(np.arange(len(indptr) - 1, dtype=np.int64), np.diff(indptr))
     cols = np.asarray(indices, dtype=np.int64)
     axis = np.argmax(np.abs(x[cols] - x[rows]), axis=1)
@@ -168,6 +204,14 @@ def _cell_weights(case, particles, indptr, indices, x, V, k, free, pt, lp):
         a=a, pair=pair, residual=residual, inconsistency=0.0, negative=int(neg.sum()) // 2,
         pairs=int(active.sum()) // 2, negative_rows=int(np.unique(rows[neg & free[rows]]).size), order="second",
     )  # fmt: skip
+
+
+def _one_material(case, particles):
+    """(N,) bool: the particles whose dual cell lies in one material (the other rows' moment conditions
+    are those of the piecewise-linear field, which the interface patch test checks instead)."""
+    from ..discretise.interfaces import shares
+
+    return (shares(case, particles)[0] > 1.0 - 1e-12).any(axis=1)
 
 
 def _weights(case, particles, indptr, indices, x, V, k, free, pt, lp, h, order, weighted, power):
@@ -233,7 +277,7 @@ def _global_weights(case, particles, system, layout, V, order, weighted, power):
     N = particles.N
     x = particles.x
     cells = on_cells(case, particles)
-    nb = cell_neighbours(particles) if cells else op.find_neighbours(x, SUPPORT * system.h)
+    nb = cell_neighbours(case, particles) if cells else op.find_neighbours(x, SUPPORT * system.h)
     pt = patches_of(case, particles)
     free = ~pt.dirichlet_particles(N)
     k = coefficient(case, "k", x)

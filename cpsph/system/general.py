@@ -230,7 +230,7 @@ def _conservative_cells(case, particles):
         return None
     from .conservative import cell_neighbours, on_cells
 
-    return cell_neighbours(particles) if on_cells(case, particles) else None
+    return cell_neighbours(case, particles) if on_cells(case, particles) else None
 
 
 def _moment_fit(case, particles, x, nb, V, h, rows, local, n_rows):
