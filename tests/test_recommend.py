@@ -55,6 +55,20 @@ def test_materials_and_a_tensor_take_the_conservative_scheme():
     assert from_dict(doc).method == "cpsph"
 
 
+def test_material_boxes_above_the_cap_take_the_cells():
+    """Above CONSERVATIVE_MAX the least-norm weights' set-up is too long; on material boxes of constant k the
+    cells (conservative, seconds) are taken instead of taylor2 (which loses a third of notebook 08's heat)."""
+    doc = case(n=21)
+    doc["material"] = {"k": "1", "core": {"box": [[0.2, 0.2, 0.2], [0.6, 0.6, 0.6]], "k": "50"}}
+    small = from_dict(doc)
+    assert (small.method, small.weights) == ("conservative", "auto")  # the least-norm weights
+    doc["particles"] = {"n": 41}
+    large = from_dict(doc)
+    assert estimated_count(large) > CONSERVATIVE_MAX and (large.method, large.weights) == ("conservative", "cells")
+    doc["material"]["core"] = {"where": "x < 0.5", "k": "50"}  # a where region: not the cells' (taylor2)
+    assert from_dict(doc).method == "taylor2"
+
+
 def test_the_blend_takes_the_paper_s_scheme():
     assert from_dict(case(sigma=0.1)).method == "cpsph"
 

@@ -31,7 +31,7 @@ from .fields import show as _show
 from .materials import MATERIAL_KEYS, Material, dump_material, parse_materials, tensor_text
 from .physical import check_absolute, check_capacities
 from .quantities import REPORT_KEYS, Report, check_time, dump_report, parse_report
-from .recommend import recommended
+from .recommend import recommended, recommended_weights
 from .regions import BOUNDARY_KEYS, dump_region, parse_regions
 
 UPWIND = ("consistent", "literal")
@@ -391,7 +391,7 @@ def validate(case: Case) -> Case:
     if not 0 <= case.seed <= MAX_SEED:
         raise CaseError("particles.seed", f"must be an integer from 0 to 2**63 - 1, got {_show(case.seed)}")
     if case.method == "auto":  # the scheme measured best on such parts (cpsph.problem.recommend)
-        case = dataclasses.replace(case, method=recommended(case))
+        case = dataclasses.replace(case, method=recommended(case), weights=recommended_weights(case))
     _choice(case.method, "run.method", (*METHODS, "auto"))
     _choice(case.upwind, "run.upwind", UPWIND)
     _choice(case.path, "run.path", PATHS)

@@ -9,7 +9,9 @@
   wall within 0.4% of FEM Q2's inside flow at 1 cm where ``taylor2`` loses a third of it to its defect;
   and its symmetric operator takes implicit steps (the heat sink's warm-up 7.3 s against ``taylor2``'s
   72 s of explicit steps). Its set-up grows about as N^2 (about 100 s at 30,000 particles), hence the cap;
-  above it ``taylor2`` (a tensor k: ``cpsph``, the two-pass scheme that takes one).
+  above it ``taylor2`` (a tensor k: ``cpsph``, the two-pass scheme that takes one), except on a box whose
+  materials are boxes of constant k: there ``conservative`` with ``run.weights = "cells"``, set up in
+  seconds, conservative where ``taylor2`` loses a third of notebook 08's heat.
 - **A box lattice of one material with a constant k** (a tensor: constant and diagonal): ``conservative``,
   whose weights there are the dual cells' two-point fluxes (:mod:`cpsph.discretise.cell_fluxes`), set up
   with no solve: on dirichlet-constant at n = 41 half ``taylor2``'s error (E2 1.4e-4 against 2.8e-4) in
@@ -36,7 +38,27 @@ def recommended(case) -> str:
         return "conservative"
     if not (case.domain.curved or case.materials or tensor):
         return "taylor2"
-    return "conservative" if estimated_count(case) <= CONSERVATIVE_MAX else ("cpsph" if tensor else "taylor2")
+    if estimated_count(case) <= CONSERVATIVE_MAX or material_boxes(case):
+        return "conservative"
+    return "cpsph" if tensor else "taylor2"
+
+
+def recommended_weights(case) -> str:
+    """The ``run.weights`` that ``method = "auto"`` goes with: "cells" on material boxes above
+    :data:`CONSERVATIVE_MAX` (the two-point fluxes: conservative and set up in seconds, first order at a
+    bar's edges; docs/materials.md), else the case's own."""
+    if case.weights == "auto" and material_boxes(case) and estimated_count(case) > CONSERVATIVE_MAX:
+        return "cells"
+    return case.weights
+
+
+def material_boxes(case) -> bool:
+    """Whether the case is an unjittered box whose materials are boxes of constant k (no where regions, no
+    tensor): what ``run.weights = "cells"`` takes with material regions."""
+    if case.domain.generator != "box" or float(case.jitter) != 0.0 or not case.materials or case.k_tensor:
+        return False
+    regions = all(m.box is not None and m.where is None and m.k.is_constant for m in case.materials)
+    return regions and case.k.is_constant
 
 
 def on_cells(case) -> bool:

@@ -164,8 +164,8 @@ def build(system, case, particles, x, rho_c, layout=None, order=None, weighted=T
     pt, lp = system.patches
     if system.flux is not None:
         system.flux_matrix = surface_matrix(system.flux, system.kc, V, n)
-    inner = _inner_faces(system, x, pt, lp) if on_cells(case, particles) else None
-    system.reactions = _reactions(system, a, rows, capacity, pt, lp, inner)
+    estimate = _inner_faces(system, x, a, pt, lp) if on_cells(case, particles) else None
+    system.reactions = _reactions(system, a, rows, capacity, pt, lp, estimate)
     return system
 
 
@@ -324,17 +324,17 @@ def monotonicity(a, rows, free, n) -> dict:
     }
 
 
-def _inner_faces(system, x, pt, lp):
-    """Per patch, the CSR entry of its particle's pair along the patch's inward normal, the dual cell's face
-    opposite the patch (-1: none, or not a Dirichlet patch on a row), and the share of that face the patch
-    takes (its area over the particle's Dirichlet patches' with the same normal): the two-point fluxes'
-    reactions (:func:`_reactions`)."""
+def _inner_faces(system, x, a, pt, lp):
+    """The two-point fluxes' estimate of each Dirichlet patch's flow (:func:`_reactions`), as the sparse map
+    ``T -> E`` (patches x points): the flux ``a_ji (T_j - T_i)`` through the face of the particle's dual
+    cell opposite the patch (i its neighbour along the patch's inward normal), times the patch's share of
+    that face (its area over the particle's Dirichlet patches' with the same normal); 0 for the others."""
+    from scipy import sparse
+
     n = system.n_rows
-    entry = np.full(pt.P, -1, dtype=np.int64)
-    share = np.zeros(pt.P)
     on = np.flatnonzero(pt.is_type("dirichlet") & (lp >= 0) & (lp < n))
     if not len(on):
-        return entry, share
+        return None
     indptr, cols = system.indptr, np.asarray(system.indices, dtype=np.int64)
     j = lp[on]
     counts = indptr[j + 1] - indptr[j]
@@ -344,28 +344,35 @@ def _inner_faces(system, x, pt, lp):
     r = np.linalg.norm(d, axis=1)
     hit = np.flatnonzero(np.einsum("ij,ij->i", d / r[:, None], pt.normal[on][of]) < -1.0 + 1e-9)  # inward
     hit = hit[np.argsort(-r[hit], kind="stable")]  # the nearest last: it is the one kept (an MPI rank's lists
-    entry[on[of[hit]]] = e[hit]  # hold the kernel's support, the farther pairs along the normal too)
+    entry = np.full(len(on), -1, dtype=np.int64)  # hold the kernel's support, the farther pairs along it too)
+    entry[of[hit]] = e[hit]
     normal = pt.normal[on]
     axis = np.argmax(np.abs(normal), axis=1)
     code = 6 * j + 2 * axis + (normal[np.arange(len(on)), axis] > 0)  # the particle's face of that normal
     _, group = np.unique(code, return_inverse=True)
-    share[on] = pt.area[on] / np.bincount(group, pt.area[on])[group]
-    return entry, share
+    share = pt.area[on] / np.bincount(group, pt.area[on])[group]
+    has = entry >= 0
+    w = share[has] * a[entry[has]]
+    rows_p = np.concatenate([on[has], on[has]])
+    cols_p = np.concatenate([j[has], cols[entry[has]]])
+    return sparse.csr_matrix((np.concatenate([w, -w]), (rows_p, cols_p)), shape=(pt.P, len(x)))
 
 
-def _reactions(system, a, rows, capacity, pt, lp, inner=None):
+def _reactions(system, a, rows, capacity, pt, lp, estimate=None):
     """``(T, t, rate, inflow) -> (P,)`` the flow into each Dirichlet patch (W, inward positive): per Dirichlet
     particle j, ``R_j = V_j rho_j c_j dT_j/dt - V_j f_j - sum_i a_ji (T_i - T_j) - (its flux patches' A q_in)``,
     shared among its Dirichlet patches by area. ``rate``: dT/dt on the rows (0 off the Dirichlet ones),
     ``inflow``: A_p q_in,p per patch (0 off the flux patches).
 
-    With the two-point fluxes (``inner``: :func:`_inner_faces`) a particle on an edge or a corner of held
-    faces shares ``R_j`` otherwise: each patch first takes the flux through the face of the dual cell
-    opposite it, ``E_p = a_ji (T_j - T_i)`` (i the neighbour along its inward normal, times its share of
-    that face), and what is left, ``R_j - sum_p E_p`` (the cell's storage and source, O(V)), goes by area.
-    By area alone the heat that enters through one face and leaves through the other is split evenly, an
-    error of O(d0^2) per edge particle: the regions' flows first order. ``E_p`` holds that part, and the
-    flows are second order (docs/method.md 8c)."""
+    ``estimate`` (sparse, patches x points; None: none) shares ``R_j`` otherwise: each patch first takes
+    its estimate ``E_p = (estimate T)_p`` and only what is left, ``R_j - sum_p E_p``, goes by area. By area
+    alone the heat that enters through one face of an edge and leaves through the other is split evenly, an
+    error of O(d0^2) per edge particle: the regions' flows first order. With the two-point fluxes
+    (:func:`_inner_faces`) ``E_p`` is the flux through the dual cell's face opposite the patch, and the
+    rest the cell's storage and source, O(V): the flows second order (docs/method.md 8c). The least-norm
+    weights have none: there the pair fluxes of the free particles near an edge into the held particles of
+    both faces, kernel-long, are split by no condition, and a patch flux from a gradient fitted at the edge
+    particle (tried) moved the box's errors by 1.1 to 4 times but left them first order."""
     n = system.n_rows
     held = ~system.free[:n]
     cols = system.indices
@@ -385,11 +392,9 @@ def _reactions(system, a, rows, capacity, pt, lp, inner=None):
             R -= capacity * src
         R = np.where(held, R, 0.0)
         out = np.zeros(pt.P)
-        if inner is not None:
-            entry, part = inner
-            has = entry >= 0
-            E = np.zeros(pt.P)
-            E[has] = part[has] * a[entry[has]] * (T[rows[entry[has]]] - T[cols[entry[has]]])
+        if estimate is not None:
+            E = estimate @ T
+            has = E != 0
             R = R - np.bincount(lp[has], E[has], minlength=n)
             out += E
         share = np.zeros(n)
