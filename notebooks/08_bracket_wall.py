@@ -297,6 +297,26 @@ result_c = cons[SPACING]
 g_c = regions_of(result_c.reports[-1])
 
 # %% [markdown]
+# ## The cells: the cheap road to an accuracy
+#
+# Every material here is a box of constant k, so `run.weights = "cells"` (docs/method.md 8c) takes the
+# two-point fluxes between the lattice nodes' dual cells: each face's four quadrants conduct in parallel,
+# each with its own lattice cell's k. They conserve heat, every coupling is positive (no particle can leave
+# the fluids' range), and they are built with no solve, but they are first order at the bar's edges and
+# corners. So at a spacing they are further from FEM Q2 than the least-norm weights, and at an accuracy
+# far cheaper: they are run here one spacing finer too.
+
+# %%
+CELL_SPACINGS = SPACINGS + [SPACINGS[-1] / 2]
+cells = {}
+for spacing in CELL_SPACINGS:
+    r = cells[spacing] = cached_run(wall(spacing, method="conservative", weights="cells"))
+    rep = r.reports[-1]
+    print(f"cells spacing {spacing:g}: {len(r.x)} particles, set-up {r.setup_s:.2f} s + solve {r.wall_s:.2f} s, "
+          f"defect {defect_watts(rep):+.1e} W, T {r.fields[-1].min():.3f} .. {r.fields[-1].max():.3f} C, flows "
+          + ", ".join(f"{n} {regions_of(rep)[n]['flow']:+.4f}" for n in REGIONS) + " W")  # fmt: skip
+
+# %% [markdown]
 # ## The comparison table
 
 
@@ -455,11 +475,13 @@ sp = [e["spacing"] for e in refine]
 ax_c.plot(sp, [e["surface"] for e in refine], "o-", color="tab:blue", label="cpsph surface flux")
 ax_c.plot(sp, [e["reported"] for e in refine], "o--", color="tab:cyan", label="cpsph reported")
 ax_c.plot(sp, [e["conservative"] for e in refine], "^-", color="tab:green", label="conservative")
+ax_c.plot(CELL_SPACINGS, [regions_of(cells[s].reports[-1])["inside"]["flow"] for s in CELL_SPACINGS], "v:",
+          color="tab:olive", label="conservative, cells")  # fmt: skip
 for order, colour in ((1, "0.55"), (2, "k")):
     if HAVE_FEM:
         ax_c.plot(sp, [e[f"fem_q{order}"] for e in refine], "s-", color=colour, label=f"FEM Q{order}")
 ax_c.set_xscale("log")
-ax_c.set_xticks(sp, [f"{s:g}" for s in sp])
+ax_c.set_xticks(CELL_SPACINGS, [f"{s:g}" for s in CELL_SPACINGS])
 ax_c.minorticks_off()
 ax_c.invert_xaxis()
 ax_c.set(xlabel="spacing (m)", ylabel="inside heat flow (W)", title="(c) the inside flow under refinement")
@@ -515,6 +537,12 @@ gallery.record(
             "defect_rel": cons[SPACING].reports[-1]["balance"]["defect"],
             "T_range": [float(cons[SPACING].fields[-1].min()), float(cons[SPACING].fields[-1].max())],
         },
+        "cells": [
+            {"spacing": s, "setup_s": cells[s].setup_s, "defect_rel": cells[s].reports[-1]["balance"]["defect"],
+             "T_range": [float(cells[s].fields[-1].min()), float(cells[s].fields[-1].max())],
+             "flows": {n: regions_of(cells[s].reports[-1])[n]["flow"] for n in REGIONS}}
+            for s in CELL_SPACINGS
+        ],  # fmt: skip
         "fem": HAVE_FEM,
     },
 )

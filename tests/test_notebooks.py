@@ -45,6 +45,12 @@ BOUNDS = {
             and abs(n["conservative"]["defect_rel"]) < 1e-10
             and -5.0 <= n["conservative"]["T_range"][0] <= n["conservative"]["T_range"][1] <= 20.0
             and abs(n["flows"]["conservative"]["inside"] / n["flows"]["fem_q2"]["inside"] - 1) < 0.05
+            # the cells (run.weights = "cells"): no defect, in range, converging from above to FEM Q2's inside
+            # flow (measured 1.9681, 1.8912, 1.8649 W at 0.02, 0.01, 0.005 m; Q2 1.8584 at 0.02, 1.8511 at 0.005)
+            and all(abs(c["defect_rel"]) < 1e-10 and -5.0 <= c["T_range"][0] <= c["T_range"][1] <= 20.0
+                    for c in n["cells"])  # fmt: skip
+            and all(a["flows"]["inside"] > b["flows"]["inside"] > 1.85 for a, b in zip(n["cells"], n["cells"][1:]))
+            and abs(n["cells"][-1]["flows"]["inside"] / n["flows"]["fem_q2"]["inside"] - 1) < 0.03
         ),
     ),
     # the heat sink read from its STL file: cpsph's reported steady flows balance; FEM P1 and P2 agree and their
