@@ -49,7 +49,11 @@ def takes(case) -> bool:
 def refuse(case, ranks: int = 1) -> None:
     """CaseError, naming the field, for what the conservative scheme does not take."""
     if case.path == "stencil":
-        raise CaseError("run.path", '"stencil" has no conservative scheme; use "general" or "auto"')
+        raise CaseError(
+            "run.path",
+            '"stencil" has no conservative scheme (on a box lattice its weights are the cells\' 7-point stencil, '
+            'stored on the general path); use "general" or "auto"',
+        )
     if case.sigma > 0:
         raise CaseError("run.sigma", '"conservative" takes no blend')
 
