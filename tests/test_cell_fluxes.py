@@ -28,10 +28,14 @@ T_EXACT = 300 + sp.sin(X) * sp.cos(Y / 2) + sp.exp(3 * Z / 10)
 K = 2.0
 H, EPS, SIGMA = 5.0, 0.8, 5.670374419e-8
 FACES = {"xmin": (0, -1), "xmax": (0, 1), "ymin": (1, -1), "ymax": (1, 1), "zmin": (2, -1), "zmax": (2, 1)}
-_GRAD = [sp.lambdify((X, Y, Z), K * sp.diff(T_EXACT, v), "numpy") for v in (X, Y, Z)]
+K_VARYING = 1 + X / 10  # tests/test_conservative_orders.py's k
 
 
-def exact_flow(face):
+def _grads(k):
+    return [sp.lambdify((X, Y, Z), k * sp.diff(T_EXACT, v), "numpy") for v in (X, Y, Z)]
+
+
+def exact_flow(face, k=K):
     """The integral of k dT/dn over the unit square ``face`` (Gauss-Legendre, 40 x 40)."""
     axis, side = FACES[face]
     t, w = np.polynomial.legendre.leggauss(40)
@@ -39,14 +43,14 @@ def exact_flow(face):
     U, V = np.meshgrid(u, u, indexing="ij")
     C = np.full_like(U, 0.0 if side < 0 else 1.0)
     xyz = {0: (C, U, V), 1: (U, C, V), 2: (U, V, C)}[axis]
-    return float(np.sum(np.outer(wu, wu) * np.broadcast_to(_GRAD[axis](*xyz), U.shape)) * side)
+    return float(np.sum(np.outer(wu, wu) * np.broadcast_to(_grads(k)[axis](*xyz), U.shape)) * side)
 
 
-def region(kind, face):
+def region(kind, face, k=K):
     """Face ``face`` of type ``kind`` with its data from T_EXACT (q = k dT/dn)."""
     axis, side = FACES[face]
     T = f"({T_EXACT})"
-    q = f"({K * side * sp.diff(T_EXACT, (X, Y, Z)[axis])})"
+    q = f"({k * side * sp.diff(T_EXACT, (X, Y, Z)[axis])})"
     data = {
         "dirichlet": {"type": "dirichlet", "T": T},
         "flux": {"type": "flux", "q": q},
@@ -56,23 +60,23 @@ def region(kind, face):
     return {"faces": [face], **data}
 
 
-def steady(kinds, n):
+def steady(kinds, n, k=K):
     """One steady run with the faces' types ``kinds`` (in FACES' order): d0, max and rms field errors, each
     region's |flow - exact|, the defect."""
-    source = -K * sum(sp.diff(T_EXACT, v, 2) for v in (X, Y, Z))
-    doc = {"domain": BOX, "particles": {"n": n}, "material": {"k": str(K)}, "source": {"f": str(source)},
-           "initial": {"T": "300"}, "boundary": {f: region(k, f) for f, k in zip(FACES, kinds)},
+    source = -sum(sp.diff(k * sp.diff(T_EXACT, v), v) for v in (X, Y, Z))
+    doc = {"domain": BOX, "particles": {"n": n}, "material": {"k": str(k)}, "source": {"f": str(source)},
+           "initial": {"T": "300"}, "boundary": {f: region(t, f, k) for f, t in zip(FACES, kinds)},
            "exact": {"T": str(T_EXACT)}, "run": {"method": "conservative", "steady": True}}  # fmt: skip
     r = cpsph.run(from_dict(doc))
     assert r.status == "ok", r.status
     x = r.x
     err = np.abs(r.fields[-1] - sp.lambdify((X, Y, Z), T_EXACT, "numpy")(x[:, 0], x[:, 1], x[:, 2]))
-    flows = {g["region"]: abs(g["flow"] - exact_flow(g["region"])) for g in r.reports[-1]["regions"]}
+    flows = {g["region"]: abs(g["flow"] - exact_flow(g["region"], k)) for g in r.reports[-1]["regions"]}
     return r.d0, float(err.max()), float(np.sqrt(np.mean(err**2))), flows, r.reports[-1]["balance"]["defect"]
 
 
-def slopes(kinds, ns):
-    runs = [steady(kinds, n) for n in ns]
+def slopes(kinds, ns, k=K):
+    runs = [steady(kinds, n, k) for n in ns]
     ld = np.log([m[0] for m in runs])
 
     def fit(e):
@@ -186,6 +190,40 @@ def test_every_face_type_is_second_order_in_the_field_and_every_flow():
     assert min(s.values()) > 1.8, s
 
 
+@pytest.mark.parametrize("every", ["held", "type"])
+def test_a_k_that_varies_keeps_second_order_in_the_field_and_every_flow(every):
+    """k = 1 + x/10 (tests/test_conservative_orders.py's box, where the least-norm weights give max 1.75e-4
+    at n = 9 and held flows at 0.77 to 0.96): the faces' k at their quadrants. Measured, n = 9, 13, 17:
+
+    every face held: max 2.78e-05, 1.27e-05, 7.17e-06; slopes field 1.95, flows 1.95 to 2.03
+    held, flux, convection, radiation, held, convection: max 6.68e-04, 3.0e-04, 1.69e-04; field 1.98,
+    flows 1.99 to 2.01 (set-up 0.02 to 0.04 s; the least-norm weights 4 to 30 s)"""
+    kinds = ["dirichlet"] * 6 if every == "held" else ["dirichlet", "flux", "convection", "radiation", "dirichlet",
+                                                        "convection"]  # fmt: skip
+    runs, s = slopes(kinds, (9, 13, 17), K_VARYING)
+    assert min(s.values()) > 1.8, s
+    assert all(abs(m[4]) < 1e-12 for m in runs)
+
+
+def test_a_linear_k_and_a_quadratic_field_are_exact():
+    """dirichlet-variable (k = x + y + z, T = x^2 + y^2 + z^2 + sin 10t, the paper's 4.1.2): the face's k at
+    its quadrants is exact for a linear k, and the two-point difference for a quadratic T, so
+    F(T_exact) = dT/dt exactly on the free particles; the run's E2 is then the time integration's (8.3e-8
+    at n = 9, where taylor2's is 1.5e-6)."""
+    from cpsph.discretise.particles import make_particles
+    from cpsph.system import make_system
+
+    case = cpsph.load_case("dirichlet-variable", n=9, method="conservative")
+    p = make_particles(case)
+    s = make_system(case, p)
+    assert scheme_module.on_cells(case, p) and not s.conservative.exact
+    t = 0.3
+    T = (p.x**2).sum(axis=1) + np.sin(10 * t)
+    out = np.zeros(s.N)
+    s.rhs(T, t, out)
+    assert np.abs(out[s.free] - 10 * np.cos(10 * t)).max() < 1e-10
+
+
 # ------------------------------------------------------------------------------------------ which cases
 
 
@@ -193,7 +231,7 @@ def test_every_face_type_is_second_order_in_the_field_and_every_flow():
     "material, cells",
     [
         ({"k": "3"}, True),
-        ({"k": "1 + x/10"}, False),  # a variable k: its first moments ask V grad k, which the cells miss by O(h^2)
+        ({"k": "1 + x/10"}, True),  # a k that varies: its first moments V grad k met to O(h^2)
         ({"k": ["1", "4", "0.25"]}, True),  # a constant diagonal tensor
         ({"k": [["1", "0.5", "0"], ["0.5", "4", "0"], ["0", "0", "0.25"]]}, False),
     ],
@@ -288,7 +326,7 @@ def test_a_bar_in_insulation_conserves_and_converges_from_above():
     [
         ({"method": "taylor2", "weights": "cells"}, {"k": "1"}, "conservative"),
         ({"method": "conservative", "weights": "cells"}, {"k": "1", "core": {"where": "x < 0.5", "k": "3"}}, "boxes"),
-        ({"method": "conservative", "weights": "cells"}, {"k": "1 + x"}, "constant"),
+        ({"method": "conservative", "weights": "cells"}, {"k": ["1", "1", "1 + x"]}, "diagonal"),
         ({"method": "conservative", "weights": "tpfa"}, {"k": "1"}, "least-norm"),
     ],
 )

@@ -11,6 +11,9 @@ error is |r.reports[-1]["regions"][i]["flow"] - the integral of k dT/dn over its
 Gauss-Legendre (and a 4096-point periodic rule round curves). Slopes: np.polyfit of log error against
 log d0. Which moments the weights met is read off ``conservative_weights`` (``Weights.order``), wrapped.
 
+On the box the least-norm weights are asked for (``run.weights``): a box lattice's default, the cells'
+two-point fluxes, is second order in the field and in every flow there (tests/test_cell_fluxes.py).
+
 The issue asks slopes of at least 1.8. Measured (the numbers per level, the seconds on the shared 2-core
 machine at a load of 4 to 5, are in each test's docstring):
 
@@ -229,6 +232,8 @@ def case_of(part, kinds, n):
     doc = {"domain": domain(folder), "particles": {"n": n}, "material": {"k": str(K)}, "source": {"f": str(source)},
            "initial": {"T": "300"}, "boundary": {r: region(kind, *regions[r]) for r, kind in zip(regions, kinds)},
            "exact": {"T": str(T_EXACT)}, "run": {"method": "conservative", "steady": True}}  # fmt: skip
+    if part == "box":  # the least-norm weights there too (a box lattice's default is the cells: test_cell_fluxes.py)
+        doc["run"]["weights"] = "least-norm"
     return from_dict(doc, source=str(Path(folder) / "case.toml")) if folder else from_dict(doc)
 
 

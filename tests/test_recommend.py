@@ -31,7 +31,7 @@ def test_a_box_lattice_of_one_constant_k_takes_the_conservative_cells():
 
 
 def test_a_box_otherwise_and_the_cylinder_take_taylor2():
-    assert cpsph.load_case("dirichlet-variable", method="auto").method == "taylor2"  # k varies
+    assert cpsph.load_case("dirichlet-variable", method="auto").method == "conservative"  # k varies: the cells
     assert from_dict({**case(), "particles": {"n": 13, "jitter": 0.1}}).method == "taylor2"
     assert from_dict(case(path="stencil")).method == "taylor2"  # the cells live on the general path
     assert cpsph.load_case("cylinder-mixed", method="auto").method == "taylor2"

@@ -113,7 +113,7 @@ def moment_residual(indptr, indices, x, a, free, target, second, d0) -> float:
 
 
 def quadrant_couplings(indptr, indices, x, planes, k_at, d0) -> np.ndarray:
-    """a per CSR entry where the materials differ from cell to cell of the lattice: the face between two axis
+    """a per CSR entry where k differs from cell to cell of the lattice or varies: the face between two axis
     neighbours is four quadrants (fewer at the box's faces), each the end of one lattice cell, and
 
     .. math:: a_{ij} = \\sum_q \\frac{k_q A_q}{|x_j - x_i|}, \\qquad A_q = \\frac{g_b}{2} \\frac{g_c}{2},
@@ -123,8 +123,10 @@ def quadrant_couplings(indptr, indices, x, planes, k_at, d0) -> np.ndarray:
     the lattice's planes (material boxes: :func:`cpsph.discretise.particles.box_axes` puts their faces on
     them) each cell is one material, and the two-point fluxes are exact for the field that is linear in
     each material with the normal flux continuous across the plane: across it, ``k_A g_A = k_B g_B``
-    balances; along it, the quadrants of both sides conduct in parallel. ``planes``: the lattice's
-    coordinates per axis. One material: :func:`cell_couplings` (the same weights)."""
+    balances; along it, the quadrants of both sides conduct in parallel. A k that varies is taken at the
+    quadrants' centres (a 2 x 2 rule on the face: exact for a linear k), so the first moments' ``V grad k``
+    holds to O(d0^2). ``planes``: the lattice's coordinates per axis. One constant k:
+    :func:`cell_couplings` (the same weights, faster)."""
     n = len(indptr) - 1
     rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
     cols = np.asarray(indices, dtype=np.int64)

@@ -68,6 +68,7 @@ class Weights:
     first_rows: int = 0  # free rows that impose the first moments only under that order (flux rows, interface rows)
     crossings: int = 0  # segments' crossings of material interfaces (cpsph.discretise.crossings)
     unresolved: int = 0  # of them, those whose interface normal could not be fitted
+    exact: bool = True  # the conditions met to round-off (False: the cells with a k that varies, to O(d0^2))
 
 
 @njit(parallel=True)

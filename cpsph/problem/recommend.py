@@ -12,15 +12,16 @@
   above it ``taylor2`` (a tensor k: ``cpsph``, the two-pass scheme that takes one), except on a box whose
   materials are boxes of constant k: there ``conservative`` with ``run.weights = "cells"``, set up in
   seconds, conservative where ``taylor2`` loses a third of notebook 08's heat.
-- **A box lattice of one material with a constant k** (a tensor: constant and diagonal): ``conservative``,
-  whose weights there are the dual cells' two-point fluxes (:mod:`cpsph.discretise.cell_fluxes`), set up
-  with no solve: on dirichlet-constant at n = 41 half ``taylor2``'s error (E2 1.4e-4 against 2.8e-4) in
-  half its time (0.8 to 1.0 s against 1.6 to 2.1 s), on neumann-cube a sixth of its error, with every
-  coupling positive (the maximum principle) and the held faces' flows second order.
-- **A box or a cylinder of one isotropic material otherwise** (a k that varies, the cylinder's rings, a
-  jittered lattice): ``taylor2``, on the stencil path where it applies (the paper's cases: its errors are a
-  few times below ``cpsph``'s at the same spacing, and a step on the stencil path costs what ``cpsph``'s
-  does).
+- **A box lattice of one material** (k constant or varying; a tensor: constant and diagonal):
+  ``conservative``, whose weights there are the dual cells' two-point fluxes
+  (:mod:`cpsph.discretise.cell_fluxes`), set up with no solve: on dirichlet-constant at n = 41 half
+  ``taylor2``'s error (E2 1.4e-4 against 2.8e-4) in half its time (0.8 to 1.0 s against 1.6 to 2.1 s), on
+  neumann-cube a sixth of its error, on dirichlet-variable (k = x + y + z) an eighteenth (8.3e-8 against
+  1.5e-6 at n = 9), on fgm 0.6 times, with every coupling positive (the maximum principle) and the held
+  faces' flows second order.
+- **A cylinder, or a jittered box, of one isotropic material**: ``taylor2``, on the stencil path where it
+  applies (the paper's cases: its errors are a few times below ``cpsph``'s at the same spacing, and a
+  step on the stencil path costs what ``cpsph``'s does).
 - ``run.sigma > 0`` asks for the blend, which the two-pass schemes take: ``cpsph``.
 """
 
@@ -63,13 +64,13 @@ def material_boxes(case) -> bool:
 
 def on_cells(case) -> bool:
     """Whether the conservative scheme takes the two-point fluxes on ``case``'s particles: an unperturbed box
-    lattice of one material whose k is constant (a tensor: constant and diagonal). The rule of
+    lattice of one material (a tensor: constant and diagonal). The rule of
     :func:`cpsph.system.conservative.on_cells`, read off the case before its particles exist."""
     if case.domain.generator != "box" or float(case.jitter) != 0.0 or case.materials:  # run.weights "auto"
         return False
     if case.k_tensor is not None:
         return all(c.is_constant for c in case.k_tensor) and all(float(c.sym) == 0.0 for c in case.k_tensor[3:])
-    return case.k.is_constant
+    return True  # one isotropic material, k constant or not
 
 
 def estimated_count(case) -> float:
