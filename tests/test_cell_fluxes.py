@@ -341,3 +341,25 @@ def test_weights_the_cells_cannot_take_are_refused(run, material, message):
         case = from_dict(doc)
         make_system(case, make_particles(case))
     assert info.value.field == "run.weights" and message in str(info.value)
+
+
+def test_the_command_line_takes_weights():
+    """``cpsph run --weights``: least-norm on a box runs the least-norm weights (its summary's neighbours the
+    kernel's, not the cells' 6); a bad value or another method gets one line naming the field, exit 2."""
+    import json
+    import subprocess
+    import sys
+
+    def run(*extra):
+        return subprocess.run([sys.executable, "-m", "cpsph", "run", "steady-block", "--n", "7", "--json", "--quiet",
+                               *extra], capture_output=True, text=True, timeout=300)  # fmt: skip
+
+    cells, kernel = run("--method", "conservative"), run("--method", "conservative", "--weights", "least-norm")
+    assert cells.returncode == kernel.returncode == 0, (cells.stderr, kernel.stderr)
+    mean = [json.loads(p.stdout.strip().splitlines()[-1])["neighbours_mean"] for p in (cells, kernel)]
+    assert mean[0] < 7 < 20 < mean[1]
+    for extra, field in ((("--weights", "bogus"), "--weights"), (("--method", "taylor2", "--weights", "cells"),
+                                                                  "run.weights")):  # fmt: skip
+        proc = run(*extra)
+        lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+        assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith(f"cpsph: error: {field}")

@@ -27,6 +27,7 @@ STATUS_CODES = {"ok": EXIT_OK, "unstable": EXIT_UNSTABLE, "unconverged": EXIT_UN
 # the Case fields a command may override (None: the case's own value); a checkpoint stores those given
 OVERRIDES = (
     "n", "spacing", "method", "upwind", "dt", "t_end", "outputs", "path", "sigma", "integrator", "steady", "time_tol",
+    "weights",
 )  # fmt: skip
 log = logging.getLogger("cpsph")
 

@@ -54,7 +54,7 @@ def _tool(module: str, handler: str = "run") -> tuple:
 
 
 def _run_arguments(r):
-    from ..problem.case import INTEGRATORS, PATHS, UPWIND
+    from ..problem.case import INTEGRATORS, PATHS, UPWIND, WEIGHTS
     from ..schemes import METHODS
 
     r.add_argument(
@@ -75,6 +75,7 @@ def _run_arguments(r):
     r.add_argument("--sigma", type=number, help="stabilising blend: fraction of the compact Laplacian (0 = none)")
     r.add_argument("--integrator", choices=INTEGRATORS, help="pc (the paper's, default), rkc, cn, bdf2")
     r.add_argument("--time-tol", type=number, help="cn, bdf2 with dt auto: the step from this time error at t_end (K)")
+    r.add_argument("--weights", choices=WEIGHTS, help="conservative's pair weights: cells (box lattices), least-norm, auto")
     r.add_argument(
         "--steady", action="store_const", const=True, default=None, help="solve for the steady state ([run] steady)"
     )
