@@ -20,7 +20,8 @@
 # (E2 and the max error against the exact or 1-D reference solution); `dirichlet-constant` at $t = 0.5$ for
 # the equal-accuracy race ($E_2 \le 10^{-4}$).
 #
-# **Methods**: `sph`, `fo-ssph`, `cpsph` (the paper's), `taylor2`, `taylor4` (`cpsph.discretise.taylor`), each with the
+# **Methods**: `sph`, `fo-ssph`, `cpsph` (the paper's), `taylor2`, `taylor4` (`cpsph.discretise.taylor`) and
+# `conservative` (on these box lattices the dual cells' two-point fluxes, docs/method.md 8c), each with the
 # integrators `pc` (the paper's explicit predictor-corrector, dt = half the explicit limit), `rkc`
 # (Runge-Kutta-Chebyshev) and `cn` (Crank-Nicolson) at `dt = "auto"`. Beside them scikit-fem Q1 and Q2 on
 # hexahedra through the same nodes (`cpsph.fem.box`: Crank-Nicolson; CG with a Jacobi preconditioner for the
@@ -49,7 +50,7 @@ from cpsph.viz.curves import pareto_front
 
 SIZE = gallery.size()
 CASES = ["dirichlet-constant", "neumann-cube", "dirichlet-variable", "fgm"]
-METHODS = ["sph", "fo-ssph", "cpsph", "taylor2", "taylor4"]
+METHODS = ["sph", "fo-ssph", "cpsph", "taylor2", "taylor4", "conservative"]  # conservative: the cells (8c)
 INTEGRATORS = ["pc", "rkc", "cn"]
 N = {"tiny": [7, 9], "quick": [11, 21, 31], "paper": [11, 21, 31, 41, 51, 61]}[SIZE]
 N_FEM = {"tiny": [7, 9], "quick": [11, 21, 31, 41], "paper": [11, 21, 31, 41, 51, 61]}[SIZE]
@@ -87,7 +88,7 @@ def total_seconds(r):
 
 # %%
 for method in METHODS:
-    for path in ("general", "stencil"):
+    for path in ("general",) if method == "conservative" else ("general", "stencil"):
         cpsph.run(cpsph.load_case("fgm", n=13, method=method, path=path, dt="auto", t_end=1e-3, outputs=(1e-3,)))
 for integrator in INTEGRATORS[1:]:
     cpsph.run(cpsph.load_case("dirichlet-constant", n=13, integrator=integrator, t_end=1e-2, outputs=(1e-2,)))
@@ -171,7 +172,7 @@ for name in CASES:
 # ## The figure
 
 # %%
-colours = dict(zip(METHODS, ["tab:red", "tab:orange", "tab:blue", "tab:green", "tab:purple"]))
+colours = dict(zip(METHODS, ["tab:red", "tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:brown"]))
 styles = {"pc": ("o", "-"), "rkc": ("s", "--"), "cn": ("^", ":")}
 fig, axes = plt.subplots(2, len(CASES), figsize=(5.2 * len(CASES), 9), constrained_layout=True, squeeze=False)
 for col, name in enumerate(CASES):
@@ -226,7 +227,7 @@ fig.savefig(OUT / "speed_accuracy.png", dpi=110)
 
 # %%
 race = []
-for method in ("cpsph", "taylor2", "taylor4"):
+for method in ("cpsph", "taylor2", "taylor4", "conservative"):
     for integrator in INTEGRATORS:
         for n in N_RACE:
             case = cpsph.load_case("dirichlet-constant", n=n, method=method, integrator=integrator, dt="auto",
