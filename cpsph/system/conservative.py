@@ -36,7 +36,7 @@ UNHELD_ORDER = "second"  # with no held particle: the second moments, on the row
 # (with them too the CG stalls; first moments everywhere made neumann-cube first order: docs/method.md 8a).
 # On a part from a surface the first moments: there the second moments' solve took 4x to 7x the set-up and
 # gave wild weights or none (the heat sink at 2 mm, a sphere), for a hottest point 0.015 K nearer FEM P2's
-CELLS = True  # on a whole box lattice of one constant k: the dual cells' two-point fluxes (on_cells)
+CELLS = True  # on a whole box lattice of one material: the dual cells' two-point fluxes (on_cells); False: never
 EXACT = 1e-8  # the first moments' relative residual above which the weights are not linearly exact: refused
 log = logging.getLogger("cpsph")
 
@@ -186,7 +186,8 @@ def _area_vectors(x, free, pt, lp):
 
 def _cell_weights(case, particles, indptr, indices, x, V, k, free, pt, lp):
     """The dual cells' two-point fluxes (:func:`on_cells`) as :class:`Weights` on the CSR lists, with the
-    moment conditions' residual measured as the least-norm weights' is (round-off: they hold)."""
+    moment conditions' residual measured as the least-norm weights' is: round-off for a constant k (on
+    material boxes over the rows of one material), O(d0^2) for a k that varies (``Weights.exact`` False)."""
     K = conductivity(case, x)
     k_axes = np.ascontiguousarray(np.repeat(k[:, None], 3, axis=1) if K is None else K[:, :3], dtype=float)
     varying = not case.layered and K is None and not case.k.is_constant
