@@ -180,6 +180,8 @@ def test_the_matrix_is_symmetric_negative_semidefinite():
 
 
 def e2_slope(name, ns, **kw):
+    """The E2 slope at t = 0.1 over ``ns`` (the orders below ask the least-norm weights, which these boxes'
+    default, the cells, replaces: their orders are in tests/test_cell_fluxes.py)."""
     d0, e2 = [], []
     for n in ns:
         r = cpsph.run(cpsph.load_case(name, n=n, method="conservative", t_end=0.1, outputs=(0.1,), **kw))
@@ -193,7 +195,7 @@ def test_order_on_dirichlet_constant():
     """The slope of log E2 at t = 0.1 over n = 9, 11, 13, with the second moments (held faces): measured
     1.78 (E2 1.04e-3, 7.12e-4, 5.08e-4), below 1.8 on these coarse levels (n = 11, 16 gave 1.92), so 1.7 is
     asserted."""
-    slope, e2 = e2_slope("dirichlet-constant", (9, 11, 13), dt=5e-4)
+    slope, e2 = e2_slope("dirichlet-constant", (9, 11, 13), dt=5e-4, weights="least-norm")
     assert slope > 1.7, (slope, e2)
 
 
@@ -201,7 +203,7 @@ def test_order_with_no_held_face_on_neumann_cube():
     """No held particle (insulated): the second moments on the rows without flux patches, the first on
     those (cpsph.system.conservative.UNHELD_ORDER), E2 at t = 0.1 measured 1.05e-2, 4.56e-3, 2.52e-3 at
     n = 9, 13, 17 (slope 2.05); with the first moments everywhere it was 1.48e-2, 8.04e-3, 5.33e-3 (1.47)."""
-    slope, e2 = e2_slope("neumann-cube", (9, 13, 17), dt=5e-4)
+    slope, e2 = e2_slope("neumann-cube", (9, 13, 17), dt=5e-4, weights="least-norm")
     assert slope > 1.9, (slope, e2)
 
 
@@ -209,7 +211,7 @@ def test_order_with_no_held_face_on_neumann_cube():
 def test_order_on_dirichlet_constant_finer():
     """n = 11, 16, 21 measured 1.93 (E2 7.12e-4, 3.29e-4, 1.86e-4; about 10 s with the set-up's matrix-free
     CG, under slow for the n = 21 set-up)."""
-    slope, e2 = e2_slope("dirichlet-constant", (11, 16, 21), dt=5e-4)
+    slope, e2 = e2_slope("dirichlet-constant", (11, 16, 21), dt=5e-4, weights="least-norm")
     assert slope > 1.8, (slope, e2)
 
 

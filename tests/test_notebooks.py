@@ -18,12 +18,13 @@ BOUNDS = {
     "04_cylinder_mixed": ("fig11", lambda n: n["e2"][-1] < 0.05 and n["ring_errors"][-1] < 10.0),
     "05_fgm": ("fig13", lambda n: n["e2"][-1] < 0.05),
     "06_stability": ("stability", lambda n: n["blended_max_real_over_rho"] <= 1e-8 and min(n["growing"].values()) > 0),
-    # the most accurate particle run on the Dirichlet cube is a Taylor scheme, and it is accurate; the FEM
-    # comparison ran (make test installs the compare extra)
+    # the most accurate particle run on the Dirichlet cube is a corrected scheme, not the paper's, and it is
+    # accurate: a Taylor scheme, or the conservative cells (measured at tiny, n <= 9: conservative/cn, E2
+    # 8.8e-4; at quick taylor4/cn n = 31, 1.6e-5); the FEM comparison ran (make test installs the compare extra)
     "07_speed_vs_accuracy": (
         "speed_accuracy",
         lambda n: (
-            "taylor" in n["best_particle"]["dirichlet-constant"]["run"]
+            n["best_particle"]["dirichlet-constant"]["run"].split("/")[0] in ("taylor2", "taylor4", "conservative")
             and n["best_particle"]["dirichlet-constant"]["e2"] < 5e-3
             and n["fem"]
         ),
