@@ -61,10 +61,12 @@ SCHEMES = {
         Scheme("taylor4", 1, "moment", "moment", 4.0, 5.65, degree=4,
                summary="Taylor-corrected weights exact for quartics, one pass"),
         # conservative: symmetric pair weights a_ij = a_ji (pairwise fluxes, the total heat conserved to round-off)
-        # corrected to be exact for linear fields (cpsph.discretise.conservative); the general path only.
-        # order: neumann-cube 1.44 (n = 11, 16, 21: no held particle, so the first moments only); dirichlet-constant
-        # with the second moments 1.92 (n = 11, 16). C: 3.39 (n = 15). docs/method.md section 8a.
-        Scheme("conservative", 1, "conservative", "flux", 1.45, 3.39,
+        # corrected to be exact for linear fields (cpsph.discretise.conservative); the general path only. On
+        # the smooth box cases the weights are the dual cells' two-point fluxes (the 7-point stencil,
+        # cpsph.discretise.cell_fluxes, docs/method.md 8c): order neumann-cube 2.08 (n = 11, 16, 21), C 11.7
+        # (n = 15, 21; the 7-point Laplacian's 12). The least-norm weights (parts, materials; 8a): C 3.39 at
+        # n = 15, order 2.05 on neumann-cube with the second moments off its flux rows.
+        Scheme("conservative", 1, "conservative", "flux", 2.0, 11.7,
                summary="symmetric pair fluxes corrected to be exact for linear fields (conserves heat)"),
     )
 }  # fmt: skip
