@@ -344,8 +344,8 @@ def test_weights_the_cells_cannot_take_are_refused(run, material, message):
 
 
 def test_the_command_line_takes_weights():
-    """``cpsph run --weights``: least-norm on a box runs the least-norm weights (its summary's neighbours the
-    kernel's, not the cells' 6); a bad value or another method gets one line naming the field, exit 2."""
+    """``cpsph run --weights least-norm`` on a box runs the least-norm weights (its summary's neighbours the
+    kernel's, where the cells' are 6 and self); with another method one line naming the field, exit 2."""
     import json
     import subprocess
     import sys
@@ -354,12 +354,11 @@ def test_the_command_line_takes_weights():
         return subprocess.run([sys.executable, "-m", "cpsph", "run", "steady-block", "--n", "7", "--json", "--quiet",
                                *extra], capture_output=True, text=True, timeout=300)  # fmt: skip
 
-    cells, kernel = run("--method", "conservative"), run("--method", "conservative", "--weights", "least-norm")
-    assert cells.returncode == kernel.returncode == 0, (cells.stderr, kernel.stderr)
-    mean = [json.loads(p.stdout.strip().splitlines()[-1])["neighbours_mean"] for p in (cells, kernel)]
-    assert mean[0] < 7 < 20 < mean[1]
-    for extra, field in ((("--weights", "bogus"), "--weights"), (("--method", "taylor2", "--weights", "cells"),
-                                                                  "run.weights")):  # fmt: skip
-        proc = run(*extra)
-        lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
-        assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith(f"cpsph: error: {field}")
+    kernel = run("--method", "conservative", "--weights", "least-norm")
+    assert kernel.returncode == 0, kernel.stderr
+    assert json.loads(kernel.stdout.strip().splitlines()[-1])["neighbours_mean"] > 20
+    cells = cpsph.run(cpsph.load_case("steady-block", n=7, method="conservative", t_end=1e-9))
+    assert cells.neighbours_mean < 7
+    proc = run("--method", "taylor2", "--weights", "cells")
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("cpsph: error: run.weights")

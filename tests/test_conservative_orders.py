@@ -316,12 +316,13 @@ LEVELS = {"box": (9, 13, 17), "cylinder": (9, 13, 17), "sphere": (9, 13, 17), "b
 @pytest.mark.parametrize(
     "part",
     [
-        "box",
+        pytest.param("box", marks=pytest.mark.slow),
         pytest.param("cylinder", marks=pytest.mark.slow),
         pytest.param("sphere", marks=pytest.mark.slow),
         "bracket",
     ],
-)  # cylinder and sphere under slow: make test's 12-minute budget
+)  # box, cylinder and sphere under slow: make test's 12-minute budget (a box's default, the cells, is
+# second order in the field and every flow in the fast tests/test_cell_fluxes.py)
 def test_the_field_is_second_order_with_every_face_held(part):
     """Every region dirichlet: the weights meet the second moments and the max error falls at 2.1 to 2.3
     (asserted > 1.9).
@@ -371,7 +372,7 @@ def test_the_field_is_second_order_with_every_face_held(part):
 HELD_MEETING_FLOOR = {"box": 0.85, "cylinder": 0.75, "sphere": 1.25, "bracket": 0.65}
 
 
-@pytest.mark.parametrize("part", ["box", "cylinder", "sphere", "bracket"])
+@pytest.mark.parametrize("part", [pytest.param("box", marks=pytest.mark.slow), "cylinder", "sphere", "bracket"])
 def test_the_flows_of_held_regions_that_meet_are_first_order(part):
     """The issue asks 1.8 for the region flows; where held regions meet it is measured about 1 (the box
     0.91 to 0.96, the cylinder 0.81 to 0.92, the sphere's two hemispheres 1.34 to 1.35, the bracket 0.70 to
@@ -385,7 +386,7 @@ def test_the_flows_of_held_regions_that_meet_are_first_order(part):
 
 
 @pytest.mark.xfail(strict=True, reason="the held regions' reactions are first order where two held regions meet")
-@pytest.mark.parametrize("part", ["box", "cylinder"])
+@pytest.mark.parametrize("part", [pytest.param("box", marks=pytest.mark.slow), "cylinder"])
 def test_the_flows_of_held_regions_that_meet_reach_the_order_asked(part):
     """The issue's 1.8 for every region's flow with every face held: not met (see the test above)."""
     _, slopes = study(part, held(part), LEVELS[part])
@@ -413,10 +414,11 @@ ONE_FREE = {  # (part, kinds, levels): non-held regions that meet no other non-h
 @pytest.mark.parametrize(
     "name",
     [
-        pytest.param(k, marks=pytest.mark.slow) if k.endswith("radiation") and k != "box-radiation" else k
+        pytest.param(k, marks=pytest.mark.slow) if k.startswith("box") or k.endswith("radiation") else k
         for k in ONE_FREE
     ],
-)  # the cylinder's and the bracket's radiation under slow: make test's 12-minute budget
+)  # the box's (the least-norm weights there; its default, the cells, in tests/test_cell_fluxes.py) and the
+# cylinder's and bracket's radiation under slow: make test's 12-minute budget
 def test_one_non_held_face_of_each_type_keeps_second_order(name):
     """One flux, convective or radiating region beside held ones (on the box zmax; on the cylinder the top or
     the side; on the bracket xmin or back), n = 9, 13 (the bracket 16, 21 (, 26)): the second moments are

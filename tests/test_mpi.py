@@ -316,7 +316,7 @@ CONSERVATIVE_CASE = CURVED_FLUX_CASE.replace(
 
 
 @needs_mpi
-@pytest.mark.parametrize("ranks", [2, 3])
+@pytest.mark.parametrize("ranks", [2, pytest.param(3, marks=pytest.mark.slow)])  # 3: make test's budget (20 s)
 def test_conservative_scheme_equals_serial_on_a_curved_part(tmp_path, ranks):
     """The conservative scheme on a sphere with a convective band and a held cap: each rank keeps its rows of
     the whole set's weights, so the field and the flows (the cap's reaction among them) are one process's to
