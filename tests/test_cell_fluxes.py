@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+import test_conservative_orders as orders
 from test_anisotropic import ALL_DIRICHLET, _linear_doc
 from test_anisotropic import MIXED as ANISOTROPIC_MIXED
 from test_conservative import build, heat, march, patch_residual
@@ -23,10 +24,8 @@ from cpsph.system import conservative as scheme_module
 from cpsph.system.general import operator_matrix
 
 BOX = {"shape": "box", "lower": [0, 0, 0], "upper": [1, 1, 1]}
-X, Y, Z = sp.symbols("x y z")
-T_EXACT = 300 + sp.sin(X) * sp.cos(Y / 2) + sp.exp(3 * Z / 10)
+X, Y, Z, T_EXACT = orders.X, orders.Y, orders.Z, orders.T_EXACT  # the orders file's solution and its data
 K = 2.0
-H, EPS, SIGMA = 5.0, 0.8, 5.670374419e-8
 FACES = {"xmin": (0, -1), "xmax": (0, 1), "ymin": (1, -1), "ymax": (1, 1), "zmin": (2, -1), "zmax": (2, 1)}
 K_VARYING = 1 + X / 10  # tests/test_conservative_orders.py's k
 
@@ -47,17 +46,9 @@ def exact_flow(face, k=K):
 
 
 def region(kind, face, k=K):
-    """Face ``face`` of type ``kind`` with its data from T_EXACT (q = k dT/dn)."""
+    """Face ``face`` of type ``kind`` with its data from T_EXACT (q = k dT/dn): the orders file's."""
     axis, side = FACES[face]
-    T = f"({T_EXACT})"
-    q = f"({k * side * sp.diff(T_EXACT, (X, Y, Z)[axis])})"
-    data = {
-        "dirichlet": {"type": "dirichlet", "T": T},
-        "flux": {"type": "flux", "q": q},
-        "convection": {"type": "convection", "h": str(H), "T_inf": f"{T} + {q}/{H}"},
-        "radiation": {"type": "radiation", "emissivity": str(EPS), "T_amb": f"({T}**4 + {q}/({EPS}*{SIGMA}))**(1/4)"},
-    }[kind]
-    return {"faces": [face], **data}
+    return orders.region(kind, {"faces": [face]}, tuple(side if a == axis else 0 for a in range(3)), k)
 
 
 def steady(kinds, n, k=K):

@@ -212,9 +212,10 @@ def stl_folder() -> str:
     return str(folder)
 
 
-def region(kind, selection, normal):
+def region(kind, selection, normal, k=K):
+    """The region ``selection`` of type ``kind`` with its data from T_EXACT (q = k dT/dn along ``normal``)."""
     T = f"({T_EXACT})"
-    q = f"({K * sum(sp.diff(T_EXACT, v) * c for v, c in zip((X, Y, Z), normal))})"
+    q = f"({k * sum(sp.diff(T_EXACT, v) * c for v, c in zip((X, Y, Z), normal))})"
     data = {
         "dirichlet": {"type": "dirichlet", "T": T},
         "flux": {"type": "flux", "q": q},
