@@ -97,7 +97,7 @@ def test_the_interface_patch_test_on_a_box_region():
 # ------------------------------------------------------------------------------------------ conservation
 
 
-@pytest.mark.parametrize("integrator", ["euler", "bdf2"])
+@pytest.mark.parametrize("integrator", ["euler", pytest.param("bdf2", marks=pytest.mark.slow)])  # 12 s: budget
 def test_an_insulated_two_material_part_keeps_its_heat(integrator):
     """Insulated all round, no source, k 1 and 50 (rho c 1 and 3) across x = 0.37: the total heat
     sum V rho c T is constant to 1e-12 of itself over 1,000 steps, forward Euler on the semi-discrete system

@@ -330,6 +330,7 @@ CONSERVATIVE_MATERIALS_CASE = CONSERVATIVE_CASE.replace(
 
 
 @needs_mpi
+@pytest.mark.slow  # 13 s: make test's budget (the conservative scheme's MPI stays fast on the curved part and the box)
 def test_conservative_scheme_with_materials_equals_serial(tmp_path):
     """The same sphere with a second material (k 20 where x > 0.15, between the lattice planes): the pairs
     across the interface (cpsph.discretise.crossings) are the whole set's on every rank, the field and the
